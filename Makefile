@@ -1,0 +1,34 @@
+# cstsim developer entry points. `make run` and `make test` set up .venv first.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test lint bench validate clean
+
+$(STAMP): pyproject.toml setup.py src/cstsim/_build_core.py $(wildcard core/src/*.c core/src/*.h core/include/*)
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/cstsim run
+
+test: $(STAMP)
+	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff format --check src tests bench
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff format --check src tests bench
+
+validate: $(STAMP)
+	$(BIN)/cstsim validate
+
+bench: $(STAMP)
+	$(BIN)/python bench/bench_solver.py
+
+clean:
+	rm -rf $(VENV) build out src/cstsim/_core*.so src/cstsim/_core.c core/tests/build

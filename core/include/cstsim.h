@@ -1,0 +1,232 @@
+/*
+ * cstsim: simulation core of a Controlled Start Transmission (CST).
+ *
+ * Plain C11 API shared by the Python binding and the FMI adapter.  No globals:
+ * every function works on the cst_model it is given, so several models may run
+ * side by side in threads.  Memory is allocated in cst_create() and
+ * cst_initialize() only, never while integrating.
+ *
+ * Typical use:
+ *   cst_model *m = cst_create();
+ *   cst_set_param(m, cst_param_index("gearbox.ring_radius"), 0.48);  ...
+ *   cst_set_signal(m, CST_SIG_SLIP_SPEED, n, t, v, CST_INTERP_LINEAR);  (optional)
+ *   cst_initialize(m, 0.0);
+ *   cst_run(m, t_end, dt_out, rows, max_rows, &n_rows);
+ *   cst_get_summary(m, &summary);
+ *   cst_free(m);
+ *
+ * Every function that can fail returns 0 on success and a negative CST_E_*
+ * code otherwise; cst_last_error() then describes what went wrong.
+ */
+#ifndef CSTSIM_H
+#define CSTSIM_H
+
+#include <math.h>
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define CST_PI 3.14159265358979323846
+#define CST_NODEF NAN /* "no default" */
+
+/* Features a parameter is needed by (the needed_by column of the table). */
+#define CST_NEED_GEAR 0x001        /* planetary gearbox kinematics */
+#define CST_NEED_CLUTCH 0x002      /* clutch geometry */
+#define CST_NEED_FRICTION 0x004    /* clutch torque from mu(T) and F_app */
+#define CST_NEED_THERMAL 0x008     /* separator disc temperature */
+#define CST_NEED_PRESSURE 0x010    /* pressure -> applied force */
+#define CST_NEED_PRESSURE_PI 0x020 /* ring-speed PI acting on pressure */
+#define CST_NEED_TORQUE_PI 0x040   /* ring-speed PI acting on clutch torque */
+#define CST_NEED_RING_PI 0x080     /* ring-speed reference ramp */
+#define CST_NEED_MOTOR_PI 0x100    /* motor speed PI */
+#define CST_NEED_CONVEYOR 0x200    /* rigid conveyor load */
+#define CST_NEED_TANH 0x400        /* tanh slip smoothing (Eq. 5.1 switch) */
+#define CST_NEED_OIL 0x800         /* viscous drag from oil data (Eq. 4.7) */
+
+/* Rules for parameter values (the check column of the table). */
+#define CST_CHECK_ANY 0
+#define CST_CHECK_POSITIVE 1
+#define CST_CHECK_NONNEGATIVE 2
+#define CST_CHECK_COUNT 3         /* a positive whole number */
+#define CST_CHECK_ENUM(n) (100 + (n)) /* a whole number in 0 .. n-1 */
+
+enum cst_param_id {
+#define CST_PARAM(id, name, unit, def, need, check, desc) CST_P_##id,
+#include "cstsim_params.def"
+#undef CST_PARAM
+    CST_NUM_PARAMS
+};
+
+enum cst_signal_id {
+#define CST_SIGNAL(id, name, unit, desc) CST_SIG_##id,
+#include "cstsim_signals.def"
+#undef CST_SIGNAL
+    CST_NUM_SIGNALS
+};
+
+enum cst_output_id {
+#define CST_OUTPUT(id, name, unit, desc) CST_OUT_##id,
+#include "cstsim_outputs.def"
+#undef CST_OUTPUT
+    CST_NUM_OUTPUTS
+};
+
+/* Codes of the enumerated parameters. */
+enum { CST_LOCKUP_SWITCH = 0, CST_LOCKUP_STICK_SLIP = 1 };
+enum { CST_KIN_GEARBOX = 0, CST_KIN_PRESCRIBED_SLIP = 1 };
+enum {
+    CST_CTRL_PRESCRIBED_TORQUE = 0,
+    CST_CTRL_PRESCRIBED_FORCE = 1,
+    CST_CTRL_TORQUE_PI = 2,
+    CST_CTRL_PRESSURE_PI = 3,
+    CST_CTRL_PRESSURE_COMMAND = 4
+};
+enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1 };
+enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1 };
+enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
+enum { CST_INTERP_LINEAR = 0, CST_INTERP_PREVIOUS = 1 };
+
+/* Error codes. */
+enum {
+    CST_OK = 0,
+    CST_E_PARAM = -1,   /* invalid or missing parameter */
+    CST_E_STATE = -2,   /* call at the wrong time (e.g. run before initialize) */
+    CST_E_SOLVER = -3,  /* step size underflow or too many steps */
+    CST_E_NONFINITE = -4, /* NaN or inf in the state */
+    CST_E_MEMORY = -5,
+    CST_E_RANGE = -6    /* index out of range, buffer too small */
+};
+
+/* Kinds of entries in the event log. */
+enum {
+    CST_EV_LOCKUP = 1,      /* clutch starts holding the ring */
+    CST_EV_BREAKAWAY = 2,   /* ring starts slipping again */
+    CST_EV_CARRIER_START = 3, /* conveyor breaks away */
+    CST_EV_CARRIER_STOP = 4,  /* conveyor sticks */
+    CST_EV_SATURATION = 5,  /* a controller output reaches a limit */
+    CST_EV_DESATURATION = 6,
+    CST_EV_ENGAGE = 7,      /* piston force passes the return spring */
+    CST_EV_DISENGAGE = 8,
+    CST_EV_HTC_RISE = 9,    /* HTC lag switches between rise and fall */
+    CST_EV_HTC_FALL = 10,
+    CST_EV_TIME = 11        /* time breakpoint (input table, ramp) */
+};
+
+typedef struct cst_model cst_model;
+
+typedef struct cst_stats {
+    long steps;           /* accepted steps */
+    long rejected;        /* rejected steps (error test) */
+    long rhs_evals;       /* right-hand side evaluations */
+    long jac_evals;       /* Jacobian evaluations */
+    long lu_decomps;      /* LU factorisations */
+    long events;          /* state events located */
+    long time_events;     /* time breakpoints stepped to */
+    double wall_time;     /* seconds spent in cst_run / cst_advance */
+} cst_stats;
+
+typedef struct cst_summary {
+    double peak_disc_temperature; /* degC */
+    double time_of_peak;          /* s */
+    double lockup_time;           /* s of first lockup, NaN if none */
+    double breakaway_time;        /* s the conveyor first moves, NaN if none */
+    double clutch_heat;           /* J */
+    double cooling_heat;          /* J, all separator discs */
+    double stored_heat;           /* J, N_sep * M_SD * C_p * (T_end - T_0) */
+    double input_work;            /* J */
+    double load_work;             /* J */
+    double kinetic_energy_start;  /* J */
+    double kinetic_energy_end;    /* J */
+    double t_start;
+    double t_end;
+} cst_summary;
+
+/* --- lifetime ----------------------------------------------------------- */
+cst_model *cst_create(void);
+void cst_free(cst_model *m);
+/* Copy parameters, tables and signals (not the run state) into a new model. */
+cst_model *cst_clone_setup(const cst_model *m);
+
+/* --- parameter table ---------------------------------------------------- */
+int cst_param_count(void);
+const char *cst_param_name(int id);
+const char *cst_param_unit(int id);
+const char *cst_param_description(int id);
+double cst_param_default(int id);
+int cst_param_needed_by(int id);
+int cst_param_check(int id);
+int cst_param_index(const char *name); /* -1 if unknown */
+
+int cst_signal_count(void);
+const char *cst_signal_name(int id);
+const char *cst_signal_unit(int id);
+int cst_output_count(void);
+const char *cst_output_name(int id);
+const char *cst_output_unit(int id);
+const char *cst_output_description(int id);
+
+/* --- setup -------------------------------------------------------------- */
+int cst_set_param(cst_model *m, int id, double value);
+double cst_get_param(const cst_model *m, int id);
+/* HTC table: values[i * n_speed + j] at force[i] (N) and slip speed[j]
+ * (rad/s), both strictly increasing.  n_force = 0 removes the table. */
+int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_speed,
+                      const double *speed, const double *values);
+/* Time table of a signal: non-decreasing t (a repeated time is a jump).
+ * n = 0 removes the signal. */
+int cst_set_signal(cst_model *m, int signal, int n, const double *t, const double *v,
+                   int interpolation);
+/* Relative tolerance, largest step (0 = none) and fixed step (0 = adaptive). */
+int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step);
+/* CST_NEED_* features the current settings use (which parameters are needed). */
+int cst_features(const cst_model *m);
+/* Check the setup without initialising.  Writes one line per problem,
+ * "dotted.name<TAB>reason", into buf (truncated to size) and returns the
+ * number of problems.  With CST_VALIDATE_VALUES_ONLY, only the values that
+ * are set are checked (not whether the configuration has all it needs). */
+#define CST_VALIDATE_VALUES_ONLY 1
+int cst_validate(const cst_model *m, int flags, char *buf, int size);
+
+/* Validate, lay out the state vector, set the initial state at time t0. */
+int cst_initialize(cst_model *m, double t0);
+
+/* --- running ------------------------------------------------------------ */
+/* Integrate from the current time to t_end, writing rows of CST_NUM_OUTPUTS
+ * values every dt_out seconds (first row at the current time, last at t_end)
+ * into rows[max_rows * CST_NUM_OUTPUTS]. */
+int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_rows,
+            int *n_rows);
+/* Integrate to exactly t_target and stop there (co-simulation). */
+int cst_advance(cst_model *m, double t_target);
+/* Continuous state: count, current values, and the derivative at any (t, y)
+ * in the current discrete mode (for Model Exchange and for testing). */
+int cst_state_count(const cst_model *m);
+int cst_get_state(const cst_model *m, double *y);
+int cst_eval_derivatives(cst_model *m, double t, const double *y, double *dydt);
+/* Outputs at the current time. */
+int cst_get_outputs(const cst_model *m, double *out);
+double cst_get_time(const cst_model *m);
+int cst_get_stats(const cst_model *m, cst_stats *stats);
+int cst_get_summary(const cst_model *m, cst_summary *summary);
+int cst_event_count(const cst_model *m);
+int cst_event_get(const cst_model *m, int i, double *time, int *kind);
+const char *cst_last_error(const cst_model *m);
+
+/* --- component functions, for direct use and testing -------------------- */
+/* Planetary stage, Eq. 3.9: accelerations [dw_S, dw_C, dw_R] and mesh force F
+ * for inertias J[3], radii r_S and r_R and torques tau = [sun, load, clutch]. */
+int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
+                              const double tau[3], double out[4]);
+/* Eq. 4.5 */
+double cst_effective_radius(double outer_radius, double inner_radius);
+/* Eq. 4.7 with Eq. 4.8 */
+double cst_viscous_drag_from_oil(double friction_surfaces, double kinematic_viscosity,
+                                 double oil_density, double outer_radius,
+                                 double inner_radius, double plate_clearance);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

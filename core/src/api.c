@@ -1,0 +1,362 @@
+/*
+ * Public API of the cstsim core: the parameter, signal and output tables,
+ * model lifetime, setup and running.  See cstsim.h.
+ */
+#include "internal.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct param_info {
+    const char *name, *unit, *desc;
+    double def;
+    int need, check;
+} param_info;
+
+static const param_info PARAMS[CST_NUM_PARAMS] = {
+#define CST_PARAM(id, name, unit, def, need, check, desc) {name, unit, desc, def, need, check},
+#include "cstsim_params.def"
+#undef CST_PARAM
+};
+
+typedef struct channel_info {
+    const char *name, *unit, *desc;
+} channel_info;
+
+static const channel_info SIGNALS[CST_NUM_SIGNALS] = {
+#define CST_SIGNAL(id, name, unit, desc) {name, unit, desc},
+#include "cstsim_signals.def"
+#undef CST_SIGNAL
+};
+
+static const channel_info OUTPUTS[CST_NUM_OUTPUTS] = {
+#define CST_OUTPUT(id, name, unit, desc) {name, unit, desc},
+#include "cstsim_outputs.def"
+#undef CST_OUTPUT
+};
+
+int cst_param_count(void) { return CST_NUM_PARAMS; }
+int cst_signal_count(void) { return CST_NUM_SIGNALS; }
+int cst_output_count(void) { return CST_NUM_OUTPUTS; }
+
+#define IN_RANGE(i, n) ((i) >= 0 && (i) < (n))
+
+const char *cst_param_name(int id) { return IN_RANGE(id, CST_NUM_PARAMS) ? PARAMS[id].name : NULL; }
+const char *cst_param_unit(int id) { return IN_RANGE(id, CST_NUM_PARAMS) ? PARAMS[id].unit : NULL; }
+const char *cst_param_description(int id)
+{
+    return IN_RANGE(id, CST_NUM_PARAMS) ? PARAMS[id].desc : NULL;
+}
+double cst_param_default(int id) { return IN_RANGE(id, CST_NUM_PARAMS) ? PARAMS[id].def : NAN; }
+int cst_param_needed_by(int id) { return IN_RANGE(id, CST_NUM_PARAMS) ? PARAMS[id].need : 0; }
+int cst_param_check(int id) { return IN_RANGE(id, CST_NUM_PARAMS) ? PARAMS[id].check : 0; }
+
+int cst_param_index(const char *name)
+{
+    if (!name)
+        return -1;
+    for (int i = 0; i < CST_NUM_PARAMS; i++)
+        if (strcmp(PARAMS[i].name, name) == 0)
+            return i;
+    return -1;
+}
+
+const char *cst_signal_name(int id) { return IN_RANGE(id, CST_NUM_SIGNALS) ? SIGNALS[id].name : NULL; }
+const char *cst_signal_unit(int id) { return IN_RANGE(id, CST_NUM_SIGNALS) ? SIGNALS[id].unit : NULL; }
+const char *cst_output_name(int id) { return IN_RANGE(id, CST_NUM_OUTPUTS) ? OUTPUTS[id].name : NULL; }
+const char *cst_output_unit(int id) { return IN_RANGE(id, CST_NUM_OUTPUTS) ? OUTPUTS[id].unit : NULL; }
+const char *cst_output_description(int id)
+{
+    return IN_RANGE(id, CST_NUM_OUTPUTS) ? OUTPUTS[id].desc : NULL;
+}
+
+/* ---- lifetime ------------------------------------------------------------ */
+
+cst_model *cst_create(void)
+{
+    cst_model *m = calloc(1, sizeof *m);
+    if (!m)
+        return NULL;
+    for (int i = 0; i < CST_NUM_PARAMS; i++)
+        m->p[i] = PARAMS[i].def;
+    m->rtol = 1e-6;
+    return m;
+}
+
+static void free_setup(cst_model *m)
+{
+    free(m->htc.force);
+    free(m->htc.speed);
+    free(m->htc.values);
+    memset(&m->htc, 0, sizeof m->htc);
+    for (int s = 0; s < CST_NUM_SIGNALS; s++) {
+        free(m->sig[s].t);
+        free(m->sig[s].v);
+        memset(&m->sig[s], 0, sizeof m->sig[s]);
+    }
+}
+
+void cst_free(cst_model *m)
+{
+    if (!m)
+        return;
+    free_setup(m);
+    free(m->bp);
+    free(m->hist.t);
+    free(m->hist.v);
+    free(m->scratch);
+    ros_destroy(m->w);
+    free(m);
+}
+
+static double *dup(const double *src, int n)
+{
+    double *d = malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    if (d && n > 0)
+        memcpy(d, src, (size_t)n * sizeof(double));
+    return d;
+}
+
+cst_model *cst_clone_setup(const cst_model *src)
+{
+    cst_model *m = cst_create();
+    if (!m)
+        return NULL;
+    memcpy(m->p, src->p, sizeof m->p);
+    m->rtol = src->rtol;
+    m->max_step = src->max_step;
+    m->fixed_step = src->fixed_step;
+    if (src->htc.nf > 0 &&
+        cst_set_htc_table(m, src->htc.nf, src->htc.force, src->htc.nn, src->htc.speed,
+                          src->htc.values) != 0) {
+        cst_free(m);
+        return NULL;
+    }
+    for (int s = 0; s < CST_NUM_SIGNALS; s++) {
+        if (src->sig[s].n > 0 && cst_set_signal(m, s, src->sig[s].n, src->sig[s].t,
+                                                src->sig[s].v, src->sig[s].interp) != 0) {
+            cst_free(m);
+            return NULL;
+        }
+    }
+    return m;
+}
+
+/* ---- setup ---------------------------------------------------------------- */
+
+int cst_set_param(cst_model *m, int id, double value)
+{
+    if (!IN_RANGE(id, CST_NUM_PARAMS))
+        return set_error(m, CST_E_RANGE, "unknown parameter id %d", id);
+    m->p[id] = value;
+    m->initialized = 0;
+    return 0;
+}
+
+double cst_get_param(const cst_model *m, int id)
+{
+    return IN_RANGE(id, CST_NUM_PARAMS) ? m->p[id] : NAN;
+}
+
+static int increasing(const double *x, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(x[i]) || (i > 0 && !(x[i] > x[i - 1])))
+            return 0;
+    return 1;
+}
+
+int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_speed,
+                      const double *speed, const double *values)
+{
+    free(m->htc.force);
+    free(m->htc.speed);
+    free(m->htc.values);
+    memset(&m->htc, 0, sizeof m->htc);
+    m->initialized = 0;
+    if (n_force == 0)
+        return 0;
+    if (n_force < 1 || n_speed < 1)
+        return set_error(m, CST_E_PARAM, "HTC table needs at least one force and one speed");
+    if (!increasing(force, n_force) || !increasing(speed, n_speed))
+        return set_error(m, CST_E_PARAM,
+                         "HTC table axes must be finite and strictly increasing");
+    for (int i = 0; i < n_force * n_speed; i++)
+        if (!isfinite(values[i]) || values[i] < 0.0)
+            return set_error(m, CST_E_PARAM,
+                             "HTC table value %d is %g; values must be finite and >= 0", i,
+                             values[i]);
+    m->htc.force = dup(force, n_force);
+    m->htc.speed = dup(speed, n_speed);
+    m->htc.values = dup(values, n_force * n_speed);
+    if (!m->htc.force || !m->htc.speed || !m->htc.values)
+        return set_error(m, CST_E_MEMORY, "out of memory");
+    m->htc.nf = n_force;
+    m->htc.nn = n_speed;
+    return 0;
+}
+
+int cst_set_signal(cst_model *m, int signal, int n, const double *t, const double *v,
+                   int interpolation)
+{
+    if (!IN_RANGE(signal, CST_NUM_SIGNALS))
+        return set_error(m, CST_E_RANGE, "unknown signal id %d", signal);
+    cst_signal *s = &m->sig[signal];
+    free(s->t);
+    free(s->v);
+    memset(s, 0, sizeof *s);
+    m->initialized = 0;
+    if (n == 0)
+        return 0;
+    if (n < 0)
+        return set_error(m, CST_E_PARAM, "signal %s: negative length", SIGNALS[signal].name);
+    if (interpolation != CST_INTERP_LINEAR && interpolation != CST_INTERP_PREVIOUS)
+        return set_error(m, CST_E_PARAM, "signal %s: unknown interpolation %d",
+                         SIGNALS[signal].name, interpolation);
+    for (int i = 0; i < n; i++) {
+        if (!isfinite(t[i]) || !isfinite(v[i]))
+            return set_error(m, CST_E_PARAM, "signal %s: point %d is not finite (t = %g, v = %g)",
+                             SIGNALS[signal].name, i, t[i], v[i]);
+        if (i > 0 && t[i] < t[i - 1])
+            return set_error(m, CST_E_PARAM,
+                             "signal %s: time goes backwards at point %d (%g after %g)",
+                             SIGNALS[signal].name, i, t[i], t[i - 1]);
+        if (i > 1 && t[i] == t[i - 1] && t[i - 1] == t[i - 2])
+            return set_error(m, CST_E_PARAM, "signal %s: time %g appears more than twice",
+                             SIGNALS[signal].name, t[i]);
+    }
+    s->t = dup(t, n);
+    s->v = dup(v, n);
+    if (!s->t || !s->v)
+        return set_error(m, CST_E_MEMORY, "out of memory");
+    s->n = n;
+    s->interp = interpolation;
+    return 0;
+}
+
+int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step)
+{
+    if (!(rtol > 0.0 && rtol < 1.0))
+        return set_error(m, CST_E_PARAM, "rtol must be in (0, 1), got %g", rtol);
+    if (!(max_step >= 0.0) || !(fixed_step >= 0.0))
+        return set_error(m, CST_E_PARAM, "max_step and fixed_step must be >= 0");
+    m->rtol = rtol;
+    m->max_step = max_step;
+    m->fixed_step = fixed_step;
+    m->initialized = 0;
+    return 0;
+}
+
+int cst_initialize(cst_model *m, double t0)
+{
+    if (!isfinite(t0))
+        return set_error(m, CST_E_PARAM, "start time must be finite");
+    return model_initialize(m, t0);
+}
+
+/* ---- running ---------------------------------------------------------------- */
+
+int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_rows, int *n_rows)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_run called before cst_initialize");
+    const double t = m->w->t;
+    if (!(t_end > t))
+        return set_error(m, CST_E_PARAM, "end time %g must be after the current time %g", t_end,
+                         t);
+    if (!(dt_out > 0.0))
+        return set_error(m, CST_E_PARAM, "output interval must be > 0, got %g", dt_out);
+    const double span = (t_end - t) / dt_out;
+    const double need = floor(span + 1e-9) + 2.0;
+    if (need > (double)max_rows)
+        return set_error(m, CST_E_RANGE, "output buffer holds %d rows, %.0f needed", max_rows,
+                         need);
+    m->rows = rows;
+    m->max_rows = max_rows;
+    m->nrows = 0;
+    m->out_t0 = t;
+    m->out_dt = dt_out;
+    m->out_end = t_end;
+    model_outputs(m, t, m->w->y, rows);
+    m->nrows = 1;
+    const int rc = model_advance(m, t_end);
+    *n_rows = m->nrows;
+    m->rows = NULL;
+    return rc;
+}
+
+int cst_advance(cst_model *m, double t_target)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_advance called before cst_initialize");
+    if (!(t_target >= m->w->t))
+        return set_error(m, CST_E_PARAM, "cannot advance backwards from %g to %g", m->w->t,
+                         t_target);
+    return model_advance(m, t_target);
+}
+
+int cst_get_outputs(const cst_model *m, double *out)
+{
+    if (!m->initialized)
+        return CST_E_STATE;
+    model_outputs((cst_model *)m, m->w->t, m->w->y, out);
+    return 0;
+}
+
+double cst_get_time(const cst_model *m)
+{
+    return m->initialized ? m->w->t : NAN;
+}
+
+int cst_get_stats(const cst_model *m, cst_stats *stats)
+{
+    if (!m->w)
+        return CST_E_STATE;
+    *stats = m->w->stats;
+    return 0;
+}
+
+int cst_get_summary(const cst_model *m, cst_summary *s)
+{
+    if (!m->initialized)
+        return CST_E_STATE;
+    double out[CST_NUM_OUTPUTS];
+    model_outputs((cst_model *)m, m->w->t, m->w->y, out);
+    s->peak_disc_temperature = m->peak_T;
+    s->time_of_peak = m->peak_t;
+    s->lockup_time = m->lockup_t;
+    s->breakaway_time = m->breakaway_t;
+    s->clutch_heat = out[CST_OUT_CLUTCH_HEAT];
+    s->cooling_heat = out[CST_OUT_COOLING_HEAT];
+    s->stored_heat = m->p[CST_P_SEPARATOR_DISCS] * m->m_cp *
+                     (out[CST_OUT_DISC_TEMPERATURE] - m->T0);
+    s->input_work = out[CST_OUT_INPUT_WORK];
+    s->load_work = out[CST_OUT_LOAD_WORK];
+    s->kinetic_energy_start = m->ke0;
+    s->kinetic_energy_end = out[CST_OUT_KINETIC_ENERGY];
+    s->t_start = m->t0;
+    s->t_end = m->w->t;
+    return 0;
+}
+
+int cst_event_count(const cst_model *m) { return m->nev; }
+
+int cst_event_get(const cst_model *m, int i, double *time, int *kind)
+{
+    if (!IN_RANGE(i, m->nev))
+        return CST_E_RANGE;
+    *time = m->ev_t[i];
+    *kind = m->ev_k[i];
+    return 0;
+}
+
+const char *cst_last_error(const cst_model *m)
+{
+    return m->err;
+}
+
+int cst_features(const cst_model *m)
+{
+    return model_features(m);
+}

@@ -1,0 +1,1076 @@
+/*
+ * Model assembly: wires the components (gearbox.c, clutch.c, thermal.c,
+ * control.c, signal.c) into one state vector, its right-hand side, the
+ * discrete modes with their event functions, and the output channels.
+ *
+ * State vector (entries present depending on the configuration):
+ *   omega_S, omega_C, omega_R   planetary speeds (gearbox kinematics only)
+ *   I_ring                      ring-speed PI integrator (torque or pressure PI)
+ *   I_motor                     motor speed PI integrator
+ *   p                           clutch pressure (actuator with a lag)
+ *   T_SD                        separator disc temperature, degC
+ *   h                           HTC after the rise/fall lag
+ *   Q, Q_cool, W_in, W_load     energy integrals (quadratures)
+ *
+ * Discrete modes, each with an event function that is >= 0 while the mode is
+ * consistent with the state (see ros_callbacks in internal.h):
+ *   ring      slipping forward / backward, or locked (stick-slip, Eq. 5.1)
+ *   carrier   free (torque load), moving forward / backward, or stuck
+ *   ring PI, motor PI   free or at a limit (clamping anti-windup)
+ *   engage    piston force above the return spring or not (max() of Eq. 4.6)
+ *   lag       HTC rising or falling (separate time constants, Eq. 4.12)
+ *   trend     disc temperature rising or falling (locates the peak)
+ */
+#include "internal.h"
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define P(m, id) ((m)->p[CST_P_##id])
+
+int set_error(cst_model *m, int code, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(m->err, sizeof m->err, fmt, ap);
+    va_end(ap);
+    return code;
+}
+
+/* Everything the right-hand side, the events and the outputs need. */
+typedef struct alg {
+    double wS, wC, wR, wm;
+    double tau[3]; /* sun, load, clutch */
+    double a[3], F;
+    double tau_m;
+    double p_cmd, p, F_app, mu, cap, power;
+    double T, T_amb, h_now, h_in, h, P_rem, dT;
+    double w_ref, e_ring, u_ring, e_mot, u_mot;
+    int ring_pi_active, motor_pi_active;
+    double ke;
+} alg;
+
+static int is_pressure(const cst_model *m)
+{
+    return m->ctrl == CST_CTRL_PRESSURE_PI || m->ctrl == CST_CTRL_PRESSURE_COMMAND;
+}
+
+static int has_sig(const cst_model *m, int s)
+{
+    return m->sig[s].n > 0;
+}
+
+static double sig(const cst_model *m, int s, double t)
+{
+    return signal_eval(&m->sig[s], t, m->anchor);
+}
+
+/* Ring-speed reference: a table if given, else a linear ramp from the free
+ * ring speed (carrier at rest, motor at speed) to zero. */
+static double ring_reference(const cst_model *m, double t)
+{
+    if (has_sig(m, CST_SIG_RING_SPEED_REFERENCE))
+        return sig(m, CST_SIG_RING_SPEED_REFERENCE, t);
+    const double t1 = P(m, RAMP_START), T = P(m, RAMP_TIME);
+    if (!(T > 0.0) || !isfinite(t1))
+        return m->w_ring_free;
+    if (m->anchor < t1)
+        return m->w_ring_free;
+    if (m->anchor < t1 + T)
+        return m->w_ring_free * (1.0 - (t - t1) / T);
+    return 0.0;
+}
+
+/* HTC from the table or the constant, before delay and lag */
+static double htc_now(const cst_model *m, double F_app, double w_slip)
+{
+    if (!m->use_table)
+        return P(m, HTC) * P(m, HTC_SCALE);
+    double F = F_app > 0.0 ? F_app : 0.0;
+    double n = fabs(w_slip);
+    if (m->map_scaling == CST_HTC_MAP_EQUIVALENT) {
+        /* same contact pressure and sliding speed on the reference clutch */
+        F = F / m->area * P(m, REFERENCE_AREA);
+        n = n * m->R_e / P(m, REFERENCE_RADIUS);
+    }
+    return htc_table_eval(&m->htc, F, n) * P(m, HTC_SCALE);
+}
+
+static int eval(cst_model *m, double t, const double *y, alg *a)
+{
+    memset(a, 0, sizeof *a);
+    const int gear = m->kin == CST_KIN_GEARBOX;
+    const int locked = gear && m->m_ring == RING_LOCKED;
+
+    /* speeds */
+    if (gear) {
+        a->wS = y[m->ix_wS];
+        a->wC = y[m->ix_wC];
+        a->wR = y[m->ix_wR];
+    } else {
+        a->wR = sig(m, CST_SIG_SLIP_SPEED, t);
+    }
+    a->wm = -m->n12 * a->wS;
+
+    /* temperature and friction coefficient, Eq. 4.3 */
+    a->T = y[m->ix_T];
+    a->T_amb = has_sig(m, CST_SIG_AMBIENT_TEMPERATURE) ? sig(m, CST_SIG_AMBIENT_TEMPERATURE, t)
+                                                        : P(m, AMBIENT_TEMPERATURE);
+    a->mu = m->fric_arm > 0.0 ? clutch_friction(P(m, FRICTION_SLOPE), P(m, FRICTION_OFFSET), a->T)
+                              : 0.0;
+
+    /* ring-speed controller (thesis Ch. 5) */
+    a->w_ref = ring_reference(m, t);
+    a->e_ring = a->wR - a->w_ref;
+    const double I_ring = m->ix_Iring >= 0 ? y[m->ix_Iring] : 0.0;
+
+    /* pressure and applied force, Eq. 4.6 */
+    a->F_app = NAN;
+    if (m->ctrl == CST_CTRL_PRESSURE_PI) {
+        const double ps = P(m, SUPPLY_PRESSURE);
+        double cmd;
+        if (locked) {
+            cmd = m->lockup_pressure;
+        } else if (m->anchor < P(m, FILL_TIME)) {
+            cmd = 0.0;
+        } else if (!(m->anchor >= P(m, RAMP_START))) {
+            cmd = P(m, FILL_PRESSURE);
+        } else {
+            a->ring_pi_active = 1;
+            a->u_ring = P(m, FILL_PRESSURE) + P(m, PRESSURE_KP) * a->e_ring + I_ring;
+            cmd = pi_output(a->u_ring, 0.0, ps, m->m_rpi);
+        }
+        a->p_cmd = fmin(fmax(cmd, 0.0), ps);
+    } else if (m->ctrl == CST_CTRL_PRESSURE_COMMAND) {
+        a->p_cmd = fmin(fmax(sig(m, CST_SIG_PRESSURE_COMMAND, t), 0.0), P(m, SUPPLY_PRESSURE));
+    }
+    if (is_pressure(m)) {
+        a->p = m->ix_p >= 0 ? y[m->ix_p] : a->p_cmd;
+        a->F_app = m->m_eng ? clutch_applied_force(P(m, PISTON_AREA), a->p,
+                                                   P(m, RETURN_SPRING_FORCE))
+                            : 0.0;
+    } else if (m->ctrl == CST_CTRL_PRESCRIBED_FORCE) {
+        a->F_app = sig(m, CST_SIG_APPLIED_FORCE, t);
+    }
+
+    int fixed[3] = {0, 0, 0};
+    /* motor: ideal speed source (dw_S/dt = 0, Eq. 3.17) or PI with a limit */
+    if (gear) {
+        if (m->motor == CST_MOTOR_SPEED_SOURCE) {
+            fixed[0] = 1;
+        } else {
+            a->motor_pi_active = 1;
+            a->e_mot = m->w_motor - a->wm;
+            a->u_mot = P(m, MOTOR_KP) * a->e_mot + y[m->ix_Imot];
+            const double lim = P(m, MOTOR_TORQUE_LIMIT);
+            a->tau_m = pi_output(a->u_mot, -lim, lim, m->m_mpi);
+            a->tau[0] = m->n12 * a->tau_m; /* Eq. 3.5 */
+        }
+        /* load on the carrier */
+        if (m->load == CST_LOAD_TORQUE) {
+            a->tau[1] = has_sig(m, CST_SIG_LOAD_TORQUE) ? sig(m, CST_SIG_LOAD_TORQUE, t)
+                                                        : P(m, LOAD_TORQUE);
+        } else if (m->m_car == CAR_STUCK) {
+            fixed[1] = 1;
+        } else {
+            const double sgn = m->m_car == CAR_FORWARD ? 1.0 : -1.0;
+            a->tau[1] = P(m, LOAD_GRAVITY_TORQUE) + sgn * P(m, LOAD_COULOMB_TORQUE) +
+                        P(m, LOAD_VISCOUS) * (-a->wC);
+        }
+    }
+
+    /* clutch torque, Eq. 4.4, or the locked reaction (Eq. 5.1) */
+    if (locked) {
+        fixed[2] = 1;
+    } else if (m->ctrl == CST_CTRL_PRESCRIBED_TORQUE) {
+        a->tau[2] = sig(m, CST_SIG_CLUTCH_TORQUE, t);
+    } else if (m->ctrl == CST_CTRL_TORQUE_PI) {
+        a->ring_pi_active = 1;
+        a->u_ring = P(m, TORQUE_KP) * a->e_ring + I_ring;
+        a->tau[2] = pi_output(a->u_ring, 0.0, P(m, MAX_CLUTCH_TORQUE), m->m_rpi);
+    } else {
+        const double cap = a->mu * a->F_app * m->fric_arm;
+        double fr;
+        if (m->lockup == CST_LOCKUP_SWITCH)
+            fr = cap * tanh(a->wR / P(m, SLIP_SMOOTHING));
+        else
+            fr = m->m_ring == RING_SLIP_NEG ? -cap : cap;
+        a->tau[2] = fr + m->beta_v * a->wR; /* viscous part of Eq. 4.7 */
+    }
+
+    if (gear) {
+        if (gearbox_solve(m->J, m->K, fixed, a->tau, a->a, &a->F) != 0)
+            return set_error(m, CST_E_STATE,
+                             "gearbox over-constrained at t = %.9g s: sun, carrier and ring are "
+                             "all held",
+                             t);
+        if (m->motor == CST_MOTOR_SPEED_SOURCE)
+            a->tau_m = a->tau[0] / m->n12;
+        a->ke = 0.5 * (m->J[0] * a->wS * a->wS + m->J[1] * a->wC * a->wC +
+                       m->J[2] * a->wR * a->wR);
+    }
+
+    /* holding capacity, and the force behind a commanded torque */
+    if (m->ctrl == CST_CTRL_TORQUE_PI)
+        a->cap = P(m, MAX_CLUTCH_TORQUE);
+    else if (m->ctrl == CST_CTRL_PRESCRIBED_TORQUE)
+        a->cap = fabs(sig(m, CST_SIG_CLUTCH_TORQUE, t));
+    else
+        a->cap = a->mu * a->F_app * m->fric_arm;
+    if (isnan(a->F_app)) {
+        if (has_sig(m, CST_SIG_APPLIED_FORCE))
+            a->F_app = sig(m, CST_SIG_APPLIED_FORCE, t);
+        else if (a->mu * m->fric_arm > 0.0)
+            a->F_app = fabs(a->tau[2]) / (a->mu * m->fric_arm);
+        else
+            a->F_app = 0.0;
+    }
+    a->power = a->wR * a->tau[2];
+
+    /* separator disc temperature, Eqs. 4.9-4.13 */
+    a->h_now = htc_now(m, a->F_app, a->wR);
+    if (m->has_delay) {
+        const double tq = t - m->delay;
+        const int right = tq <= m->anchor - m->delay + 1e-9 * (1.0 + fabs(t));
+        a->h_in = history_eval(&m->hist, tq, right);
+    } else {
+        a->h_in = a->h_now;
+    }
+    a->h = m->has_lag ? y[m->ix_h] : a->h_in;
+    a->P_rem = a->h * m->area * (a->T - a->T_amb);
+    a->dT = (a->power / P(m, SEPARATOR_DISCS) - a->P_rem) / m->m_cp;
+    return 0;
+}
+
+/* ---- right-hand side ------------------------------------------------------ */
+
+static int rhs(void *ctx, double t, const double *y, double *f)
+{
+    cst_model *m = ctx;
+    alg a;
+    int rc = eval(m, t, y, &a);
+    if (rc)
+        return rc;
+    if (m->kin == CST_KIN_GEARBOX) {
+        f[m->ix_wS] = a.a[0];
+        f[m->ix_wC] = a.a[1];
+        f[m->ix_wR] = a.a[2];
+        f[m->ix_Win] = -a.tau[0] * a.wS;
+        f[m->ix_Wload] = -a.tau[1] * a.wC;
+    }
+    if (m->ix_Iring >= 0) {
+        const double ki = m->ctrl == CST_CTRL_TORQUE_PI ? P(m, TORQUE_KI) : P(m, PRESSURE_KI);
+        f[m->ix_Iring] = (a.ring_pi_active && m->m_rpi == PI_FREE) ? ki * a.e_ring : 0.0;
+    }
+    if (m->ix_Imot >= 0)
+        f[m->ix_Imot] = m->m_mpi == PI_FREE ? P(m, MOTOR_KI) * a.e_mot : 0.0;
+    if (m->ix_p >= 0)
+        f[m->ix_p] = (a.p_cmd - a.p) / P(m, ACTUATOR_TIME_CONSTANT);
+    f[m->ix_T] = a.dT;
+    if (m->ix_h >= 0)
+        f[m->ix_h] =
+            (a.h_in - a.h) / (m->m_lag == LAG_RISE ? P(m, HTC_RISE_TIME) : P(m, HTC_FALL_TIME));
+    f[m->ix_Q] = a.power;
+    f[m->ix_Qcool] = P(m, SEPARATOR_DISCS) * a.P_rem;
+    return 0;
+}
+
+/* ---- events ------------------------------------------------------------------ */
+
+static void events_from(const cst_model *m, const alg *a, double *g)
+{
+    for (int k = 0; k < N_EV; k++)
+        g[k] = 1.0;
+    const int gear = m->kin == CST_KIN_GEARBOX;
+    const double sr = m->m_ring == RING_SLIP_NEG ? -1.0 : 1.0;
+    if (m->m_ring == RING_LOCKED)
+        g[EV_RING] = m->lockup == CST_LOCKUP_SWITCH ? 1.0 : a->cap - fabs(a->tau[2]);
+    else if (gear && m->lockup == CST_LOCKUP_SWITCH)
+        g[EV_RING] = sr * a->wR - P(m, LOCKUP_TOLERANCE);
+    else
+        g[EV_RING] = sr * a->wR;
+
+    if (m->load == CST_LOAD_CONVEYOR && gear) {
+        if (m->m_car == CAR_STUCK)
+            g[EV_CARRIER] =
+                P(m, LOAD_BREAKAWAY_TORQUE) - fabs(a->tau[1] - P(m, LOAD_GRAVITY_TORQUE));
+        else
+            g[EV_CARRIER] = (m->m_car == CAR_FORWARD ? -1.0 : 1.0) * a->wC;
+    }
+    if (a->ring_pi_active) {
+        const double hi =
+            m->ctrl == CST_CTRL_TORQUE_PI ? P(m, MAX_CLUTCH_TORQUE) : P(m, SUPPLY_PRESSURE);
+        g[EV_RING_PI] = pi_event(a->u_ring, 0.0, hi, m->m_rpi);
+    }
+    if (a->motor_pi_active) {
+        const double lim = P(m, MOTOR_TORQUE_LIMIT);
+        g[EV_MOTOR_PI] = pi_event(a->u_mot, -lim, lim, m->m_mpi);
+    }
+    if (is_pressure(m)) {
+        const double d =
+            clutch_applied_force(P(m, PISTON_AREA), a->p, P(m, RETURN_SPRING_FORCE));
+        g[EV_ENGAGE] = m->m_eng ? d : -d;
+    }
+    if (m->has_lag)
+        g[EV_LAG] = m->m_lag == LAG_RISE ? a->h_in - a->h : a->h - a->h_in;
+    g[EV_TREND] = m->m_trend == TREND_UP ? a->dT : -a->dT;
+}
+
+static void events(void *ctx, double t, const double *y, double *g)
+{
+    cst_model *m = ctx;
+    alg a;
+    if (eval(m, t, y, &a) != 0) {
+        for (int k = 0; k < N_EV; k++)
+            g[k] = 1.0;
+        return;
+    }
+    events_from(m, &a, g);
+}
+
+static void log_event(cst_model *m, double t, int kind)
+{
+    if (m->nev < CST_EVENT_LOG_CAP) {
+        m->ev_t[m->nev] = t;
+        m->ev_k[m->nev] = kind;
+        m->nev++;
+    }
+    if (kind == CST_EV_LOCKUP && isnan(m->lockup_t))
+        m->lockup_t = t;
+    if (kind == CST_EV_CARRIER_START && isnan(m->breakaway_t))
+        m->breakaway_t = t;
+}
+
+static void add_delayed_breakpoint(cst_model *m, double t)
+{
+    if (!m->has_delay || m->ndbp >= CST_DELAYED_BP_CAP)
+        return;
+    const double tb = t + m->delay;
+    int i = m->ndbp;
+    while (i > 0 && m->dbp[i - 1] > tb) {
+        m->dbp[i] = m->dbp[i - 1];
+        i--;
+    }
+    m->dbp[i] = tb;
+    m->ndbp++;
+}
+
+/* Switch mode k after its event function crossed zero at (t, y). */
+static int switch_mode(cst_model *m, int k, double t, const double *y)
+{
+    alg a;
+    int rc;
+    switch (k) {
+    case EV_RING:
+        if (m->kin != CST_KIN_GEARBOX) {
+            m->m_ring = m->m_ring == RING_SLIP_POS ? RING_SLIP_NEG : RING_SLIP_POS;
+        } else if (m->m_ring == RING_LOCKED) {
+            if ((rc = eval(m, t, y, &a)))
+                return rc;
+            m->m_ring = a.tau[2] >= 0.0 ? RING_SLIP_POS : RING_SLIP_NEG;
+            log_event(m, t, CST_EV_BREAKAWAY);
+        } else {
+            m->m_ring = RING_LOCKED;
+            if ((rc = eval(m, t, y, &a)))
+                return rc;
+            if (m->lockup == CST_LOCKUP_SWITCH || fabs(a.tau[2]) <= a.cap) {
+                log_event(m, t, CST_EV_LOCKUP);
+            } else {
+                /* the clutch cannot hold: the ring turns the other way */
+                m->m_ring = a.tau[2] >= 0.0 ? RING_SLIP_POS : RING_SLIP_NEG;
+            }
+        }
+        break;
+    case EV_CARRIER:
+        if (m->m_car == CAR_STUCK) {
+            if ((rc = eval(m, t, y, &a)))
+                return rc;
+            m->m_car = a.tau[1] - P(m, LOAD_GRAVITY_TORQUE) >= 0.0 ? CAR_FORWARD : CAR_BACKWARD;
+            log_event(m, t, CST_EV_CARRIER_START);
+        } else {
+            m->m_car = CAR_STUCK;
+            if ((rc = eval(m, t, y, &a)))
+                return rc;
+            const double need = a.tau[1] - P(m, LOAD_GRAVITY_TORQUE);
+            if (fabs(need) <= P(m, LOAD_BREAKAWAY_TORQUE))
+                log_event(m, t, CST_EV_CARRIER_STOP);
+            else
+                m->m_car = need >= 0.0 ? CAR_FORWARD : CAR_BACKWARD;
+        }
+        break;
+    case EV_RING_PI:
+    case EV_MOTOR_PI: {
+        if ((rc = eval(m, t, y, &a)))
+            return rc;
+        int *mode = k == EV_RING_PI ? &m->m_rpi : &m->m_mpi;
+        double lo, hi, raw;
+        if (k == EV_RING_PI) {
+            lo = 0.0;
+            hi = m->ctrl == CST_CTRL_TORQUE_PI ? P(m, MAX_CLUTCH_TORQUE) : P(m, SUPPLY_PRESSURE);
+            raw = a.u_ring;
+        } else {
+            lo = -P(m, MOTOR_TORQUE_LIMIT);
+            hi = -lo;
+            raw = a.u_mot;
+        }
+        *mode = pi_switch(raw, lo, hi, *mode);
+        log_event(m, t, *mode == PI_FREE ? CST_EV_DESATURATION : CST_EV_SATURATION);
+        break;
+    }
+    case EV_ENGAGE:
+        m->m_eng = !m->m_eng;
+        log_event(m, t, m->m_eng ? CST_EV_ENGAGE : CST_EV_DISENGAGE);
+        break;
+    case EV_LAG:
+        m->m_lag = m->m_lag == LAG_RISE ? LAG_FALL : LAG_RISE;
+        log_event(m, t, m->m_lag == LAG_RISE ? CST_EV_HTC_RISE : CST_EV_HTC_FALL);
+        break;
+    case EV_TREND:
+        m->m_trend = m->m_trend == TREND_UP ? TREND_DOWN : TREND_UP;
+        break;
+    default:
+        break;
+    }
+    return 0;
+}
+
+/* Bring every mode in line with the state at (t, y): used at the start and
+ * after time breakpoints, where inputs may have jumped. */
+static int settle_modes(cst_model *m, double t, const double *y)
+{
+    for (int pass = 0; pass < 4; pass++) {
+        alg a;
+        double g[N_EV];
+        int rc = eval(m, t, y, &a);
+        if (rc)
+            return rc;
+        events_from(m, &a, g);
+        int changed = 0;
+        for (int k = 0; k < N_EV; k++) {
+            if (g[k] < 0.0) {
+                if ((rc = switch_mode(m, k, t, y)))
+                    return rc;
+                changed = 1;
+            }
+        }
+        if (!changed)
+            return 0;
+    }
+    return 0;
+}
+
+static int on_event(void *ctx, int k, double t, double *y)
+{
+    cst_model *m = ctx;
+    int rc = switch_mode(m, k, t, y);
+    if (rc)
+        return rc;
+    if (k != EV_TREND && k != EV_LAG)
+        add_delayed_breakpoint(m, t);
+    if (m->has_delay) {
+        alg a;
+        if ((rc = eval(m, t, y, &a)))
+            return rc;
+        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
+            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+    }
+    return 0;
+}
+
+/* ---- breakpoints ---------------------------------------------------------------- */
+
+static double next_breakpoint(void *ctx, double t)
+{
+    cst_model *m = ctx;
+    const double tol = 1e-12 * (1.0 + fabs(t));
+    double tb = INFINITY;
+    /* static: binary search for the first > t + tol */
+    int lo = 0, hi = m->nbp;
+    while (lo < hi) {
+        const int mid = (lo + hi) / 2;
+        if (m->bp[mid] > t + tol)
+            hi = mid;
+        else
+            lo = mid + 1;
+    }
+    if (lo < m->nbp)
+        tb = m->bp[lo];
+    /* delayed: drop the passed ones */
+    int drop = 0;
+    while (drop < m->ndbp && m->dbp[drop] <= t + tol)
+        drop++;
+    if (drop > 0) {
+        memmove(m->dbp, m->dbp + drop, (size_t)(m->ndbp - drop) * sizeof(double));
+        m->ndbp -= drop;
+    }
+    if (m->ndbp > 0 && m->dbp[0] < tb)
+        tb = m->dbp[0];
+    return tb;
+}
+
+static int on_breakpoint(void *ctx, double t, double *y)
+{
+    cst_model *m = ctx;
+    int rc = settle_modes(m, t, y);
+    if (rc)
+        return rc;
+    if (m->has_delay) {
+        alg a;
+        if ((rc = eval(m, t, y, &a)))
+            return rc;
+        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
+            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+    }
+    return 0;
+}
+
+static void set_anchor(void *ctx, double t)
+{
+    ((cst_model *)ctx)->anchor = t;
+}
+
+/* ---- accepted pieces: history, outputs, peak -------------------------------------- */
+
+static int on_step(void *ctx, const ros_work *w, double t0, double t1)
+{
+    cst_model *m = ctx;
+    double *y = m->scratch;
+    alg a;
+    int rc;
+    if (m->has_delay) {
+        const double ds = m->hist.min_spacing;
+        const double oldest = t1 - m->delay - ds;
+        const int n_in = (int)fmin(16.0, floor((t1 - t0) / ds));
+        for (int i = 1; i < n_in; i++) {
+            const double s = t0 + (t1 - t0) * i / n_in;
+            ros_dense(w, s, y);
+            if ((rc = eval(m, s, y, &a)))
+                return rc;
+            if (history_append(&m->hist, s, a.h_now, oldest, 0))
+                return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", s);
+        }
+        ros_dense(w, t1, y);
+        if ((rc = eval(m, t1, y, &a)))
+            return rc;
+        if (history_append(&m->hist, t1, a.h_now, oldest, 0))
+            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t1);
+    }
+    if (m->rows) {
+        const double eps = 1e-9 * m->out_dt;
+        while (m->nrows < m->max_rows) {
+            double to = m->out_t0 + m->nrows * m->out_dt;
+            if (to > m->out_end - eps)
+                to = m->out_end;
+            if (to > t1 + eps)
+                break;
+            ros_dense(w, to, y);
+            model_outputs(m, to, y, m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
+            m->nrows++;
+            if (to >= m->out_end)
+                break;
+        }
+    }
+    ros_dense(w, t1, y);
+    if (y[m->ix_T] > m->peak_T) {
+        m->peak_T = y[m->ix_T];
+        m->peak_t = t1;
+    }
+    return 0;
+}
+
+static int rhs_cb(void *ctx, double t, const double *y, double *f)
+{
+    return rhs(ctx, t, y, f);
+}
+
+static ros_callbacks callbacks(cst_model *m)
+{
+    ros_callbacks cb = {0};
+    cb.ctx = m;
+    cb.rhs = rhs_cb;
+    cb.n_events = N_EV;
+    cb.events = events;
+    cb.on_event = on_event;
+    cb.on_step = on_step;
+    cb.next_breakpoint = next_breakpoint;
+    cb.on_breakpoint = on_breakpoint;
+    cb.set_anchor = set_anchor;
+    return cb;
+}
+
+/* ---- outputs ------------------------------------------------------------------------ */
+
+void model_outputs(cst_model *m, double t, const double *y, double *out)
+{
+    alg a;
+    for (int i = 0; i < CST_NUM_OUTPUTS; i++)
+        out[i] = NAN;
+    if (eval(m, t, y, &a) != 0)
+        return;
+    const int gear = m->kin == CST_KIN_GEARBOX;
+    out[CST_OUT_TIME] = t;
+    out[CST_OUT_OMEGA_SUN] = a.wS;
+    out[CST_OUT_OMEGA_CARRIER] = a.wC;
+    out[CST_OUT_OMEGA_RING] = a.wR;
+    out[CST_OUT_OMEGA_MOTOR] = a.wm;
+    out[CST_OUT_TAU_SUN] = a.tau[0];
+    out[CST_OUT_TAU_LOAD] = a.tau[1];
+    out[CST_OUT_TAU_CLUTCH] = a.tau[2];
+    out[CST_OUT_TAU_MOTOR] = a.tau_m;
+    out[CST_OUT_MESH_FORCE] = a.F;
+    out[CST_OUT_PRESSURE_COMMAND] = a.p_cmd;
+    out[CST_OUT_PRESSURE] = a.p;
+    out[CST_OUT_APPLIED_FORCE] = a.F_app;
+    out[CST_OUT_FRICTION_COEFFICIENT] = a.mu;
+    out[CST_OUT_CLUTCH_CAPACITY] = a.cap;
+    out[CST_OUT_CLUTCH_POWER] = a.power;
+    out[CST_OUT_DISC_TEMPERATURE] = a.T;
+    out[CST_OUT_HTC] = a.h;
+    out[CST_OUT_HTC_TABLE] = a.h_now;
+    out[CST_OUT_AMBIENT_TEMPERATURE] = a.T_amb;
+    out[CST_OUT_RING_SPEED_REFERENCE] = a.w_ref;
+    out[CST_OUT_LOCKED] = (gear && m->m_ring == RING_LOCKED) ? 1.0 : 0.0;
+    out[CST_OUT_CARRIER_STUCK] = m->m_car == CAR_STUCK ? 1.0 : 0.0;
+    out[CST_OUT_CLUTCH_HEAT] = y[m->ix_Q];
+    out[CST_OUT_COOLING_HEAT] = y[m->ix_Qcool];
+    out[CST_OUT_INPUT_WORK] = gear ? y[m->ix_Win] : 0.0;
+    out[CST_OUT_LOAD_WORK] = gear ? y[m->ix_Wload] : 0.0;
+    out[CST_OUT_KINETIC_ENERGY] = a.ke;
+}
+
+/* ---- initialisation ----------------------------------------------------------------- */
+
+int model_features(const cst_model *m)
+{
+    const int kin = (int)P(m, KINEMATICS), ctrl = (int)P(m, CLUTCH_CONTROL);
+    int f = CST_NEED_THERMAL | CST_NEED_CLUTCH;
+    const int pressure = ctrl == CST_CTRL_PRESSURE_PI || ctrl == CST_CTRL_PRESSURE_COMMAND;
+    const int force_based = pressure || ctrl == CST_CTRL_PRESCRIBED_FORCE;
+    if (kin == CST_KIN_GEARBOX) {
+        f |= CST_NEED_GEAR;
+        if ((int)P(m, MOTOR_MODEL) == CST_MOTOR_PI)
+            f |= CST_NEED_MOTOR_PI;
+        if ((int)P(m, LOAD_MODEL) == CST_LOAD_CONVEYOR)
+            f |= CST_NEED_CONVEYOR;
+    }
+    if (pressure)
+        f |= CST_NEED_PRESSURE;
+    if (force_based) {
+        f |= CST_NEED_FRICTION;
+        if ((int)P(m, LOCKUP_MODEL) == CST_LOCKUP_SWITCH)
+            f |= CST_NEED_TANH;
+    } else if (isnan(P(m, HTC)) && m->sig[CST_SIG_APPLIED_FORCE].n == 0) {
+        f |= CST_NEED_FRICTION; /* the force behind the torque, for the HTC table */
+    }
+    if (ctrl == CST_CTRL_PRESSURE_PI)
+        f |= CST_NEED_PRESSURE_PI;
+    if (ctrl == CST_CTRL_TORQUE_PI)
+        f |= CST_NEED_TORQUE_PI;
+    if ((ctrl == CST_CTRL_PRESSURE_PI || ctrl == CST_CTRL_TORQUE_PI) &&
+        m->sig[CST_SIG_RING_SPEED_REFERENCE].n == 0)
+        f |= CST_NEED_RING_PI;
+    if (isnan(P(m, VISCOUS_DRAG)) && force_based)
+        f |= CST_NEED_OIL;
+    return f;
+}
+
+/* ---- validation ------------------------------------------------------------ */
+
+typedef struct problems {
+    char *buf;
+    int size, used, count;
+} problems;
+
+static void problem(problems *pr, const char *key, const char *fmt, ...)
+{
+    pr->count++;
+    if (!pr->buf || pr->used >= pr->size - 1)
+        return;
+    int k = snprintf(pr->buf + pr->used, (size_t)(pr->size - pr->used), "%s\t", key);
+    if (k > 0)
+        pr->used = pr->used + k < pr->size ? pr->used + k : pr->size - 1;
+    va_list ap;
+    va_start(ap, fmt);
+    k = vsnprintf(pr->buf + pr->used, (size_t)(pr->size - pr->used), fmt, ap);
+    va_end(ap);
+    if (k > 0)
+        pr->used = pr->used + k < pr->size ? pr->used + k : pr->size - 1;
+    if (pr->used < pr->size - 1)
+        pr->buf[pr->used++] = '\n';
+    pr->buf[pr->used] = '\0';
+}
+
+static void check_value(problems *pr, int i, double v)
+{
+    const char *key = cst_param_name(i);
+    const int c = cst_param_check(i);
+    if (c == CST_CHECK_POSITIVE && !(v > 0.0))
+        problem(pr, key, "must be > 0 (got %g)", v);
+    else if (c == CST_CHECK_NONNEGATIVE && !(v >= 0.0))
+        problem(pr, key, "must be >= 0 (got %g)", v);
+    else if (c == CST_CHECK_COUNT && !(v >= 1.0 && v == floor(v)))
+        problem(pr, key, "must be a whole number >= 1 (got %g)", v);
+    else if (c >= CST_CHECK_ENUM(0) && !(v >= 0.0 && v < c - 100 && v == floor(v)))
+        problem(pr, key, "must be one of 0..%d (got %g)", c - 101, v);
+}
+
+int cst_validate(const cst_model *m, int flags, char *buf, int size)
+{
+    problems pr = {buf, size, 0, 0};
+    if (buf && size > 0)
+        buf[0] = '\0';
+    /* the enumerations decide which features are used: check them first */
+    for (int i = 0; i < CST_NUM_PARAMS; i++)
+        if (cst_param_check(i) >= CST_CHECK_ENUM(0))
+            check_value(&pr, i, m->p[i]);
+    if (pr.count > 0)
+        return pr.count;
+    const int features = model_features(m);
+    for (int i = 0; i < CST_NUM_PARAMS; i++) {
+        const double v = m->p[i];
+        const int needed = (cst_param_needed_by(i) & features) != 0;
+        if (isnan(v)) {
+            if (needed && !(flags & CST_VALIDATE_VALUES_ONLY))
+                problem(&pr, cst_param_name(i), "is needed here but not given");
+            continue;
+        }
+        if (isinf(v)) {
+            problem(&pr, cst_param_name(i), "must be finite (got %g)", v);
+            continue;
+        }
+        if (cst_param_check(i) < CST_CHECK_ENUM(0))
+            check_value(&pr, i, v);
+    }
+    if (P(m, INNER_RADIUS) >= P(m, OUTER_RADIUS))
+        problem(&pr, "clutch.inner_radius", "must be smaller than clutch.outer_radius (%g m >= %g m)",
+                P(m, INNER_RADIUS), P(m, OUTER_RADIUS));
+    if ((P(m, HTC_RISE_TIME) > 0.0) != (P(m, HTC_FALL_TIME) > 0.0))
+        problem(&pr, "thermal.htc_rise_time",
+                "and thermal.htc_fall_time must both be > 0 (a lag) or both 0 (no lag)");
+    if (flags & CST_VALIDATE_VALUES_ONLY)
+        return pr.count;
+    if (isnan(P(m, HTC)) && m->htc.nf == 0)
+        problem(&pr, "thermal.htc", "is neither a number nor a table");
+    const int kin = (int)P(m, KINEMATICS), ctrl = (int)P(m, CLUTCH_CONTROL);
+    if (kin == CST_KIN_PRESCRIBED_SLIP && (ctrl == CST_CTRL_TORQUE_PI || ctrl == CST_CTRL_PRESSURE_PI))
+        problem(&pr, "scenario.clutch_control", "a ring-speed controller needs gearbox kinematics");
+    static const struct {
+        int when_kin, when_ctrl, sig;
+    } needs[] = {
+        {CST_KIN_PRESCRIBED_SLIP, -1, CST_SIG_SLIP_SPEED},
+        {-1, CST_CTRL_PRESCRIBED_TORQUE, CST_SIG_CLUTCH_TORQUE},
+        {-1, CST_CTRL_PRESCRIBED_FORCE, CST_SIG_APPLIED_FORCE},
+        {-1, CST_CTRL_PRESSURE_COMMAND, CST_SIG_PRESSURE_COMMAND},
+    };
+    for (size_t i = 0; i < sizeof needs / sizeof needs[0]; i++)
+        if ((needs[i].when_kin == kin || needs[i].when_ctrl == ctrl) && m->sig[needs[i].sig].n == 0)
+            problem(&pr, cst_signal_name(needs[i].sig), "input signal is needed here but not given");
+    if (kin == CST_KIN_GEARBOX && (int)P(m, MOTOR_MODEL) == CST_MOTOR_SPEED_SOURCE &&
+        (int)P(m, LOAD_MODEL) == CST_LOAD_CONVEYOR && ctrl == CST_CTRL_TORQUE_PI)
+        problem(&pr, "load.model", "a conveyor with a torque-PI clutch needs motor.model = PI");
+    return pr.count;
+}
+
+static int add_bp(double *bp, int n, double t)
+{
+    if (isfinite(t))
+        bp[n++] = t;
+    return n;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+static int build_breakpoints(cst_model *m)
+{
+    int total = 8;
+    for (int s = 0; s < CST_NUM_SIGNALS; s++)
+        total += m->sig[s].n;
+    total *= 2; /* and each delayed by the HTC delay */
+    free(m->bp);
+    m->bp = malloc((size_t)total * sizeof(double));
+    if (!m->bp)
+        return set_error(m, CST_E_MEMORY, "out of memory");
+    int n = 0;
+    for (int s = 0; s < CST_NUM_SIGNALS; s++)
+        for (int i = 0; i < m->sig[s].n; i++)
+            n = add_bp(m->bp, n, m->sig[s].t[i]);
+    if (m->ctrl == CST_CTRL_PRESSURE_PI)
+        n = add_bp(m->bp, n, P(m, FILL_TIME));
+    if ((m->ctrl == CST_CTRL_PRESSURE_PI || m->ctrl == CST_CTRL_TORQUE_PI) &&
+        !has_sig(m, CST_SIG_RING_SPEED_REFERENCE)) {
+        n = add_bp(m->bp, n, P(m, RAMP_START));
+        n = add_bp(m->bp, n, P(m, RAMP_START) + P(m, RAMP_TIME));
+    }
+    if (m->has_delay) {
+        const int n0 = n;
+        for (int i = 0; i < n0; i++)
+            m->bp[n++] = m->bp[i] + m->delay;
+    }
+    qsort(m->bp, (size_t)n, sizeof(double), cmp_double);
+    int u = 0;
+    for (int i = 0; i < n; i++)
+        if (u == 0 || m->bp[i] > m->bp[u - 1])
+            m->bp[u++] = m->bp[i];
+    m->nbp = u;
+    return 0;
+}
+
+int model_initialize(cst_model *m, double t0)
+{
+    m->initialized = 0;
+    m->err[0] = '\0';
+    m->kin = (int)P(m, KINEMATICS);
+    m->ctrl = (int)P(m, CLUTCH_CONTROL);
+    m->motor = (int)P(m, MOTOR_MODEL);
+    m->load = (int)P(m, LOAD_MODEL);
+    m->lockup = (int)P(m, LOCKUP_MODEL);
+    m->map_scaling = (int)P(m, HTC_MAP_SCALING);
+    char first[CST_ERR_SIZE];
+    if (cst_validate(m, 0, first, (int)sizeof first) > 0) {
+        char *tab = strchr(first, '\t'), *nl = strchr(first, '\n');
+        if (nl)
+            *nl = '\0';
+        if (tab)
+            *tab = ' ';
+        return set_error(m, CST_E_PARAM, "%s", first);
+    }
+    const int features = model_features(m);
+    int rc;
+    if (features & CST_NEED_OIL) {
+        P(m, VISCOUS_DRAG) = cst_viscous_drag_from_oil(
+            P(m, FRICTION_SURFACES), P(m, OIL_VISCOSITY), P(m, OIL_DENSITY), P(m, OUTER_RADIUS),
+            P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
+    }
+    m->beta_v = isfinite(P(m, VISCOUS_DRAG)) ? P(m, VISCOUS_DRAG) : 0.0;
+    m->use_table = isnan(P(m, HTC));
+    m->has_lag = P(m, HTC_RISE_TIME) > 0.0;
+    m->delay = P(m, HTC_DELAY);
+    m->has_delay = m->delay > 0.0;
+    m->R_e = cst_effective_radius(P(m, OUTER_RADIUS), P(m, INNER_RADIUS));
+    m->area = CST_PI * (P(m, OUTER_RADIUS) * P(m, OUTER_RADIUS) -
+                        P(m, INNER_RADIUS) * P(m, INNER_RADIUS));
+    m->m_cp = P(m, SEPARATOR_DENSITY) * m->area * P(m, SEPARATOR_THICKNESS) *
+              P(m, SEPARATOR_HEAT_CAPACITY); /* Eq. 4.14 */
+    m->fric_arm = (features & CST_NEED_FRICTION) ? m->R_e * P(m, FRICTION_SURFACES) : 0.0;
+    m->lockup_pressure =
+        isnan(P(m, LOCKUP_PRESSURE)) ? P(m, SUPPLY_PRESSURE) : P(m, LOCKUP_PRESSURE);
+    const int gear = m->kin == CST_KIN_GEARBOX;
+    if (gear) {
+        m->n12 = P(m, SECONDARY_GEAR_TEETH) / P(m, INPUT_GEAR_TEETH);
+        m->r_R = P(m, RING_RADIUS);
+        m->r_S = m->r_R * P(m, SUN_TEETH) / P(m, RING_TEETH);
+        m->alpha = m->r_S / m->r_R; /* Eq. 3.3 */
+        m->K[0] = -m->r_S;
+        m->K[1] = m->r_S + m->r_R;
+        m->K[2] = -m->r_R;
+        m->J[0] = P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12;
+        m->J[1] = P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA);
+        m->J[2] = P(m, RING_INERTIA);
+        m->w_motor = P(m, MOTOR_SPEED);
+        m->w_ring_free = m->alpha * m->w_motor / m->n12; /* Eq. 3.1 with omega_C = 0 */
+    } else {
+        m->n12 = 1.0;
+        m->w_motor = 0.0;
+        m->w_ring_free = 0.0;
+    }
+
+    /* state layout */
+    int n = 0;
+    m->ix_wS = m->ix_wC = m->ix_wR = m->ix_Iring = m->ix_Imot = m->ix_p = m->ix_h = -1;
+    m->ix_Win = m->ix_Wload = -1;
+    if (gear) {
+        m->ix_wS = n++;
+        m->ix_wC = n++;
+        m->ix_wR = n++;
+    }
+    if (m->ctrl == CST_CTRL_TORQUE_PI || m->ctrl == CST_CTRL_PRESSURE_PI)
+        m->ix_Iring = n++;
+    if (gear && m->motor == CST_MOTOR_PI)
+        m->ix_Imot = n++;
+    if (is_pressure(m) && P(m, ACTUATOR_TIME_CONSTANT) > 0.0)
+        m->ix_p = n++;
+    m->ix_T = n++;
+    if (m->has_lag)
+        m->ix_h = n++;
+    m->ix_Q = n++;
+    m->ix_Qcool = n++;
+    if (gear) {
+        m->ix_Win = n++;
+        m->ix_Wload = n++;
+    }
+    m->n = n;
+
+    ros_destroy(m->w);
+    free(m->scratch);
+    m->w = ros_create(n, N_EV);
+    m->scratch = calloc((size_t)n, sizeof(double));
+    if (!m->w || !m->scratch)
+        return set_error(m, CST_E_MEMORY, "out of memory");
+    m->w->err = m->err;
+    m->w->err_size = (int)sizeof m->err;
+    m->w->rtol = m->rtol;
+    m->w->fixed_step = m->fixed_step;
+    m->w->max_step = m->max_step;
+    if (m->has_delay)
+        m->w->max_step = m->max_step > 0.0 ? fmin(m->max_step, m->delay) : m->delay;
+
+    if (m->has_delay) {
+        if (!m->hist.t) {
+            m->hist.cap = CST_HISTORY_CAP;
+            m->hist.t = malloc(CST_HISTORY_CAP * sizeof(double));
+            m->hist.v = malloc(CST_HISTORY_CAP * sizeof(double));
+            if (!m->hist.t || !m->hist.v)
+                return set_error(m, CST_E_MEMORY, "out of memory");
+        }
+        history_reset(&m->hist, m->delay / 64.0);
+    }
+    m->ndbp = 0;
+    if ((rc = build_breakpoints(m)))
+        return rc;
+
+    /* initial state */
+    double *y = m->w->ys; /* scratch */
+    memset(y, 0, (size_t)n * sizeof(double));
+    m->anchor = t0;
+    if (gear) {
+        const double wS = -m->w_motor / m->n12; /* Eq. 3.2 */
+        const double wC = P(m, INITIAL_CARRIER_SPEED);
+        y[m->ix_wS] = wS;
+        y[m->ix_wC] = wC;
+        y[m->ix_wR] = wC * (1.0 + m->alpha) - m->alpha * wS; /* Eq. 3.1 */
+    }
+    if (m->ix_p >= 0)
+        y[m->ix_p] = P(m, INITIAL_PRESSURE);
+    const double Tamb0 = has_sig(m, CST_SIG_AMBIENT_TEMPERATURE)
+                             ? sig(m, CST_SIG_AMBIENT_TEMPERATURE, t0)
+                             : P(m, AMBIENT_TEMPERATURE);
+    y[m->ix_T] = isnan(P(m, INITIAL_TEMPERATURE)) ? Tamb0 : P(m, INITIAL_TEMPERATURE);
+
+    const double w_slip0 = gear ? y[m->ix_wR] : sig(m, CST_SIG_SLIP_SPEED, t0);
+    m->m_ring = w_slip0 < 0.0 ? RING_SLIP_NEG : RING_SLIP_POS;
+    m->m_car = CAR_FREE;
+    if (gear && m->load == CST_LOAD_CONVEYOR) {
+        const double wC = y[m->ix_wC];
+        m->m_car = wC < 0.0 ? CAR_FORWARD : (wC > 0.0 ? CAR_BACKWARD : CAR_STUCK);
+    }
+    m->m_rpi = m->m_mpi = PI_FREE;
+    m->m_eng = 0;
+    m->m_lag = LAG_RISE;
+    m->m_trend = TREND_UP;
+    m->nev = 0;
+    m->lockup_t = m->breakaway_t = NAN;
+
+    alg a;
+    if (m->has_delay)
+        history_reset(&m->hist, m->delay / 64.0);
+    /* the table value at t0 seeds the delay history and the lag */
+    m->has_delay = 0;
+    if ((rc = eval(m, t0, y, &a)))
+        return rc;
+    m->has_delay = m->delay > 0.0;
+    if (m->has_delay)
+        history_append(&m->hist, t0, a.h_now, t0 - 1.0, 1);
+    if (m->ix_h >= 0)
+        y[m->ix_h] = a.h_now;
+    if ((rc = settle_modes(m, t0, y)))
+        return rc;
+
+    /* bumpless start: integrators hold the torques of the initial state */
+    if (m->ix_Imot >= 0 || m->ctrl == CST_CTRL_TORQUE_PI) {
+        const int motor = m->motor, ring = m->m_ring;
+        m->motor = CST_MOTOR_SPEED_SOURCE;
+        if (m->ctrl == CST_CTRL_TORQUE_PI)
+            m->m_ring = RING_LOCKED;
+        if ((rc = eval(m, t0, y, &a)))
+            return rc;
+        m->motor = motor;
+        m->m_ring = ring;
+        if (m->ix_Imot >= 0)
+            y[m->ix_Imot] = a.tau[0] / m->n12 - P(m, MOTOR_KP) * (m->w_motor - a.wm);
+        if (m->ctrl == CST_CTRL_TORQUE_PI)
+            y[m->ix_Iring] = a.tau[2] - P(m, TORQUE_KP) * a.e_ring;
+        if ((rc = settle_modes(m, t0, y)))
+            return rc;
+    }
+
+    /* error scales */
+    if ((rc = eval(m, t0, y, &a)))
+        return rc;
+    double ws = fmax(fmax(fabs(m->w_motor / m->n12), fabs(w_slip0)), 1e-3);
+    double ps = fmax(fabs(a.power), 1.0);
+    if (gear) {
+        ps = fmax(ps, fabs(a.tau[0] * a.wS));
+        if (m->motor == CST_MOTOR_PI)
+            ps = fmax(ps, P(m, MOTOR_TORQUE_LIMIT) * m->w_motor);
+    }
+    double *sc = m->w->scale;
+    for (int i = 0; i < n; i++)
+        sc[i] = 1.0;
+    if (gear)
+        sc[m->ix_wS] = sc[m->ix_wC] = sc[m->ix_wR] = ws;
+    if (m->ix_Iring >= 0)
+        sc[m->ix_Iring] = m->ctrl == CST_CTRL_TORQUE_PI ? P(m, MAX_CLUTCH_TORQUE)
+                                                        : P(m, SUPPLY_PRESSURE);
+    if (m->ix_Imot >= 0)
+        sc[m->ix_Imot] = P(m, MOTOR_TORQUE_LIMIT);
+    if (m->ix_p >= 0)
+        sc[m->ix_p] = P(m, SUPPLY_PRESSURE);
+    sc[m->ix_T] = 100.0;
+    if (m->ix_h >= 0)
+        sc[m->ix_h] = fmax(a.h_now, 100.0);
+    sc[m->ix_Q] = sc[m->ix_Qcool] = ps;
+    m->w->jac_skip[m->ix_Q] = m->w->jac_skip[m->ix_Qcool] = 1;
+    if (gear) {
+        sc[m->ix_Win] = sc[m->ix_Wload] = ps;
+        m->w->jac_skip[m->ix_Win] = m->w->jac_skip[m->ix_Wload] = 1;
+    }
+
+    ros_start(m->w, t0, y);
+    m->t0 = t0;
+    m->T0 = y[m->ix_T];
+    m->ke0 = a.ke;
+    m->peak_T = y[m->ix_T];
+    m->peak_t = t0;
+    m->rows = NULL;
+    m->initialized = 1;
+    return 0;
+}
+
+int cst_state_count(const cst_model *m)
+{
+    return m->initialized ? m->n : 0;
+}
+
+int cst_get_state(const cst_model *m, double *y)
+{
+    if (!m->initialized)
+        return CST_E_STATE;
+    memcpy(y, m->w->y, (size_t)m->n * sizeof(double));
+    return 0;
+}
+
+int cst_eval_derivatives(cst_model *m, double t, const double *y, double *dydt)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_eval_derivatives called before cst_initialize");
+    const double anchor = m->anchor;
+    m->anchor = t;
+    const int rc = rhs(m, t, y, dydt);
+    m->anchor = anchor;
+    return rc;
+}
+
+int model_advance(cst_model *m, double t_target)
+{
+    const ros_callbacks cb = callbacks(m);
+    const int rc = ros_advance(m->w, &cb, t_target);
+    if (rc && m->err[0] == '\0')
+        set_error(m, rc, "integration failed at t = %.9g s", m->w->t);
+    return rc;
+}

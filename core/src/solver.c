@@ -1,0 +1,572 @@
+/*
+ * Adaptive Rosenbrock integrator for small stiff systems.
+ *
+ * Method: Rodas4 of Hairer & Wanner (Solving Ordinary Differential Equations
+ * II, 2nd ed., Sec. VI.4), 6 stages, order 4 with an embedded order-3
+ * estimate, L-stable and stiffly accurate, with its order-3 continuous
+ * extension.  Written in the transformed form that needs one LU of
+ *     W = I / (h gamma) - J
+ * per step and no Newton iteration.  J is a forward-difference Jacobian
+ * (columns known to be zero are skipped) and df/dt a forward difference in t.
+ *
+ * Around the steps: time breakpoints are stepped to exactly; state events
+ * (sign changes of g_k) are located on the dense output with the Illinois
+ * method and the step is cut there, so every discontinuity of the model sits
+ * on a step boundary.  tests/test_solver.py checks the order of the method
+ * and of its dense output.
+ */
+#include "internal.h"
+
+#include <float.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+/* Rodas4 coefficients (transformed form, as tabulated with the method) */
+static const double GAMMA = 0.25;
+static const double C2 = 0.386, C3 = 0.21, C4 = 0.63;
+static const double D1 = 0.25, D2 = -0.1043, D3 = 0.1035, D4 = -0.03620000000000023;
+static const double A21 = 1.544;
+static const double A31 = 0.9466785280815826, A32 = 0.2557011698983284;
+static const double A41 = 3.314825187068521, A42 = 2.896124015972201, A43 = 0.9986419139977817;
+static const double A51 = 1.221224509226641, A52 = 6.019134481288629, A53 = 12.53708332932087,
+                    A54 = -0.6878860361058950;
+static const double C21 = -5.6688;
+static const double C31 = -2.430093356833875, C32 = -0.2063599157091915;
+static const double C41 = -0.1073529058151375, C42 = -9.594562251023355,
+                    C43 = -20.47028614809616;
+static const double C51 = 7.496443313967647, C52 = -10.24680431464352, C53 = -33.99990352819905,
+                    C54 = 11.70890893206160;
+static const double C61 = 8.083246795921522, C62 = -7.981132988064893, C63 = -31.52159432874371,
+                    C64 = 16.31930543123136, C65 = -6.058818238834054;
+static const double H21 = 10.12623508344586, H22 = -7.487995877610167, H23 = -34.80091861555747,
+                    H24 = -7.992771707568823, H25 = 1.025137723295662;
+static const double H31 = -0.6762803392801253, H32 = 6.087714651680015, H33 = 16.43084320892478,
+                    H34 = 24.76722511418386, H35 = -6.594389125716872;
+
+#define MAX_STEPS_PER_CALL 50000000L
+
+static double now_seconds(void)
+{
+    struct timespec ts;
+    timespec_get(&ts, TIME_UTC);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* ---- linear algebra -------------------------------------------------- */
+
+int lu_factor(int n, double *a, int *piv)
+{
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        double best = fabs(a[k * n + k]);
+        for (int i = k + 1; i < n; i++) {
+            const double v = fabs(a[i * n + k]);
+            if (v > best) {
+                best = v;
+                p = i;
+            }
+        }
+        piv[k] = p;
+        if (!(best > 0.0))
+            return -1;
+        if (p != k) {
+            for (int j = 0; j < n; j++) {
+                const double tmp = a[k * n + j];
+                a[k * n + j] = a[p * n + j];
+                a[p * n + j] = tmp;
+            }
+        }
+        const double inv = 1.0 / a[k * n + k];
+        for (int i = k + 1; i < n; i++) {
+            const double l = a[i * n + k] * inv;
+            if (l == 0.0)
+                continue;
+            a[i * n + k] = l;
+            for (int j = k + 1; j < n; j++)
+                a[i * n + j] -= l * a[k * n + j];
+        }
+    }
+    return 0;
+}
+
+/* lu_factor swaps whole rows, so all swaps are applied before the forward
+ * substitution (as LAPACK's getrs does). */
+void lu_solve(int n, const double *lu, const int *piv, double *b)
+{
+    for (int k = 0; k < n; k++) {
+        const int p = piv[k];
+        if (p != k) {
+            const double tmp = b[k];
+            b[k] = b[p];
+            b[p] = tmp;
+        }
+    }
+    for (int k = 0; k < n; k++)
+        for (int i = k + 1; i < n; i++)
+            b[i] -= lu[i * n + k] * b[k];
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < n; j++)
+            s -= lu[i * n + j] * b[j];
+        b[i] = s / lu[i * n + i];
+    }
+}
+
+/* ---- workspace -------------------------------------------------------- */
+
+ros_work *ros_create(int n, int n_events)
+{
+    ros_work *w = calloc(1, sizeof *w);
+    if (!w)
+        return NULL;
+    w->n = n;
+    const size_t nv = 17; /* vectors of length n */
+    const size_t ne = n_events > 0 ? (size_t)n_events : 1;
+    w->y = calloc((size_t)n * nv + 3 * ne + 2 * (size_t)n * (size_t)n, sizeof(double));
+    w->jac_skip = calloc((size_t)n + 1, sizeof(int));
+    w->piv = calloc((size_t)n + 1, sizeof(int));
+    if (!w->y || !w->jac_skip || !w->piv) {
+        ros_destroy(w);
+        return NULL;
+    }
+    double *p = w->y + n;
+    w->scale = p, p += n;
+    w->f0 = p, p += n;
+    w->ft = p, p += n;
+    w->ys = p, p += n;
+    w->fs = p, p += n;
+    w->rhsv = p, p += n;
+    w->ynew = p, p += n;
+    for (int i = 0; i < 6; i++)
+        w->k[i] = p, p += n;
+    w->dense[0] = p, p += n;
+    w->dense[1] = p, p += n;
+    w->yold = p, p += n;
+    w->g0 = p, p += ne;
+    w->g1 = p, p += ne;
+    w->gtmp = p, p += ne;
+    w->jac = p, p += (size_t)n * (size_t)n;
+    w->lu = p;
+    w->rtol = 1e-6;
+    w->h = 0.0;
+    return w;
+}
+
+void ros_destroy(ros_work *w)
+{
+    if (!w)
+        return;
+    free(w->y);
+    free(w->jac_skip);
+    free(w->piv);
+    free(w);
+}
+
+void ros_start(ros_work *w, double t, const double *y)
+{
+    w->t = t;
+    memcpy(w->y, y, (size_t)w->n * sizeof(double));
+    w->t_step0 = t;
+    w->h_step = 0.0;
+    memcpy(w->yold, y, (size_t)w->n * sizeof(double));
+    memcpy(w->ynew, y, (size_t)w->n * sizeof(double));
+    memset(w->dense[0], 0, (size_t)w->n * sizeof(double));
+    memset(w->dense[1], 0, (size_t)w->n * sizeof(double));
+}
+
+void ros_dense(const ros_work *w, double t, double *y)
+{
+    const int n = w->n;
+    if (!(w->h_step > 0.0)) {
+        memcpy(y, w->ynew, (size_t)n * sizeof(double));
+        return;
+    }
+    const double th = (t - w->t_step0) / w->h_step, th1 = 1.0 - th;
+    for (int i = 0; i < n; i++)
+        y[i] = th1 * w->yold[i] +
+               th * (w->ynew[i] + th1 * (w->dense[0][i] + th * w->dense[1][i]));
+}
+
+/* ---- one step ----------------------------------------------------------- */
+
+static int fail(ros_work *w, int code, const char *msg)
+{
+    if (w->err && w->err_size > 0)
+        snprintf(w->err, (size_t)w->err_size, "%s", msg);
+    return code;
+}
+
+static int eval(ros_work *w, const ros_callbacks *cb, double t, const double *y, double *f)
+{
+    w->stats.rhs_evals++;
+    return cb->rhs(cb->ctx, t, y, f);
+}
+
+/* f0 = f(t, y), J and df/dt at the start of a step */
+static int linearize(ros_work *w, const ros_callbacks *cb)
+{
+    const int n = w->n;
+    const double sq = sqrt(DBL_EPSILON);
+    int rc = eval(w, cb, w->t, w->y, w->f0);
+    if (rc)
+        return rc;
+    for (int j = 0; j < n; j++) {
+        if (w->jac_skip[j]) {
+            for (int i = 0; i < n; i++)
+                w->jac[i * n + j] = 0.0;
+            continue;
+        }
+        const double yj = w->y[j];
+        double d = sq * fmax(fabs(yj), 1e-3 * w->scale[j]);
+        if (!(d > 0.0))
+            d = sq;
+        w->y[j] = yj + d;
+        d = w->y[j] - yj; /* the increment actually represented */
+        rc = eval(w, cb, w->t, w->y, w->fs);
+        w->y[j] = yj;
+        if (rc)
+            return rc;
+        for (int i = 0; i < n; i++)
+            w->jac[i * n + j] = (w->fs[i] - w->f0[i]) / d;
+    }
+    const double tp = w->t + sq * fmax(fabs(w->t), 1.0);
+    const double dt = tp - w->t;
+    rc = eval(w, cb, tp, w->y, w->fs);
+    if (rc)
+        return rc;
+    for (int i = 0; i < n; i++)
+        w->ft[i] = (w->fs[i] - w->f0[i]) / dt;
+    w->stats.jac_evals++;
+    return 0;
+}
+
+/* k = W^-1 r with the equilibrated LU: k = D (D^-1 W D)^-1 D^-1 r */
+static void solve_scaled(const ros_work *w, double *r)
+{
+    const int n = w->n;
+    for (int i = 0; i < n; i++)
+        r[i] /= w->scale[i];
+    lu_solve(n, w->lu, w->piv, r);
+    for (int i = 0; i < n; i++)
+        r[i] *= w->scale[i];
+}
+
+/* y_s = y + sum_j a_j k_j */
+static void combine(int n, double *out, const double *y, int m, const double *a,
+                    double *const *k)
+{
+    for (int i = 0; i < n; i++) {
+        double s = y[i];
+        for (int j = 0; j < m; j++)
+            s += a[j] * k[j][i];
+        out[i] = s;
+    }
+}
+
+/* One Rodas4 step of size h from (w->t, w->y): fills w->ynew, w->k and
+ * returns the scaled error norm in *err. */
+static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
+{
+    const int n = w->n;
+    const double fac = 1.0 / (h * GAMMA);
+    /* W = I/(h gamma) - J, equilibrated by the state scales D: the LU is of
+     * D^-1 W D, whose entries are comparable even when the states differ by
+     * many orders of magnitude (pressures in Pa beside speeds in rad/s). */
+    const double *d = w->scale;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++)
+            w->lu[i * n + j] = -w->jac[i * n + j] * d[j] / d[i];
+    for (int i = 0; i < n; i++)
+        w->lu[i * n + i] += fac;
+    w->stats.lu_decomps++;
+    if (lu_factor(n, w->lu, w->piv) != 0)
+        return 1; /* singular: caller shrinks h */
+
+    double *const *k = w->k;
+    const double t = w->t;
+    int rc;
+
+    for (int i = 0; i < n; i++)
+        k[0][i] = w->f0[i] + h * D1 * w->ft[i];
+    solve_scaled(w, k[0]);
+
+    const double a2[1] = {A21};
+    combine(n, w->ys, w->y, 1, a2, k);
+    if ((rc = eval(w, cb, t + C2 * h, w->ys, w->fs)))
+        return rc;
+    for (int i = 0; i < n; i++)
+        k[1][i] = w->fs[i] + C21 / h * k[0][i] + h * D2 * w->ft[i];
+    solve_scaled(w, k[1]);
+
+    const double a3[2] = {A31, A32};
+    combine(n, w->ys, w->y, 2, a3, k);
+    if ((rc = eval(w, cb, t + C3 * h, w->ys, w->fs)))
+        return rc;
+    for (int i = 0; i < n; i++)
+        k[2][i] = w->fs[i] + (C31 * k[0][i] + C32 * k[1][i]) / h + h * D3 * w->ft[i];
+    solve_scaled(w, k[2]);
+
+    const double a4[3] = {A41, A42, A43};
+    combine(n, w->ys, w->y, 3, a4, k);
+    if ((rc = eval(w, cb, t + C4 * h, w->ys, w->fs)))
+        return rc;
+    for (int i = 0; i < n; i++)
+        k[3][i] = w->fs[i] + (C41 * k[0][i] + C42 * k[1][i] + C43 * k[2][i]) / h +
+                  h * D4 * w->ft[i];
+    solve_scaled(w, k[3]);
+
+    const double a5[4] = {A51, A52, A53, A54};
+    combine(n, w->ys, w->y, 4, a5, k);
+    if ((rc = eval(w, cb, t + h, w->ys, w->fs)))
+        return rc;
+    for (int i = 0; i < n; i++)
+        k[4][i] =
+            w->fs[i] + (C51 * k[0][i] + C52 * k[1][i] + C53 * k[2][i] + C54 * k[3][i]) / h;
+    solve_scaled(w, k[4]);
+
+    for (int i = 0; i < n; i++)
+        w->ys[i] += k[4][i];
+    if ((rc = eval(w, cb, t + h, w->ys, w->fs)))
+        return rc;
+    for (int i = 0; i < n; i++)
+        k[5][i] = w->fs[i] + (C61 * k[0][i] + C62 * k[1][i] + C63 * k[2][i] + C64 * k[3][i] +
+                              C65 * k[4][i]) /
+                                 h;
+    solve_scaled(w, k[5]);
+
+    double s = 0.0;
+    for (int i = 0; i < n; i++) {
+        w->ynew[i] = w->ys[i] + k[5][i];
+        const double sk =
+            w->rtol * (w->scale[i] + fmax(fabs(w->y[i]), fabs(w->ynew[i])));
+        const double e = k[5][i] / sk;
+        s += e * e;
+    }
+    *err = sqrt(s / n);
+    if (!isfinite(*err))
+        *err = INFINITY;
+    return 0;
+}
+
+static void build_dense(ros_work *w, double t0, double h)
+{
+    const int n = w->n;
+    double *const *k = w->k;
+    for (int i = 0; i < n; i++) {
+        w->dense[0][i] = H21 * k[0][i] + H22 * k[1][i] + H23 * k[2][i] + H24 * k[3][i] +
+                         H25 * k[4][i];
+        w->dense[1][i] = H31 * k[0][i] + H32 * k[1][i] + H33 * k[2][i] + H34 * k[3][i] +
+                         H35 * k[4][i];
+    }
+    memcpy(w->yold, w->y, (size_t)n * sizeof(double));
+    w->t_step0 = t0;
+    w->h_step = h;
+}
+
+/* ---- events -------------------------------------------------------------- */
+
+static void events_at(const ros_callbacks *cb, double t, const double *y, double *g)
+{
+    cb->events(cb->ctx, t, y, g);
+}
+
+/* g_k(dense(t)) */
+static double g_dense(ros_work *w, const ros_callbacks *cb, int k, double t)
+{
+    ros_dense(w, t, w->ys);
+    events_at(cb, t, w->ys, w->gtmp);
+    return w->gtmp[k];
+}
+
+/* Illinois iteration for the sign change of g_k from ga >= 0 at ta to gb < 0
+ * at tb; returns a time just past the root (where g_k < 0). */
+static double locate(ros_work *w, const ros_callbacks *cb, int k, double ta, double ga,
+                     double tb, double gb)
+{
+    int side = 0;
+    const double tol = 1e-12 * fmax(1.0, fabs(tb));
+    for (int it = 0; it < 200 && tb - ta > tol; it++) {
+        double tm = ta + ga * (tb - ta) / (ga - gb);
+        if (!(tm > ta && tm < tb))
+            tm = 0.5 * (ta + tb);
+        const double gm = g_dense(w, cb, k, tm);
+        if (gm < 0.0) {
+            tb = tm;
+            gb = gm;
+            if (side == -1)
+                ga *= 0.5;
+            side = -1;
+        } else {
+            ta = tm;
+            ga = gm;
+            if (side == 1)
+                gb *= 0.5;
+            side = 1;
+        }
+    }
+    return tb;
+}
+
+/* After a mode change the new mode's functions start from >= 0. */
+static void fresh_events(ros_work *w, const ros_callbacks *cb)
+{
+    if (cb->n_events == 0)
+        return;
+    events_at(cb, w->t, w->y, w->g0);
+    for (int k = 0; k < cb->n_events; k++)
+        if (!(w->g0[k] >= 0.0))
+            w->g0[k] = 0.0;
+}
+
+static int check_finite(ros_work *w, const double *y, double t)
+{
+    for (int i = 0; i < w->n; i++) {
+        if (!isfinite(y[i])) {
+            if (w->err && w->err_size > 0)
+                snprintf(w->err, (size_t)w->err_size,
+                         "the solution became non-finite at t = %.9g s (state %d = %g)", t, i,
+                         y[i]);
+            return CST_E_NONFINITE;
+        }
+    }
+    return 0;
+}
+
+/* ---- driver ---------------------------------------------------------------- */
+
+int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
+{
+    const double wall0 = now_seconds();
+    int rc = 0;
+    long steps = 0;
+    if (!(t_target > w->t))
+        return 0;
+    if (!(w->h > 0.0))
+        w->h = fmin(1e-3, 1e-3 * (t_target - w->t));
+    cb->set_anchor(cb->ctx, w->t);
+    fresh_events(w, cb);
+
+    while (w->t < t_target) {
+        if (++steps > MAX_STEPS_PER_CALL) {
+            rc = fail(w, CST_E_SOLVER, "too many steps");
+            break;
+        }
+        const double t = w->t;
+        const double t_bp = cb->next_breakpoint(cb->ctx, t);
+        const double t_stop = fmin(t_bp, t_target);
+        double hmax = t_stop - t;
+        if (w->max_step > 0.0)
+            hmax = fmin(hmax, w->max_step);
+        double h = w->fixed_step > 0.0 ? w->fixed_step : w->h;
+        if (h >= hmax || t + 1.05 * h >= t_stop)
+            h = fmin(hmax, h * 1.05);
+
+        cb->set_anchor(cb->ctx, t);
+        if ((rc = linearize(w, cb)))
+            break;
+
+        double err = 0.0;
+        int tries = 0;
+        for (;;) {
+            rc = attempt(w, cb, h, &err);
+            if (rc < 0)
+                goto done;
+            if (rc > 0)
+                err = INFINITY; /* singular iteration matrix */
+            rc = 0;
+            if (w->fixed_step > 0.0) {
+                if (!isfinite(err)) {
+                    rc = check_finite(w, w->ynew, t + h);
+                    if (!rc)
+                        rc = fail(w, CST_E_NONFINITE, "fixed step produced a non-finite state");
+                    goto done;
+                }
+                break;
+            }
+            if (err <= 1.0)
+                break;
+            w->stats.rejected++;
+            const double f = isfinite(err) ? fmax(0.2, 0.9 * pow(err, -0.25)) : 0.25;
+            h *= f;
+            if (++tries > 60 || h < 16.0 * DBL_EPSILON * fmax(1.0, fabs(t))) {
+                if (!isfinite(err)) {
+                    rc = check_finite(w, w->ynew, t + h);
+                    if (rc)
+                        goto done;
+                }
+                char msg[160];
+                snprintf(msg, sizeof msg, "step size underflow at t = %.9g s (h = %.3g s)", t,
+                         h);
+                rc = fail(w, CST_E_SOLVER, msg);
+                goto done;
+            }
+        }
+        w->stats.steps++;
+        if ((rc = check_finite(w, w->ynew, t + h)))
+            break;
+
+        /* next step size */
+        double hnew = h;
+        if (w->fixed_step <= 0.0) {
+            const double f = err > 0.0 ? 0.9 * pow(err, -0.25) : 6.0;
+            hnew = h * fmin(6.0, fmax(0.2, f));
+            if (tries > 0)
+                hnew = fmin(hnew, h);
+        }
+        const int land = (h >= t_stop - t);
+        const double t1 = land ? t_stop : t + h;
+        build_dense(w, t, t1 - t);
+
+        /* state events inside (t, t1] */
+        int kev = -1;
+        double tev = t1;
+        if (cb->n_events > 0) {
+            events_at(cb, t1, w->ynew, w->g1);
+            for (int k = 0; k < cb->n_events; k++) {
+                if (w->g0[k] >= 0.0 && w->g1[k] < 0.0) {
+                    const double tk = locate(w, cb, k, t, w->g0[k], t1, w->g1[k]);
+                    if (tk < tev || kev < 0) {
+                        tev = tk;
+                        kev = k;
+                    }
+                }
+            }
+        }
+        if (kev >= 0) {
+            if ((rc = cb->on_step(cb->ctx, w, t, tev)))
+                break;
+            ros_dense(w, tev, w->ys);
+            memcpy(w->y, w->ys, (size_t)w->n * sizeof(double));
+            w->t = tev;
+            w->stats.events++;
+            cb->set_anchor(cb->ctx, tev);
+            if ((rc = cb->on_event(cb->ctx, kev, tev, w->y)))
+                break;
+            fresh_events(w, cb);
+            w->h = fmax(hnew, 1e-6 * fmax(1.0, fabs(tev)));
+            continue;
+        }
+
+        if ((rc = cb->on_step(cb->ctx, w, t, t1)))
+            break;
+        memcpy(w->y, w->ynew, (size_t)w->n * sizeof(double));
+        w->t = t1;
+        if (cb->n_events > 0)
+            memcpy(w->g0, w->g1, (size_t)cb->n_events * sizeof(double));
+        if (land && t1 >= t_bp) {
+            w->stats.time_events++;
+            cb->set_anchor(cb->ctx, t1);
+            if ((rc = cb->on_breakpoint(cb->ctx, t1, w->y)))
+                break;
+            fresh_events(w, cb);
+        }
+        /* a step that was cut short by a breakpoint says little about the
+         * step size the error allows */
+        w->h = land ? fmax(hnew, w->h) : hnew;
+    }
+done:
+    w->stats.wall_time += now_seconds() - wall0;
+    return rc;
+}

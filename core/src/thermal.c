@@ -1,0 +1,107 @@
+/*
+ * Heat transfer coefficient: the table HTC(F_app, |omega_slip|) of Eq. 4.11
+ * and the history buffer behind its transport delay (Eq. 4.12).  The disc
+ * temperature balance itself (Eqs. 4.9, 4.10, 4.13) is in model.c.
+ */
+#include "internal.h"
+
+/* interval index i with x[i] <= v <= x[i+1], and the clamped weight */
+static int bracket(const double *x, int n, double v, double *w)
+{
+    if (n == 1 || v <= x[0]) {
+        *w = 0.0;
+        return 0;
+    }
+    if (v >= x[n - 1]) {
+        *w = 1.0;
+        return n - 2;
+    }
+    int lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+        const int mid = (lo + hi) / 2;
+        if (x[mid] <= v)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    *w = (v - x[lo]) / (x[lo + 1] - x[lo]);
+    return lo;
+}
+
+/* Bilinear interpolation, clamped at the edges of the grid. */
+double htc_table_eval(const htc_table *tab, double force, double speed)
+{
+    double wf, wn;
+    const int i = bracket(tab->force, tab->nf, force, &wf);
+    const int j = bracket(tab->speed, tab->nn, speed, &wn);
+    const int nn = tab->nn;
+    const int i1 = tab->nf > 1 ? i + 1 : i, j1 = nn > 1 ? j + 1 : j;
+    const double v00 = tab->values[i * nn + j], v01 = tab->values[i * nn + j1];
+    const double v10 = tab->values[i1 * nn + j], v11 = tab->values[i1 * nn + j1];
+    return (1.0 - wf) * ((1.0 - wn) * v00 + wn * v01) + wf * ((1.0 - wn) * v10 + wn * v11);
+}
+
+/* ---- history ring buffer ------------------------------------------------ */
+
+#define HT(h, i) ((h)->t[((h)->start + (i)) % (h)->cap])
+#define HV(h, i) ((h)->v[((h)->start + (i)) % (h)->cap])
+
+void history_reset(htc_history *h, double min_spacing)
+{
+    h->start = 0;
+    h->count = 0;
+    h->min_spacing = min_spacing;
+}
+
+int history_append(htc_history *h, double t, double v, double oldest_needed, int force)
+{
+    if (h->count > 0 && !force && t - HT(h, h->count - 1) < h->min_spacing)
+        return 0;
+    /* drop samples no query can reach any more, keeping one before the
+     * oldest time still needed so that it can be interpolated */
+    while (h->count > 2 && HT(h, 1) <= oldest_needed) {
+        h->start = (h->start + 1) % h->cap;
+        h->count--;
+    }
+    if (h->count == h->cap)
+        return -1;
+    const int k = (h->start + h->count) % h->cap;
+    h->t[k] = t;
+    h->v[k] = v;
+    h->count++;
+    return 0;
+}
+
+double history_eval(const htc_history *h, double t, int right)
+{
+    const int n = h->count;
+    if (n == 0)
+        return NAN;
+    if (t <= HT(h, 0))
+        return HV(h, 0);
+    if (t >= HT(h, n - 1))
+        return HV(h, n - 1);
+    /* tolerance against rounding of the delayed breakpoint times */
+    const double tol = 1e-9 * (1.0 + fabs(t));
+    /* i = last sample with t_i <= t (+tol) for the right-hand value, or
+     * t_i < t (-tol) for the left-hand value */
+    int lo = 0, hi = n - 1;
+    while (lo < hi) {
+        const int mid = (lo + hi + 1) / 2;
+        const double tm = HT(h, mid);
+        const int ok = right ? (tm <= t + tol) : (tm < t - tol);
+        if (ok)
+            lo = mid;
+        else
+            hi = mid - 1;
+    }
+    if (lo >= n - 1)
+        return HV(h, n - 1);
+    const double t0 = HT(h, lo), t1 = HT(h, lo + 1);
+    const double v0 = HV(h, lo), v1 = HV(h, lo + 1);
+    if (!(t1 > t0))
+        return right ? v1 : v0;
+    double w = (t - t0) / (t1 - t0);
+    w = w < 0.0 ? 0.0 : (w > 1.0 ? 1.0 : w);
+    return v0 + w * (v1 - v0);
+}

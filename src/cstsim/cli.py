@@ -1,0 +1,200 @@
+"""The ``cstsim`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .core import PARAMETERS
+from .errors import CstError
+from .params import builtin_sets, describe_parameter, load_parameter_set, parse_assignments
+from .scenario import DEFAULT_SCENARIO, builtin_scenarios, load_scenario
+from .simulation import DEFAULT_RTOL, simulate
+
+
+def _fmt_time(t):
+    return "none" if t is None else f"{t:.3f} s"
+
+
+def print_summary(result, files) -> None:
+    s = result.summary
+    e = s["energy"]
+    sv = s["solver"]
+    print(f"cstsim run: {result.scenario.name} on {result.params.name}, {s['duration']:g} s")
+    print(
+        f"  peak disc temperature  {s['peak_disc_temperature']:.2f} degC at "
+        f"{s['time_of_peak']:.2f} s"
+    )
+    print(f"  clutch heat            {s['clutch_heat'] / 1e6:.4g} MJ")
+    if result.scenario.kinematics == "gearbox":
+        print(f"  conveyor breakaway     {_fmt_time(s['conveyor_breakaway_time'])}")
+        print(f"  lockup                 {_fmt_time(s['lockup_time'])}")
+        print(f"  energy balance         relative residual {e['relative_residual']:.1e}")
+    print(
+        f"  heat balance           relative residual "
+        f"{s['thermal_balance']['relative_residual']:.1e}"
+    )
+    print(
+        f"  solver                 {sv['method']}, {sv['steps']} steps "
+        f"({sv['rejected_steps']} rejected), {sv['rhs_evaluations']} RHS evaluations, "
+        f"{sv['state_events']} events, {sv['wall_time'] * 1e3:.2f} ms"
+    )
+    if files:
+        folder = files[0].parent
+        print(f"  wrote {', '.join(str(f.name) for f in files)} to {folder}/")
+
+
+def cmd_run(args) -> int:
+    overrides = parse_assignments(args.set)
+    result = simulate(
+        args.scenario,
+        args.params,
+        overrides=overrides,
+        rtol=args.rtol,
+        output_interval=args.output_interval,
+        duration=args.duration,
+    )
+    out = Path(args.out) if args.out else Path("out") / result.scenario.name
+    files = result.save(out, plot=not args.no_plot)
+    print_summary(result, files)
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    for name in builtin_scenarios():
+        scn = load_scenario(name)
+        print(f"{name:14s} on {scn.params:14s} {scn.duration:6g} s  {scn.description}")
+    return 0
+
+
+def cmd_params_list(args) -> int:
+    print("built-in parameter sets:")
+    for name in builtin_sets():
+        pset = load_parameter_set(name)
+        print(f"  {name:14s} {pset.description}")
+    print("\nparameters (dotted names, unit of plain numbers, meaning):")
+    for key, info in PARAMETERS.items():
+        unit = info.unit or "-"
+        print(f"  {key:36s} {unit:10s} {info.description}")
+    return 0
+
+
+def cmd_params_show(args) -> int:
+    pset = load_parameter_set(args.name)
+    pset = pset.with_overrides(parse_assignments(args.set), "--set")
+    nested = pset.nested()
+    if args.json:
+        print(json.dumps(nested, indent=2, allow_nan=False))
+        return 0
+    print(f"{pset.name}: {pset.description}")
+    for section, values in nested.items():
+        print(f"[{section}]")
+        for key, value in values.items():
+            full = f"{section}.{key}"
+            unit = PARAMETERS[full].unit
+            if value is None:
+                shown = "(not set)"
+            elif isinstance(value, float):
+                shown = f"{value:.6g} {unit}".rstrip()
+            else:
+                shown = str(value)
+            origin = pset.origin.get(full, "default")
+            print(f"  {key:28s} = {shown:24s} # {origin}")
+    return 0
+
+
+def cmd_params_describe(args) -> int:
+    for key in args.keys:
+        if key not in PARAMETERS:
+            raise CstError(f"{key}: unknown parameter")
+        print(f"{key}: {describe_parameter(key)}")
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .validation import format_table, run_checks
+
+    checks = run_checks()
+    print(format_table(checks))
+    failed = [c for c in checks if not c.passed]
+    print(f"\n{len(checks) - len(failed)} of {len(checks)} checks passed")
+    return 1 if failed else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="cstsim",
+        description="Simulator of Controlled Start Transmissions: planetary gearbox, wet "
+        "clutch and separator disc temperature.",
+    )
+    p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run a scenario and write timeseries, summary and a figure")
+    r.add_argument(
+        "scenario",
+        nargs="?",
+        default=DEFAULT_SCENARIO,
+        help=f"built-in scenario name or scenario TOML (default {DEFAULT_SCENARIO})",
+    )
+    r.add_argument(
+        "--params", help="parameter set: built-in name or TOML file (default: the scenario's)"
+    )
+    r.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a parameter or scenario setting, e.g. thermal.htc=375 or "
+        "scenario.duration=200; repeatable",
+    )
+    r.add_argument("--out", help="output directory (default out/<scenario>)")
+    r.add_argument("--output-interval", type=float, help="seconds between output rows")
+    r.add_argument("--duration", type=float, help="end time in seconds")
+    r.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="solver relative tolerance")
+    r.add_argument("--no-plot", action="store_true", help="skip the PNG overview")
+    r.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("scenarios", help="list the built-in scenarios")
+    s.set_defaults(func=cmd_scenarios)
+
+    pp = sub.add_parser("params", help="parameter sets")
+    psub = pp.add_subparsers(dest="params_command", required=True)
+    pl = psub.add_parser("list", help="list built-in sets and every parameter name")
+    pl.set_defaults(func=cmd_params_list)
+    ps = psub.add_parser("show", help="validate a set and print its resolved SI values")
+    ps.add_argument("name", help="built-in name or TOML file")
+    ps.add_argument("--set", action="append", metavar="KEY=VALUE")
+    ps.add_argument("--json", action="store_true", help="print JSON nested by section")
+    ps.set_defaults(func=cmd_params_show)
+    pd = psub.add_parser("describe", help="describe parameters by dotted name")
+    pd.add_argument("keys", nargs="+")
+    pd.set_defaults(func=cmd_params_describe)
+
+    v = sub.add_parser("validate", help="run the thesis validation cases and analytic checks")
+    v.set_defaults(func=cmd_validate)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except CstError as exc:
+        if args.debug:
+            raise
+        lines = getattr(exc, "problems", None) or str(exc).splitlines() or [type(exc).__name__]
+        for line in lines:
+            print(f"error: {line}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
+__all__ = ["main"]

@@ -1,0 +1,239 @@
+"""Thin Python handle on the C core (``cstsim._core``, built by cffi).
+
+Everything physical happens in C; this module only moves numbers in and out.
+The parameter, signal and output tables are read from the C library, so the
+names here can never drift from the model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._core import ffi, lib
+from .errors import SolverError
+
+
+def _str(p) -> str:
+    return ffi.string(p).decode() if p != ffi.NULL else ""
+
+
+@dataclass(frozen=True)
+class ParamInfo:
+    id: int
+    name: str
+    unit: str
+    default: float
+    needed_by: int
+    check: int
+    description: str
+
+    @property
+    def section(self) -> str:
+        return self.name.split(".", 1)[0]
+
+
+@dataclass(frozen=True)
+class Channel:
+    id: int
+    name: str
+    unit: str
+    description: str = ""
+
+
+PARAMETERS: dict[str, ParamInfo] = {}
+for _i in range(lib.cst_param_count()):
+    _p = ParamInfo(
+        _i,
+        _str(lib.cst_param_name(_i)),
+        _str(lib.cst_param_unit(_i)),
+        float(lib.cst_param_default(_i)),
+        int(lib.cst_param_needed_by(_i)),
+        int(lib.cst_param_check(_i)),
+        _str(lib.cst_param_description(_i)),
+    )
+    PARAMETERS[_p.name] = _p
+
+SIGNALS: dict[str, Channel] = {
+    _str(lib.cst_signal_name(i)): Channel(
+        i, _str(lib.cst_signal_name(i)), _str(lib.cst_signal_unit(i))
+    )
+    for i in range(lib.cst_signal_count())
+}
+
+OUTPUTS: list[Channel] = [
+    Channel(
+        i,
+        _str(lib.cst_output_name(i)),
+        _str(lib.cst_output_unit(i)),
+        _str(lib.cst_output_description(i)),
+    )
+    for i in range(lib.cst_output_count())
+]
+OUTPUT_NAMES = [c.name for c in OUTPUTS]
+
+EVENT_KINDS = {
+    lib.CST_EV_LOCKUP: "lockup",
+    lib.CST_EV_BREAKAWAY: "clutch breakaway",
+    lib.CST_EV_CARRIER_START: "conveyor breakaway",
+    lib.CST_EV_CARRIER_STOP: "conveyor stop",
+    lib.CST_EV_SATURATION: "controller at limit",
+    lib.CST_EV_DESATURATION: "controller off limit",
+    lib.CST_EV_ENGAGE: "clutch engages",
+    lib.CST_EV_DISENGAGE: "clutch disengages",
+    lib.CST_EV_HTC_RISE: "HTC rising",
+    lib.CST_EV_HTC_FALL: "HTC falling",
+    lib.CST_EV_TIME: "breakpoint",
+}
+
+
+def _doubles(a) -> tuple[np.ndarray, object]:
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    return arr, ffi.from_buffer("double[]", arr)
+
+
+class CoreModel:
+    """One instance of the C model."""
+
+    def __init__(self):
+        ptr = lib.cst_create()
+        if ptr == ffi.NULL:
+            raise MemoryError("cst_create failed")
+        self._m = ffi.gc(ptr, lib.cst_free)
+
+    # -- setup --------------------------------------------------------------
+    def error(self) -> str:
+        return _str(lib.cst_last_error(self._m))
+
+    def set_param(self, name: str, value: float) -> None:
+        lib.cst_set_param(self._m, PARAMETERS[name].id, float(value))
+
+    def get_param(self, name: str) -> float:
+        return float(lib.cst_get_param(self._m, PARAMETERS[name].id))
+
+    def set_htc_table(self, force, speed, values) -> None:
+        f, fp = _doubles(force)
+        s, sp = _doubles(speed)
+        v, vp = _doubles(np.asarray(values, dtype=float).reshape(len(f), len(s)))
+        if lib.cst_set_htc_table(self._m, len(f), fp, len(s), sp, vp) != 0:
+            raise ValueError(self.error())
+
+    def set_signal(self, name: str, t, v, interpolation: str = "linear") -> None:
+        tt, tp = _doubles(t)
+        vv, vp = _doubles(v)
+        if len(tt) != len(vv):
+            raise ValueError(f"signal {name}: {len(tt)} times but {len(vv)} values")
+        interp = lib.CST_INTERP_PREVIOUS if interpolation == "previous" else lib.CST_INTERP_LINEAR
+        if lib.cst_set_signal(self._m, SIGNALS[name].id, len(tt), tp, vp, interp) != 0:
+            raise ValueError(self.error())
+
+    def set_solver(self, rtol: float, max_step: float = 0.0, fixed_step: float = 0.0) -> None:
+        if lib.cst_set_solver(self._m, rtol, max_step, fixed_step) != 0:
+            raise ValueError(self.error())
+
+    def features(self) -> int:
+        return int(lib.cst_features(self._m))
+
+    def validate(self, values_only: bool = False) -> list[tuple[str, str]]:
+        """Every problem of the current setup, as (key, reason) pairs.
+
+        With ``values_only`` only the values that are set are checked, not
+        whether the configuration has everything it needs."""
+        size = 1 << 16
+        buf = ffi.new("char[]", size)
+        flags = lib.CST_VALIDATE_VALUES_ONLY if values_only else 0
+        n = lib.cst_validate(self._m, flags, buf, size)
+        if n == 0:
+            return []
+        out = []
+        for line in _str(buf).splitlines():
+            key, _, reason = line.partition("\t")
+            out.append((key, reason))
+        return out
+
+    # -- running ------------------------------------------------------------
+    def initialize(self, t0: float = 0.0) -> None:
+        if lib.cst_initialize(self._m, t0) != 0:
+            raise SolverError(self.error())
+
+    def run(self, t_end: float, dt_out: float) -> np.ndarray:
+        t_now = float(lib.cst_get_time(self._m))
+        n_max = int(np.floor((t_end - t_now) / dt_out + 1e-9)) + 2
+        rows = np.empty((n_max, len(OUTPUTS)))
+        n = ffi.new("int *")
+        rc = lib.cst_run(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max, n)
+        if rc != 0:
+            raise SolverError(self.error())
+        return rows[: n[0]]
+
+    def advance(self, t_target: float) -> None:
+        if lib.cst_advance(self._m, t_target) != 0:
+            raise SolverError(self.error())
+
+    def state(self) -> np.ndarray:
+        y = np.empty(lib.cst_state_count(self._m))
+        lib.cst_get_state(self._m, ffi.from_buffer("double[]", y))
+        return y
+
+    def derivatives(self, t: float, y) -> np.ndarray:
+        """dy/dt at (t, y) in the current discrete modes."""
+        yy, yp = _doubles(y)
+        f = np.empty_like(yy)
+        if lib.cst_eval_derivatives(self._m, t, yp, ffi.from_buffer("double[]", f)) != 0:
+            raise SolverError(self.error())
+        return f
+
+    def outputs(self) -> np.ndarray:
+        out = np.empty(len(OUTPUTS))
+        lib.cst_get_outputs(self._m, ffi.from_buffer("double[]", out))
+        return out
+
+    def stats(self) -> dict:
+        s = ffi.new("cst_stats *")
+        lib.cst_get_stats(self._m, s)
+        return {
+            "steps": int(s.steps),
+            "rejected_steps": int(s.rejected),
+            "rhs_evaluations": int(s.rhs_evals),
+            "jacobian_evaluations": int(s.jac_evals),
+            "lu_decompositions": int(s.lu_decomps),
+            "state_events": int(s.events),
+            "time_events": int(s.time_events),
+            "wall_time": float(s.wall_time),
+        }
+
+    def summary(self) -> dict:
+        s = ffi.new("cst_summary *")
+        lib.cst_get_summary(self._m, s)
+        return {name: float(getattr(s, name)) for name in dir(s)}
+
+    def events(self) -> list[tuple[float, str]]:
+        out = []
+        t = ffi.new("double *")
+        k = ffi.new("int *")
+        for i in range(lib.cst_event_count(self._m)):
+            lib.cst_event_get(self._m, i, t, k)
+            out.append((float(t[0]), EVENT_KINDS.get(int(k[0]), str(k[0]))))
+        return out
+
+
+def effective_radius(outer_radius: float, inner_radius: float) -> float:
+    """Effective friction radius, thesis Eq. 4.5. [m]"""
+    return float(lib.cst_effective_radius(outer_radius, inner_radius))
+
+
+def viscous_drag_from_oil(
+    friction_surfaces, kinematic_viscosity, oil_density, outer_radius, inner_radius, plate_clearance
+) -> float:
+    """Viscous drag coefficient beta_v from oil data, thesis Eqs. 4.7-4.8. [N m s]"""
+    return float(
+        lib.cst_viscous_drag_from_oil(
+            friction_surfaces,
+            kinematic_viscosity,
+            oil_density,
+            outer_radius,
+            inner_radius,
+            plate_clearance,
+        )
+    )

@@ -1,0 +1,394 @@
+"""Parameter sets: TOML files of named, validated model parameters.
+
+A parameter set file has one table per section of the model (``gearbox``,
+``clutch``, ``thermal``, ``actuator``, ``controller``, ``motor``, ``load``)
+and an optional ``[set]`` table with ``name``, ``description`` and ``base``
+(the name or path of a set this one starts from and overrides).  The keys are
+the dotted parameter names of the C core's table (``cstsim params list``).
+
+Values are numbers in the parameter's own unit or strings with a unit
+(``"69 bar"``).  Enumerated parameters take words (``lockup_model =
+"stick-slip"``).  ``thermal.htc`` is either a number (a constant HTC) or the
+name of a built-in table or a path to a CSV table.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import tomllib
+
+from ._core import lib
+from .core import PARAMETERS, CoreModel
+from .errors import ParameterError
+from .units import UnitError, describe, to_unit
+
+# words accepted for enumerated parameters, and the C codes they stand for
+ENUMS: dict[str, dict[str, int]] = {
+    "clutch.lockup_model": {
+        "switch": lib.CST_LOCKUP_SWITCH,
+        "stick-slip": lib.CST_LOCKUP_STICK_SLIP,
+    },
+    "thermal.htc_map_scaling": {
+        "raw": lib.CST_HTC_MAP_RAW,
+        "equivalent": lib.CST_HTC_MAP_EQUIVALENT,
+    },
+    "motor.model": {"speed-source": lib.CST_MOTOR_SPEED_SOURCE, "pi": lib.CST_MOTOR_PI},
+    "load.model": {"torque": lib.CST_LOAD_TORQUE, "conveyor": lib.CST_LOAD_CONVEYOR},
+    "scenario.kinematics": {
+        "gearbox": lib.CST_KIN_GEARBOX,
+        "prescribed-slip": lib.CST_KIN_PRESCRIBED_SLIP,
+    },
+    "scenario.clutch_control": {
+        "prescribed-torque": lib.CST_CTRL_PRESCRIBED_TORQUE,
+        "prescribed-force": lib.CST_CTRL_PRESCRIBED_FORCE,
+        "torque-pi": lib.CST_CTRL_TORQUE_PI,
+        "pressure-pi": lib.CST_CTRL_PRESSURE_PI,
+        "pressure-command": lib.CST_CTRL_PRESSURE_COMMAND,
+    },
+}
+
+# words that stand for "not a number here: use the rule in the description"
+SPECIAL_WORDS: dict[str, str] = {
+    "clutch.viscous_drag": "from-oil",
+    "controller.lockup_pressure": "supply",
+    "thermal.initial_temperature": "ambient",
+}
+
+SECTIONS = sorted({p.section for p in PARAMETERS.values()} - {"scenario"})
+SET_KEYS = {"name", "description", "base", "source"}
+BUILTIN_HTC_TABLE = "ivanovic2009-illustrative"
+
+
+@dataclass(frozen=True)
+class HtcTable:
+    """HTC(F_app, |omega_slip|): force [N] x slip speed [rad/s] -> HTC [W/m^2K]."""
+
+    force: np.ndarray
+    speed: np.ndarray
+    values: np.ndarray
+    label: str
+
+
+@dataclass
+class ParameterSet:
+    """A validated parameter set: the values given, in SI, and where each came from."""
+
+    name: str
+    description: str = ""
+    values: dict[str, float] = field(default_factory=dict)
+    origin: dict[str, str] = field(default_factory=dict)
+    text: dict[str, object] = field(default_factory=dict)
+    htc_table: HtcTable | None = None
+    files: list[str] = field(default_factory=list)
+
+    def resolved(self) -> dict[str, float]:
+        """All parameters, the given values over the core's defaults."""
+        out = {name: info.default for name, info in PARAMETERS.items()}
+        out.update(self.values)
+        return out
+
+    def with_overrides(self, overrides: Mapping[str, object] | None, origin: str) -> ParameterSet:
+        """A copy with ``overrides`` (dotted name -> value) applied."""
+        if not overrides:
+            return self
+        new = replace(
+            self,
+            values=dict(self.values),
+            origin=dict(self.origin),
+            text=dict(self.text),
+            files=list(self.files),
+        )
+        problems: list[str] = []
+        for key, value in overrides.items():
+            _apply(new, key, value, origin, Path.cwd(), problems)
+        if problems:
+            raise ParameterError(problems)
+        return new
+
+    def apply_to(self, model: CoreModel) -> None:
+        for key, value in self.values.items():
+            model.set_param(key, value)
+        if self.htc_table is not None and math.isnan(self.values.get("thermal.htc", math.nan)):
+            t = self.htc_table
+            model.set_htc_table(t.force, t.speed, t.values)
+
+    def display(self, key: str) -> object:
+        """The value of ``key`` for a person: words for enumerations, SI otherwise."""
+        value = self.resolved()[key]
+        if key in ENUMS and not math.isnan(value):
+            for word, code in ENUMS[key].items():
+                if code == int(value):
+                    return word
+        if key == "thermal.htc" and math.isnan(value) and self.htc_table is not None:
+            return self.htc_table.label
+        if key in SPECIAL_WORDS and math.isnan(value):
+            return SPECIAL_WORDS[key]
+        return None if math.isnan(value) else value
+
+    def nested(self) -> dict:
+        """Resolved values nested by section, for JSON."""
+        out: dict[str, dict] = {}
+        for key in PARAMETERS:
+            section, name = key.split(".", 1)
+            out.setdefault(section, {})[name] = self.display(key)
+        return out
+
+
+def builtin_sets() -> list[str]:
+    folder = resources.files("cstsim") / "data" / "params"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_htc_tables() -> list[str]:
+    folder = resources.files("cstsim") / "data" / "htc"
+    return sorted(p.name[:-4] for p in folder.iterdir() if p.name.endswith(".csv"))
+
+
+def _builtin_path(kind: str, name: str, suffix: str) -> Path | None:
+    path = resources.files("cstsim") / "data" / kind / f"{name}{suffix}"
+    return Path(str(path)) if path.is_file() else None
+
+
+def suggest(word: str, choices) -> str:
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def load_htc_table(ref: str, base_dir: Path) -> HtcTable:
+    """Read an HTC table: a built-in name or a CSV path.
+
+    The CSV holds one header row: a first cell naming the units as
+    ``F [kN] / n [rpm]`` followed by the slip speeds, then one row per force:
+    the force followed by the HTC values in W/m^2K.  Lines starting with '#'
+    are comments.
+    """
+    path = _builtin_path("htc", ref, ".csv")
+    if path is None:
+        path = Path(ref)
+        if not path.is_absolute():
+            path = base_dir / path
+        if not path.is_file():
+            raise ValueError(
+                f"no HTC table {ref!r}: not a built-in table ({', '.join(builtin_htc_tables())}) "
+                f"and no file {path}"
+            )
+    lines = [ln.strip() for ln in path.read_text().splitlines()]
+    lines = [ln for ln in lines if ln and not ln.startswith("#")]
+    if len(lines) < 2:
+        raise ValueError(f"{path}: an HTC table needs a header row and at least one force row")
+    head = [c.strip() for c in lines[0].split(",")]
+    units = _table_units(head[0], path)
+    try:
+        speed = np.array([to_unit(f"{c} {units[1]}", "rad/s") for c in head[1:]])
+        rows = [[float(c) for c in ln.split(",")] for ln in lines[1:]]
+    except (ValueError, UnitError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    if any(len(r) != len(head) for r in rows):
+        raise ValueError(f"{path}: every row needs {len(head)} columns like the header")
+    data = np.array(rows)
+    force = np.array([to_unit(f"{x} {units[0]}", "N") for x in data[:, 0]])
+    values = data[:, 1:]
+    if not (np.all(np.diff(force) > 0) and np.all(np.diff(speed) > 0)):
+        raise ValueError(f"{path}: forces and speeds must be strictly increasing")
+    if not np.all(np.isfinite(values)) or np.any(values < 0):
+        raise ValueError(f"{path}: HTC values must be finite and >= 0")
+    return HtcTable(force, speed, values, ref)
+
+
+def _table_units(cell: str, path: Path) -> tuple[str, str]:
+    import re
+
+    found = re.findall(r"\[([^\]]+)\]", cell)
+    if len(found) != 2:
+        raise ValueError(
+            f"{path}: the first header cell must name the force and speed units, "
+            f"like 'F [kN] / n [rpm]' (got {cell!r})"
+        )
+    return found[0], found[1]
+
+
+def _apply(
+    pset: ParameterSet, key: str, value: object, origin: str, base_dir: Path, problems: list[str]
+) -> None:
+    """Parse one value into ``pset``; append a message to ``problems`` if it is bad."""
+    where = f"{origin}: {key}"
+    info = PARAMETERS.get(key)
+    if info is None:
+        known = list(PARAMETERS)
+        section = key.split(".", 1)[0]
+        if section not in {p.section for p in PARAMETERS.values()}:
+            problems.append(f"{where}: unknown section {section!r}{suggest(section, SECTIONS)}")
+        else:
+            problems.append(f"{where}: unknown parameter{suggest(key, known)}")
+        return
+    try:
+        number = _parse(info.name, info.unit, value, base_dir, pset)
+    except (UnitError, ValueError) as exc:
+        problems.append(f"{where}: {exc}")
+        return
+    pset.values[key] = number
+    pset.origin[key] = origin
+    pset.text[key] = value
+
+
+def _parse(key: str, unit: str, value: object, base_dir: Path, pset: ParameterSet) -> float:
+    if key in ENUMS:
+        choices = ENUMS[key]
+        if not isinstance(value, str) or value not in choices:
+            raise ValueError(
+                f"must be one of {', '.join(choices)} (got {value!r}){suggest(str(value), choices)}"
+            )
+        return float(choices[value])
+    if key in SPECIAL_WORDS and value == SPECIAL_WORDS[key]:
+        return math.nan
+    if key == "thermal.htc" and isinstance(value, str):
+        try:
+            number = to_unit(value, unit)
+        except UnitError:
+            pset.htc_table = load_htc_table(value, base_dir)
+            return math.nan
+    else:
+        number = to_unit(value, unit)
+    if not math.isfinite(number):
+        raise ValueError(f"must be a finite number (got {value!r})")
+    return number
+
+
+def _flatten(table: Mapping, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in table.items():
+        name = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out.update(_flatten(v, name + "."))
+        else:
+            out[name] = v
+    return out
+
+
+def read_toml(path: Path) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
+
+
+def resolve_set_path(ref: str | Path) -> Path:
+    """Path of a parameter set given by built-in name or file path."""
+    ref_s = str(ref)
+    builtin = _builtin_path("params", ref_s, ".toml")
+    if builtin is not None and not ref_s.endswith(".toml"):
+        return builtin
+    path = Path(ref_s)
+    if path.is_file():
+        return path
+    raise ParameterError(
+        f"{ref_s}: no such parameter set; built-in sets are {', '.join(builtin_sets())}"
+        f"{suggest(ref_s, builtin_sets())}, or give a path to a .toml file"
+    )
+
+
+def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> ParameterSet:
+    """Load and check a parameter set by built-in name or path.
+
+    Every problem in the file is reported at once, in one
+    :class:`ParameterError`.  Whether the set has every value a particular
+    scenario needs is checked when the scenario is set up.
+    """
+    if isinstance(ref, ParameterSet):
+        return ref
+    if _depth > 8:
+        raise ParameterError(f"{ref}: 'base' sets nest too deeply (a loop?)")
+    path = resolve_set_path(ref)
+    data = read_toml(path)
+    label = path.name if _builtin_path("params", path.stem, ".toml") == path else str(path)
+    meta = data.pop("set", {})
+    problems: list[str] = []
+    if not isinstance(meta, Mapping):
+        problems.append(f"{label}: set: must be a table")
+        meta = {}
+    for k in meta:
+        if k not in SET_KEYS:
+            problems.append(f"{label}: set.{k}: unknown key{suggest(k, SET_KEYS)}")
+    base = meta.get("base")
+    if base is not None:
+        base_ref = base
+        local = path.parent / str(base)
+        if local.is_file():
+            base_ref = str(local)
+        pset = load_parameter_set(base_ref, _depth + 1)
+        pset = replace(
+            pset,
+            values=dict(pset.values),
+            origin=dict(pset.origin),
+            text=dict(pset.text),
+            files=list(pset.files),
+        )
+    else:
+        pset = ParameterSet(name=path.stem)
+    pset.name = str(meta.get("name", path.stem))
+    pset.description = str(meta.get("description", pset.description))
+    pset.files.append(label)
+    for section, body in data.items():
+        if not isinstance(body, Mapping):
+            problems.append(f"{label}: {section}: expected a table [{section}]")
+            continue
+        if section not in SECTIONS:
+            problems.append(f"{label}: {section}: unknown section{suggest(section, SECTIONS)}")
+            continue
+        for key, value in _flatten(body, section + ".").items():
+            _apply(pset, key, value, label, path.parent, problems)
+    problems += value_problems(pset, label)
+    if problems:
+        raise ParameterError(problems)
+    return pset
+
+
+def value_problems(pset: ParameterSet, default_origin: str) -> list[str]:
+    """Range problems of the given values, as checked by the C core."""
+    model = CoreModel()
+    pset.apply_to(model)
+    return [
+        f"{pset.origin.get(key, default_origin)}: {key}: {reason}"
+        for key, reason in model.validate(values_only=True)
+    ]
+
+
+def parse_assignments(items: list[str] | None) -> dict[str, str]:
+    """``["a.b=1", ...]`` -> ``{"a.b": "1"}``; values stay strings for the unit parser."""
+    out: dict[str, str] = {}
+    problems = []
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            problems.append(f"--set {item}: expected KEY=VALUE")
+            continue
+        out[key.strip()] = _coerce(value.strip())
+    if problems:
+        raise ParameterError(problems)
+    return out
+
+
+def _coerce(text: str) -> object:
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def describe_parameter(key: str) -> str:
+    info = PARAMETERS[key]
+    return f"{info.description} [{describe(info.unit)}]"

@@ -1,0 +1,206 @@
+"""Scenarios: what is done to the CST in a run.
+
+A scenario file has a ``[scenario]`` table (the parameter set it runs on,
+duration, output interval, how the clutch is driven), optional
+``[inputs.<signal>]`` tables (a constant ``value``, or ``time`` and ``value``
+lists with an optional ``interpolation = "previous"``; a repeated time is a
+jump) and an optional ``[overrides]`` table of parameter values that this
+scenario needs, in the same sections as a parameter file.
+
+On the command line and in :func:`cstsim.simulate`, scenario settings are
+addressed as ``scenario.<key>`` (``scenario.duration=300``) and a constant
+input as ``scenario.inputs.<signal>``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .core import SIGNALS
+from .errors import ScenarioError
+from .params import ENUMS, _flatten, read_toml, suggest
+from .units import UnitError, to_unit
+
+SCENARIO_KEYS = {
+    "name",
+    "description",
+    "params",
+    "duration",
+    "output_interval",
+    "kinematics",
+    "clutch_control",
+    "thesis",
+}
+DEFAULT_SCENARIO = "cst-start"
+
+
+@dataclass
+class Signal:
+    time: np.ndarray
+    value: np.ndarray
+    interpolation: str = "linear"
+
+
+@dataclass
+class Scenario:
+    name: str
+    description: str = ""
+    params: str = ""
+    duration: float = 100.0
+    output_interval: float = 0.1
+    kinematics: str = "gearbox"
+    clutch_control: str = "pressure-pi"
+    inputs: dict[str, Signal] = field(default_factory=dict)
+    overrides: dict[str, object] = field(default_factory=dict)
+    thesis: str = ""
+    path: str = ""
+
+    def settings(self) -> dict[str, float]:
+        """The scenario.* parameters of the C core."""
+        return {
+            "scenario.kinematics": float(ENUMS["scenario.kinematics"][self.kinematics]),
+            "scenario.clutch_control": float(ENUMS["scenario.clutch_control"][self.clutch_control]),
+        }
+
+    def with_settings(self, settings: Mapping[str, object], origin: str = "--set") -> Scenario:
+        """A copy with ``scenario.*`` assignments applied."""
+        if not settings:
+            return self
+        new = replace(self, inputs=dict(self.inputs), overrides=dict(self.overrides))
+        problems: list[str] = []
+        for key, value in settings.items():
+            sub = key.removeprefix("scenario.")
+            if sub.startswith("inputs."):
+                name = sub.removeprefix("inputs.")
+                _set_input(new, name, {"value": value}, origin, problems)
+            else:
+                _set_key(new, sub, value, origin, problems)
+        if problems:
+            raise ScenarioError(problems)
+        return new
+
+
+def builtin_scenarios() -> list[str]:
+    folder = resources.files("cstsim") / "data" / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _set_key(scn: Scenario, key: str, value: object, origin: str, problems: list[str]) -> None:
+    where = f"{origin}: scenario.{key}"
+    if key not in SCENARIO_KEYS:
+        problems.append(f"{where}: unknown scenario setting{suggest(key, SCENARIO_KEYS)}")
+        return
+    try:
+        if key in ("duration", "output_interval"):
+            number = to_unit(value, "s")
+            if not (math.isfinite(number) and number > 0):
+                raise ValueError(f"must be a time > 0 (got {value!r})")
+            setattr(scn, key, number)
+        elif key in ("kinematics", "clutch_control"):
+            choices = ENUMS[f"scenario.{key}"]
+            if value not in choices:
+                raise ValueError(
+                    f"must be one of {', '.join(choices)} (got {value!r})"
+                    f"{suggest(str(value), choices)}"
+                )
+            setattr(scn, key, value)
+        else:
+            setattr(scn, key, str(value))
+    except (UnitError, ValueError) as exc:
+        problems.append(f"{where}: {exc}")
+
+
+def _set_input(scn: Scenario, name: str, body: object, origin: str, problems: list[str]) -> None:
+    where = f"{origin}: inputs.{name}"
+    if name not in SIGNALS:
+        problems.append(
+            f"{where}: unknown input signal{suggest(name, SIGNALS)}; "
+            f"inputs are {', '.join(SIGNALS)}"
+        )
+        return
+    if not isinstance(body, Mapping):
+        problems.append(f"{where}: expected a table with 'value' (and 'time')")
+        return
+    unit = SIGNALS[name].unit
+    extra = set(body) - {"time", "value", "interpolation"}
+    if extra:
+        problems.append(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
+        return
+    interp = body.get("interpolation", "linear")
+    if interp not in ("linear", "previous"):
+        problems.append(f"{where}.interpolation: must be 'linear' or 'previous' (got {interp!r})")
+        return
+    value = body.get("value")
+    time = body.get("time")
+    try:
+        if time is None:
+            if isinstance(value, list):
+                raise ValueError("a list of values needs a matching 'time' list")
+            v = np.array([to_unit(value, unit)])
+            t = np.array([0.0])
+        else:
+            if not isinstance(time, list) or not isinstance(value, list) or len(time) != len(value):
+                raise ValueError("'time' and 'value' must be lists of the same length")
+            if not time:
+                raise ValueError("'time' is empty")
+            t = np.array([to_unit(x, "s") for x in time])
+            v = np.array([to_unit(x, unit) for x in value])
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+            raise ValueError("times and values must be finite")
+        if np.any(np.diff(t) < 0):
+            raise ValueError("'time' must not decrease")
+    except (UnitError, ValueError) as exc:
+        problems.append(f"{where}: {exc}")
+        return
+    scn.inputs[name] = Signal(t, v, interp)
+
+
+def load_scenario(ref: str | Path | Scenario = DEFAULT_SCENARIO) -> Scenario:
+    """Load a scenario by built-in name or path, reporting every problem at once."""
+    if isinstance(ref, Scenario):
+        return ref
+    ref_s = str(ref)
+    path = resources.files("cstsim") / "data" / "scenarios" / f"{ref_s}.toml"
+    if path.is_file() and not ref_s.endswith(".toml"):
+        path = Path(str(path))
+        label = path.name
+    else:
+        path = Path(ref_s)
+        label = str(path)
+        if not path.is_file():
+            names = builtin_scenarios()
+            raise ScenarioError(
+                f"{ref_s}: no such scenario; built-in scenarios are {', '.join(names)}"
+                f"{suggest(ref_s, names)}, or give a path to a .toml file"
+            )
+    data = read_toml(path)
+    problems: list[str] = []
+    scn = Scenario(name=path.stem, path=str(path))
+    body = data.pop("scenario", None)
+    if not isinstance(body, Mapping):
+        problems.append(f"{label}: a scenario file needs a [scenario] table")
+        body = {}
+    for key, value in body.items():
+        _set_key(scn, key, value, label, problems)
+    inputs = data.pop("inputs", {})
+    for name, sig in inputs.items() if isinstance(inputs, Mapping) else []:
+        _set_input(scn, name, sig, label, problems)
+    overrides = data.pop("overrides", {})
+    if isinstance(overrides, Mapping):
+        scn.overrides = _flatten(overrides)
+    for extra in data:
+        problems.append(
+            f"{label}: {extra}: unknown table{suggest(extra, ['scenario', 'inputs', 'overrides'])}"
+        )
+    if not scn.params:
+        problems.append(f"{label}: scenario.params: name the parameter set to run on")
+    if problems:
+        raise ScenarioError(problems)
+    scn.path = label
+    return scn

@@ -1,0 +1,94 @@
+"""Reading values with units.
+
+A value in a parameter file is either a plain number, taken to be in the
+parameter's own unit (SI; degC for temperatures; rad/s for rotational
+speeds), or a string with a unit that pint understands: ``"69 bar"``,
+``"1490 rpm"``, ``"450 mm"``, ``"40 degC"``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from functools import lru_cache
+
+import pint
+
+_NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+# words for the dimension a parameter expects, keyed by its unit string
+_KIND = {
+    "m": "a length",
+    "m^2": "an area",
+    "m^3": "a volume",
+    "kg*m^2": "an inertia",
+    "kg/m^3": "a density",
+    "N": "a force",
+    "N*m": "a torque",
+    "N*m*s": "a torque per speed",
+    "Pa": "a pressure",
+    "Pa*s": "a pressure per speed",
+    "s": "a time",
+    "rad/s": "a rotational speed",
+    "degC": "a temperature",
+    "1/K": "a per-kelvin coefficient",
+    "W/m^2/K": "a heat transfer coefficient",
+    "J/kg/K": "a specific heat capacity",
+    "m^2/s": "a kinematic viscosity",
+    "W": "a power",
+    "J": "an energy",
+    "": "a plain number",
+}
+
+
+class UnitError(ValueError):
+    """A value whose unit does not fit, or that cannot be read."""
+
+
+@lru_cache(maxsize=1)
+def registry() -> pint.UnitRegistry:
+    return pint.UnitRegistry()
+
+
+def describe(unit: str) -> str:
+    """A short phrase for the kind of quantity ``unit`` measures."""
+    kind = _KIND.get(unit, "a quantity")
+    return f"{kind} ({unit})" if unit else kind
+
+
+def to_unit(value: object, unit: str) -> float:
+    """Convert ``value`` (number or string with unit) to a float in ``unit``."""
+    if isinstance(value, bool):
+        raise UnitError(f"expected {describe(unit)}, got {value!r}")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if not isinstance(value, str):
+        raise UnitError(f"expected {describe(unit)}, got {value!r}")
+    match = _NUMBER.match(value)
+    if not match:
+        raise UnitError(f"cannot read {value!r} as a number with a unit")
+    number, text = float(match.group(1)), match.group(2)
+    if not text:
+        return number
+    ureg = registry()
+    try:
+        quantity = ureg.Quantity(number, text)
+    except (
+        pint.errors.UndefinedUnitError,
+        pint.errors.DefinitionSyntaxError,
+        AttributeError,
+        TypeError,
+        ValueError,
+        AssertionError,
+    ) as exc:
+        raise UnitError(f"unknown unit {text!r} in {value!r}") from exc
+    target = unit or "dimensionless"
+    try:
+        return float(quantity.to(target).magnitude)
+    except pint.errors.DimensionalityError:
+        got = str(quantity.dimensionality)
+        raise UnitError(f"expected {describe(unit)}, got {value!r} ({got})") from None
+
+
+def is_finite(x: float) -> bool:
+    return math.isfinite(x)

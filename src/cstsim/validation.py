@@ -1,0 +1,234 @@
+"""Model checks behind ``cstsim validate``: thesis validation cases and closed forms.
+
+Each check compares a simulated number with an expected one that is derived
+here independently (closed forms, a numeric solve of Eq. 3.9, conservation
+laws), with a tolerance stated next to it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import gearbox
+from .core import effective_radius
+from .simulation import simulate
+
+
+@dataclass
+class Check:
+    name: str
+    expected: float
+    got: float
+    tolerance: float
+    relative: bool = False
+    unit: str = ""
+
+    @property
+    def error(self) -> float:
+        diff = abs(self.got - self.expected)
+        return diff / max(abs(self.expected), 1e-300) if self.relative else diff
+
+    @property
+    def passed(self) -> bool:
+        return math.isfinite(self.got) and self.error <= self.tolerance
+
+
+def _at(df, column, t):
+    i = int(np.argmin(np.abs(df["time"].to_numpy() - t)))
+    return float(df[column].iloc[i])
+
+
+def thermal_closed_form(t, torque, slip, n_sep, htc, area, mass_cp, t_amb):
+    """Constant-HTC disc temperature after a step in heat input at t = 0 (Eq. 4.13)."""
+    gain = torque * slip / n_sep / (htc * area)
+    return t_amb + gain * (1.0 - math.exp(-t * htc * area / mass_cp))
+
+
+def run_checks() -> list[Check]:
+    checks: list[Check] = []
+    rpm = 2 * math.pi / 60
+
+    # ivanovic2009 geometry, Eqs. 4.18-4.20
+    ro, ri, d = 0.0628, 0.0318, 0.002
+    area = math.pi * (ro**2 - ri**2)
+    mcp = 7850 * area * d * 450
+
+    # 1. constant HTC: exponential step response (the delay and lag act on a constant)
+    r = simulate("thermal-step", overrides={"thermal.htc": 375})
+    for t in (30.0, 120.0):
+        exp_t = thermal_closed_form(t, 130.0, 25 * rpm, 2, 375.0, area, mcp, 32.0)
+        checks.append(
+            Check(
+                f"thermal-step, constant HTC: T_SD({t:g} s) closed form",
+                exp_t,
+                _at(r.timeseries, "disc_temperature", t),
+                1e-3,
+                unit="degC",
+            )
+        )
+
+    # 2. thermal-step with the table: 12 kN / 25 rpm is a grid point at 375 W/m2K, and
+    #    the HTC stays there until the delayed step at 122 s, so the peak at 120 s is the
+    #    same closed form
+    r = simulate("thermal-step")
+    exp_peak = thermal_closed_form(120.0, 130.0, 25 * rpm, 2, 375.0, area, mcp, 32.0)
+    checks.append(
+        Check(
+            "thermal-step: peak T_SD at 120 s (Table 4.1)",
+            exp_peak,
+            r.summary["peak_disc_temperature"],
+            1e-3,
+            unit="degC",
+        )
+    )
+    checks.append(
+        Check(
+            "thermal-step: heat balance (generated = stored + cooled)",
+            0.0,
+            r.summary["thermal_balance"]["relative_residual"],
+            1e-6,
+        )
+    )
+
+    # 3. torque-step: Eq. 4.4 at t = 0, disc at ambient
+    r = simulate("torque-step")
+    re = effective_radius(ro, ri)
+    mu0 = -1.35e-4 * 32.0 + 0.12
+    checks.append(
+        Check(
+            "torque-step: tau_clutch(0) = mu(T_amb) F_app R_e N_f (Eq. 4.4)",
+            mu0 * 12e3 * re * 2,
+            _at(r.timeseries, "tau_clutch", 0.0),
+            1e-9,
+            relative=True,
+            unit="N m",
+        )
+    )
+    checks.append(
+        Check("torque-step: R_e from Eq. 4.5 (thesis Eq. 4.15: 0.049 m)", 0.049, re, 5e-4, unit="m")
+    )
+
+    # 4. gear-ramp: steady torque ratios before the ramp and after lockup, Eqs. 3.18, 3.19
+    r = simulate("gear-ramp")
+    df = r.timeseries
+    r_s, r_r = 0.12, 0.48
+    for t, phase in ((10.0, "before the ramp"), (55.0, "after lockup")):
+        tau_c = _at(df, "tau_load", t)
+        checks.append(
+            Check(
+                f"gear-ramp {phase}: tau_sun / tau_load (Eq. 3.18)",
+                1 / (1 + r_r / r_s),
+                _at(df, "tau_sun", t) / tau_c,
+                1e-6,
+                relative=True,
+            )
+        )
+        checks.append(
+            Check(
+                f"gear-ramp {phase}: tau_clutch / tau_load (Eq. 3.19)",
+                1 / (1 + r_s / r_r),
+                _at(df, "tau_clutch", t) / tau_c,
+                1e-6,
+                relative=True,
+            )
+        )
+    alpha = r_s / r_r
+    resid = df["omega_carrier"] * (1 + alpha) - alpha * df["omega_sun"] - df["omega_ring"]
+    checks.append(
+        Check(
+            "gear-ramp: kinematic constraint Eq. 3.1, max |residual| / |omega_S|",
+            0.0,
+            float(np.max(np.abs(resid)) / abs(df["omega_sun"].iloc[0])),
+            1e-9,
+        )
+    )
+    checks.append(
+        Check(
+            "gear-ramp: lockup at the end of the ramp (40 s)",
+            40.0,
+            r.summary["lockup_time"] or math.nan,
+            0.5,
+            unit="s",
+        )
+    )
+
+    # 5. Eq. 3.9 solved numerically for random inputs
+    rng = np.random.default_rng(7)
+    worst = 0.0
+    for _ in range(50):
+        J = rng.uniform(0.5, 100, 3)
+        rs, rr = rng.uniform(0.05, 0.2), rng.uniform(0.3, 0.6)
+        tau = rng.uniform(-1e3, 1e3, 3)
+        K = np.array([-rs, rs + rr, -rr])
+        A = np.zeros((4, 4))
+        A[:3, :3] = np.diag(J)
+        A[:3, 3] = K
+        A[3, :3] = K
+        b = np.concatenate([np.diag([-1.0, 1.0, -1.0]) @ tau, [0.0]])
+        ref = np.linalg.solve(A, b)
+        got = np.array(gearbox.accelerations(J, (rs, rr), tau))
+        worst = max(
+            worst, float(np.max(np.abs(got - ref) / (np.abs(ref) + 1e-12 * np.abs(ref).max())))
+        )
+    checks.append(
+        Check(
+            "gearbox.accelerations vs numeric solve of Eq. 3.9 (50 random cases)", 0.0, worst, 1e-10
+        )
+    )
+
+    # 6. energy balances of the drivetrain scenarios
+    for name in ("gear-ramp", "cst-start"):
+        r = simulate(name)
+        checks.append(
+            Check(
+                f"{name}: energy balance, relative residual",
+                0.0,
+                r.summary["energy"]["relative_residual"],
+                1e-6,
+            )
+        )
+        checks.append(
+            Check(
+                f"{name}: heat balance, relative residual",
+                0.0,
+                r.summary["thermal_balance"]["relative_residual"],
+                1e-6,
+            )
+        )
+    # 7. cst-start ends locked with the carrier at alpha/(1+alpha) of the sun speed
+    df = r.timeseries
+    checks.append(Check("cst-start: locked at the end", 1.0, float(df["locked"].iloc[-1]), 0.0))
+    checks.append(
+        Check(
+            "cst-start: final carrier / sun speed = alpha/(1+alpha)",
+            0.2,
+            float(df["omega_carrier"].iloc[-1] / df["omega_sun"].iloc[-1]),
+            1e-6,
+            relative=True,
+        )
+    )
+    return checks
+
+
+def format_table(checks: list[Check]) -> str:
+    rows = [("check", "expected", "got", "pass")]
+    for c in checks:
+        unit = f" {c.unit}" if c.unit else ""
+        rows.append(
+            (
+                c.name,
+                f"{c.expected:.8g}{unit}",
+                f"{c.got:.8g}{unit}",
+                "PASS" if c.passed else "FAIL",
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = []
+    for k, r in enumerate(rows):
+        lines.append("  ".join(r[i].ljust(widths[i]) for i in range(4)).rstrip())
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)

@@ -1,0 +1,119 @@
+"""The command line as a user meets it."""
+
+import json
+
+from conftest import DATA
+
+
+def test_run_default_writes_outputs(cli, tmp_path):
+    res = cli("run", "--out", str(tmp_path / "o"))
+    assert res.returncode == 0, res.stderr
+    assert "peak disc temperature" in res.stdout
+    for name in ("timeseries.csv", "summary.json", "overview.png"):
+        assert (tmp_path / "o" / name).stat().st_size > 0
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["scenario"] == "cst-start"
+    for key in ("peak_disc_temperature", "time_of_peak", "clutch_heat", "lockup_time"):
+        assert key in summary
+    assert {
+        "input_work",
+        "load_work",
+        "clutch_heat",
+        "kinetic_energy_change",
+        "relative_residual",
+    } <= set(summary["energy"])
+    assert {
+        "steps",
+        "rhs_evaluations",
+        "jacobian_evaluations",
+        "rejected_steps",
+        "wall_time",
+    } <= set(summary["solver"])
+    header = (tmp_path / "o" / "timeseries.csv").read_text().splitlines()[0].split(",")
+    for col in (
+        "time",
+        "omega_sun",
+        "omega_carrier",
+        "omega_ring",
+        "tau_sun",
+        "tau_load",
+        "tau_clutch",
+        "mesh_force",
+        "pressure",
+        "applied_force",
+        "friction_coefficient",
+        "clutch_power",
+        "disc_temperature",
+        "htc",
+        "locked",
+    ):
+        assert col in header
+
+
+def test_bad_parameter_file_lists_every_fault(cli, tmp_path):
+    res = cli("run", "--params", str(DATA / "bad_params.toml"), "--out", str(tmp_path / "o"))
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    expected = {
+        "gearbox.sun_inertia": "> 0",
+        "clutch.inner_radius": "smaller than clutch.outer_radius",
+        "clutch.outer_radus": "did you mean 'clutch.outer_radius'",
+        "clutch.piston_area": "expected an area",
+        "thermal.separator_density": "finite",
+    }
+    for key, reason in expected.items():
+        hits = [ln for ln in lines if key in ln]
+        assert len(hits) == 1, (key, lines)
+        assert "bad_params.toml" in hits[0] and reason in hits[0], hits[0]
+    assert len(lines) == len(expected), lines
+    assert not (tmp_path / "o").exists()
+
+
+def test_params_show_json_resolves_si(cli):
+    res = cli("params", "show", "cst-example", "--set", "motor.speed=1000 rpm", "--json")
+    assert res.returncode == 0, res.stderr
+    data = json.loads(res.stdout)
+    assert abs(data["motor"]["speed"] - 1000 * 2 * 3.141592653589793 / 60) < 1e-9
+    assert data["actuator"]["supply_pressure"] == 69e5
+    assert data["clutch"]["lockup_model"] == "stick-slip"
+
+
+def test_params_show_rejects_wrong_unit(cli):
+    res = cli("params", "show", "cst-example", "--set", "clutch.outer_radius=12 kN")
+    assert res.returncode == 2
+    assert "clutch.outer_radius" in res.stderr and "length" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_set_selects_constant_htc(cli, tmp_path):
+    res = cli(
+        "run", "thermal-step", "--set", "thermal.htc=375", "--no-plot", "--out", str(tmp_path)
+    )
+    assert res.returncode == 0, res.stderr
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "timeseries.csv")
+    assert (df["htc"] == 375.0).all()
+
+
+def test_unknown_scenario_suggests(cli):
+    res = cli("run", "cst-strat")
+    assert res.returncode == 2
+    assert "did you mean 'cst-start'" in res.stderr
+
+
+def test_scenarios_and_params_list(cli):
+    res = cli("scenarios")
+    assert res.returncode == 0
+    for name in ("thermal-step", "torque-step", "gear-ramp", "cst-start"):
+        assert name in res.stdout
+    res = cli("params", "list")
+    assert res.returncode == 0
+    assert "ivanovic2009" in res.stdout and "gearbox.ring_radius" in res.stdout
+
+
+def test_validate_passes(cli):
+    res = cli("validate")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "FAIL" not in res.stdout
