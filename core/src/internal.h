@@ -64,6 +64,11 @@ double pi_output(double raw, double lo, double hi, int mode);
 double pi_event(double raw, double lo, double hi, int mode);
 /* Mode after the event function of `mode` reached zero. */
 int pi_switch(double raw, double lo, double hi, int mode);
+/* dI/dt given Ki e, with back-calculation at a limit (tracking time t_track). */
+double pi_integrator_rate(double ki_e, double raw, double lo, double hi, double t_track,
+                          int mode);
+/* Tracking time of the back-calculation: Kp / Ki (1 s if either is zero). */
+double pi_tracking_time(double kp, double ki);
 
 /* ----------------------------------------------------------------- solver */
 /* A generic adaptive Rosenbrock integrator (Rodas4, order 4(3), L-stable,
@@ -89,6 +94,8 @@ typedef struct ros_callbacks {
     int (*on_breakpoint)(void *ctx, double t, double *y);
     /* the solver is about to evaluate the RHS on a step starting at t */
     void (*set_anchor)(void *ctx, double t);
+    /* name of state i, for error messages */
+    const char *(*state_name)(void *ctx, int i);
 } ros_callbacks;
 
 struct ros_work {

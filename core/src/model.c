@@ -261,11 +261,20 @@ static int rhs(void *ctx, double t, const double *y, double *f)
         f[m->ix_Wload] = -a.tau[1] * a.wC;
     }
     if (m->ix_Iring >= 0) {
-        const double ki = m->ctrl == CST_CTRL_TORQUE_PI ? P(m, TORQUE_KI) : P(m, PRESSURE_KI);
-        f[m->ix_Iring] = (a.ring_pi_active && m->m_rpi == PI_FREE) ? ki * a.e_ring : 0.0;
+        const int tq = m->ctrl == CST_CTRL_TORQUE_PI;
+        const double kp = tq ? P(m, TORQUE_KP) : P(m, PRESSURE_KP);
+        const double ki = tq ? P(m, TORQUE_KI) : P(m, PRESSURE_KI);
+        const double hi = tq ? P(m, MAX_CLUTCH_TORQUE) : P(m, SUPPLY_PRESSURE);
+        f[m->ix_Iring] = a.ring_pi_active ? pi_integrator_rate(ki * a.e_ring, a.u_ring, 0.0, hi,
+                                                               pi_tracking_time(kp, ki), m->m_rpi)
+                                          : 0.0;
     }
-    if (m->ix_Imot >= 0)
-        f[m->ix_Imot] = m->m_mpi == PI_FREE ? P(m, MOTOR_KI) * a.e_mot : 0.0;
+    if (m->ix_Imot >= 0) {
+        const double lim = P(m, MOTOR_TORQUE_LIMIT);
+        f[m->ix_Imot] =
+            pi_integrator_rate(P(m, MOTOR_KI) * a.e_mot, a.u_mot, -lim, lim,
+                               pi_tracking_time(P(m, MOTOR_KP), P(m, MOTOR_KI)), m->m_mpi);
+    }
     if (m->ix_p >= 0)
         f[m->ix_p] = (a.p_cmd - a.p) / P(m, ACTUATOR_TIME_CONSTANT);
     f[m->ix_T] = a.dT;
@@ -585,6 +594,8 @@ static int rhs_cb(void *ctx, double t, const double *y, double *f)
     return rhs(ctx, t, y, f);
 }
 
+static const char *state_name(void *ctx, int i);
+
 static ros_callbacks callbacks(cst_model *m)
 {
     ros_callbacks cb = {0};
@@ -597,6 +608,7 @@ static ros_callbacks callbacks(cst_model *m)
     cb.next_breakpoint = next_breakpoint;
     cb.on_breakpoint = on_breakpoint;
     cb.set_anchor = set_anchor;
+    cb.state_name = state_name;
     return cb;
 }
 
@@ -821,6 +833,40 @@ static int build_breakpoints(cst_model *m)
     return 0;
 }
 
+/* The table value at t0 seeds the delay history and starts the lag. */
+static int seed_htc(cst_model *m, double t0, double *y)
+{
+    alg a;
+    const int delayed = m->has_delay;
+    m->has_delay = 0;
+    const int rc = eval(m, t0, y, &a);
+    m->has_delay = delayed;
+    if (rc)
+        return rc;
+    if (delayed) {
+        history_reset(&m->hist, m->delay / 64.0);
+        history_append(&m->hist, t0, a.h_now, t0 - 1.0, 1);
+    }
+    if (m->ix_h >= 0)
+        y[m->ix_h] = a.h_now;
+    return 0;
+}
+
+static const char *state_name(void *ctx, int i)
+{
+    const cst_model *m = ctx;
+    const int ix[] = {m->ix_wS, m->ix_wC, m->ix_wR, m->ix_Iring, m->ix_Imot, m->ix_p,
+                      m->ix_T, m->ix_h, m->ix_Q, m->ix_Qcool, m->ix_Win, m->ix_Wload};
+    static const char *const names[] = {
+        "omega_sun", "omega_carrier", "omega_ring", "ring-speed PI integrator",
+        "motor PI integrator", "pressure", "disc_temperature", "htc", "clutch_heat",
+        "cooling_heat", "input_work", "load_work"};
+    for (size_t k = 0; k < sizeof ix / sizeof ix[0]; k++)
+        if (ix[k] == i)
+            return names[k];
+    return "?";
+}
+
 int model_initialize(cst_model *m, double t0)
 {
     m->initialized = 0;
@@ -928,7 +974,6 @@ int model_initialize(cst_model *m, double t0)
             if (!m->hist.t || !m->hist.v)
                 return set_error(m, CST_E_MEMORY, "out of memory");
         }
-        history_reset(&m->hist, m->delay / 64.0);
     }
     m->ndbp = 0;
     if ((rc = build_breakpoints(m)))
@@ -967,17 +1012,8 @@ int model_initialize(cst_model *m, double t0)
     m->lockup_t = m->breakaway_t = NAN;
 
     alg a;
-    if (m->has_delay)
-        history_reset(&m->hist, m->delay / 64.0);
-    /* the table value at t0 seeds the delay history and the lag */
-    m->has_delay = 0;
-    if ((rc = eval(m, t0, y, &a)))
+    if ((rc = seed_htc(m, t0, y)))
         return rc;
-    m->has_delay = m->delay > 0.0;
-    if (m->has_delay)
-        history_append(&m->hist, t0, a.h_now, t0 - 1.0, 1);
-    if (m->ix_h >= 0)
-        y[m->ix_h] = a.h_now;
     if ((rc = settle_modes(m, t0, y)))
         return rc;
 
@@ -995,7 +1031,8 @@ int model_initialize(cst_model *m, double t0)
             y[m->ix_Imot] = a.tau[0] / m->n12 - P(m, MOTOR_KP) * (m->w_motor - a.wm);
         if (m->ctrl == CST_CTRL_TORQUE_PI)
             y[m->ix_Iring] = a.tau[2] - P(m, TORQUE_KP) * a.e_ring;
-        if ((rc = settle_modes(m, t0, y)))
+        /* the torques changed, and with them the force behind the HTC */
+        if ((rc = seed_htc(m, t0, y)) || (rc = settle_modes(m, t0, y)))
             return rc;
     }
 

@@ -420,14 +420,16 @@ static void fresh_events(ros_work *w, const ros_callbacks *cb)
             w->g0[k] = 0.0;
 }
 
-static int check_finite(ros_work *w, const double *y, double t)
+static int check_finite(ros_work *w, const ros_callbacks *cb, const double *y, double t)
 {
     for (int i = 0; i < w->n; i++) {
         if (!isfinite(y[i])) {
             if (w->err && w->err_size > 0)
                 snprintf(w->err, (size_t)w->err_size,
-                         "the solution became non-finite at t = %.9g s (state %d = %g)", t, i,
-                         y[i]);
+                         "the solution became non-finite at t = %.9g s: %s = %g (from %s = %g "
+                         "at the start of the step)",
+                         t, cb->state_name ? cb->state_name(cb->ctx, i) : "state", y[i],
+                         cb->state_name ? cb->state_name(cb->ctx, i) : "state", w->y[i]);
             return CST_E_NONFINITE;
         }
     }
@@ -478,7 +480,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             rc = 0;
             if (w->fixed_step > 0.0) {
                 if (!isfinite(err)) {
-                    rc = check_finite(w, w->ynew, t + h);
+                    rc = check_finite(w, cb, w->ynew, t + h);
                     if (!rc)
                         rc = fail(w, CST_E_NONFINITE, "fixed step produced a non-finite state");
                     goto done;
@@ -492,7 +494,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             h *= f;
             if (++tries > 60 || h < 16.0 * DBL_EPSILON * fmax(1.0, fabs(t))) {
                 if (!isfinite(err)) {
-                    rc = check_finite(w, w->ynew, t + h);
+                    rc = check_finite(w, cb, w->ynew, t + h);
                     if (rc)
                         goto done;
                 }
@@ -504,7 +506,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             }
         }
         w->stats.steps++;
-        if ((rc = check_finite(w, w->ynew, t + h)))
+        if ((rc = check_finite(w, cb, w->ynew, t + h)))
             break;
 
         /* next step size */

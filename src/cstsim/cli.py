@@ -55,6 +55,8 @@ def cmd_run(args) -> int:
         rtol=args.rtol,
         output_interval=args.output_interval,
         duration=args.duration,
+        max_step=args.max_step,
+        fixed_step=args.fixed_step,
     )
     out = Path(args.out) if args.out else Path("out") / result.scenario.name
     files = result.save(out, plot=not args.no_plot)
@@ -153,6 +155,13 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--output-interval", type=float, help="seconds between output rows")
     r.add_argument("--duration", type=float, help="end time in seconds")
     r.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="solver relative tolerance")
+    r.add_argument("--max-step", type=float, default=0.0, help="largest solver step in s")
+    r.add_argument(
+        "--fixed-step",
+        type=float,
+        default=0.0,
+        help="integrate with this fixed step in s (real-time use) instead of adaptively",
+    )
     r.add_argument("--no-plot", action="store_true", help="skip the PNG overview")
     r.set_defaults(func=cmd_run)
 

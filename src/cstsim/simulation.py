@@ -8,10 +8,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from .core import OUTPUT_NAMES, OUTPUTS, CoreModel
-from .errors import ParameterError
+from .errors import ParameterError, SolverError
 from .params import ParameterSet, load_parameter_set
 from .scenario import Scenario, load_scenario
 
@@ -142,11 +143,23 @@ def simulate(
     model = build_model(scn, pset, rtol, max_step, fixed_step)
     model.initialize(0.0)
     rows = model.run(t_end, dt)
+    check_finite_rows(rows)
     df = pd.DataFrame(rows, columns=OUTPUT_NAMES)
     for col in ("locked", "carrier_stuck"):
         df[col] = df[col].astype(int)
     summary = make_summary(scn, pset, model, rtol, fixed_step)
     return Result(scn, pset, df, summary, model.events())
+
+
+def check_finite_rows(rows: np.ndarray) -> None:
+    """Refuse to return outputs that hold NaN or inf, naming the first one."""
+    bad = ~np.isfinite(rows)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise SolverError(
+            f"output {OUTPUT_NAMES[j]} is {rows[i, j]} at t = {rows[i, 0]:.9g} s; "
+            "the run is not valid (check the parameters and inputs for extreme values)"
+        )
 
 
 def make_summary(

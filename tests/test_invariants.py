@@ -1,0 +1,125 @@
+"""Conservation laws, constraints and closed forms that every run must satisfy."""
+
+import math
+
+import numpy as np
+import pytest
+
+import cstsim
+from cstsim.core import effective_radius
+
+SCENARIOS = ["thermal-step", "torque-step", "gear-ramp", "cst-start"]
+GEARBOX = ["gear-ramp", "cst-start"]
+RPM = 2 * math.pi / 60
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {name: cstsim.simulate(name, output_interval=0.01) for name in SCENARIOS}
+
+
+@pytest.mark.parametrize("name", GEARBOX)
+def test_energy_balance(runs, name):
+    # the issue's requirement at the default tolerance
+    e = runs[name].summary["energy"]
+    assert abs(e["relative_residual"]) <= 1e-6, e
+    resid = e["input_work"] - e["load_work"] - e["clutch_heat"] - e["kinetic_energy_change"]
+    assert resid == pytest.approx(e["residual"], abs=1e-9 * abs(e["input_work"]))
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_heat_balance(runs, name):
+    # generated = stored in the separators + carried away by the oil (Eq. 4.13 summed)
+    th = runs[name].summary["thermal_balance"]
+    assert abs(th["relative_residual"]) <= 1e-6, th
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_clutch_heat_is_the_integral_of_clutch_power(runs, name):
+    df = runs[name].timeseries
+    t, p = df["time"].to_numpy(), df["clutch_power"].to_numpy()
+    trapz = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))
+    # trapezoid on a 10 ms grid: O(dt^2) error plus O(dt * jump) at the few events
+    # where clutch_power has a corner or a jump (slip step, breakaway, lockup):
+    # below 1e-4 of the total for these runs
+    assert trapz == pytest.approx(runs[name].summary["clutch_heat"], rel=1e-4)
+    assert df["clutch_heat"].iloc[-1] == pytest.approx(runs[name].summary["clutch_heat"])
+
+
+@pytest.mark.parametrize("name", GEARBOX)
+def test_kinematic_constraint_along_the_run(runs, name):
+    df = runs[name].timeseries
+    alpha = 24 / 96
+    resid = df["omega_carrier"] * (1 + alpha) - alpha * df["omega_sun"] - df["omega_ring"]
+    # Eq. 3.1 on every output row, relative to the sun speed (the issue's 1e-9)
+    assert np.max(np.abs(resid)) <= 1e-9 * np.max(np.abs(df["omega_sun"]))
+
+
+@pytest.mark.parametrize(
+    ("name", "t"), [("gear-ramp", 10.0), ("gear-ramp", 59.0), ("cst-start", 299.0)]
+)
+def test_steady_torque_ratios_eqs_318_319(runs, name, t):
+    df = runs[name].timeseries
+    row = df.iloc[int(np.argmin(np.abs(df["time"] - t)))]
+    r_s, r_r = 0.12, 0.48
+    # before the ramp and long after lockup all accelerations vanish; what is left
+    # is the solver's tolerance on the states (rtol 1e-6)
+    assert row["tau_sun"] / row["tau_load"] == pytest.approx(1 / (1 + r_r / r_s), rel=1e-5)
+    assert row["tau_clutch"] / row["tau_load"] == pytest.approx(1 / (1 + r_s / r_r), rel=1e-5)
+
+
+def constant_htc_step(t, htc, torque=130.0, slip=25 * RPM, n_sep=2, t_amb=32.0):
+    """Closed-form disc temperature for a constant HTC (Eq. 4.13 with constant terms)."""
+    area = math.pi * (0.0628**2 - 0.0318**2)
+    mcp = 7850 * area * 0.002 * 450
+    gain = torque * slip / n_sep / (htc * area)
+    return t_amb + gain * (1 - np.exp(-t * htc * area / mcp))
+
+
+@pytest.mark.parametrize(("rtol", "tol"), [(1e-6, 1e-3), (1e-9, 1e-6)])
+def test_constant_htc_thermal_step_matches_closed_form(rtol, tol):
+    r = cstsim.simulate("thermal-step", overrides={"thermal.htc": 375}, rtol=rtol)
+    df = r.timeseries[r.timeseries["time"] <= 120.0]
+    expected = constant_htc_step(df["time"].to_numpy(), 375.0)
+    # local errors are held to rtol on a 100 K scale, i.e. 1e-4 K at rtol 1e-6; the
+    # tolerance leaves a factor 10 for accumulation over 120 s (and 1e3 at rtol 1e-9)
+    assert np.max(np.abs(df["disc_temperature"].to_numpy() - expected)) <= tol
+
+
+def test_torque_step_torque_follows_friction_law():
+    df = cstsim.simulate("torque-step").timeseries
+    re = effective_radius(0.0628, 0.0318)
+    mu = -1.35e-4 * df["disc_temperature"] + 0.12
+    # Eq. 4.4 with the Coulomb (stick-slip) sign: exact up to rounding
+    np.testing.assert_allclose(df["tau_clutch"], mu * 12e3 * re * 2, rtol=1e-12)
+
+
+def test_fixed_step_mode_agrees_with_adaptive():
+    a = cstsim.simulate("gear-ramp").summary
+    b = cstsim.simulate("gear-ramp", fixed_step=1e-3).summary
+    assert b["solver"]["method"].startswith("fixed-step")
+    assert b["solver"]["rejected_steps"] == 0
+    # 1 ms steps of an order-4 method on a system with ~0.3 s time constants: the
+    # differences are far below the adaptive run's own tolerance
+    assert b["lockup_time"] == pytest.approx(a["lockup_time"], abs=1e-4)
+    assert b["clutch_heat"] == pytest.approx(a["clutch_heat"], rel=1e-5)
+    assert b["peak_disc_temperature"] == pytest.approx(a["peak_disc_temperature"], abs=1e-4)
+
+
+def test_overflow_stops_with_a_message_naming_time_and_state():
+    with pytest.raises(cstsim.SolverError, match=r"t = [0-9.e+-]+ s: \w+ = inf"):
+        cstsim.simulate("thermal-step", overrides={"scenario.inputs.clutch_torque": 1e306})
+
+
+def test_overflow_on_the_command_line_exits_2(cli, tmp_path):
+    res = cli(
+        "run",
+        "thermal-step",
+        "--set",
+        "scenario.inputs.clutch_torque=1e306",
+        "--out",
+        str(tmp_path / "o"),
+    )
+    assert res.returncode == 2
+    assert "non-finite" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "o").exists()

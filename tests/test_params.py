@@ -1,0 +1,160 @@
+"""Parameter sets, units and scenarios: reading, validation and error messages."""
+
+import math
+
+import pytest
+
+import cstsim
+from cstsim.errors import ParameterError, ScenarioError
+from cstsim.params import load_parameter_set
+from cstsim.units import UnitError, to_unit
+
+
+@pytest.mark.parametrize(
+    ("text", "unit", "value"),
+    [
+        ("69 bar", "Pa", 69e5),
+        ("1490 rpm", "rad/s", 1490 * 2 * math.pi / 60),
+        ("450 mm", "m", 0.45),
+        ("40 degC", "degC", 40.0),
+        ("313.15 K", "degC", 40.0),
+        ("-1.35e-4 1/K", "1/K", -1.35e-4),
+        ("-1.35e-4 1/degC", "1/K", -1.35e-4),
+        ("25 bar*s/rad", "Pa*s", 25e5),
+        (12.5, "m", 12.5),
+        ("0.12", "", 0.12),
+    ],
+)
+def test_units(text, unit, value):
+    assert to_unit(text, unit) == pytest.approx(value, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("text", "unit", "message"),
+    [
+        ("12 kN", "m", "expected a length"),
+        ("3 furlongz", "m", "unknown unit"),
+        ("fast", "rad/s", "cannot read"),
+    ],
+)
+def test_bad_units(text, unit, message):
+    with pytest.raises(UnitError, match=message):
+        to_unit(text, unit)
+
+
+def test_builtin_sets_load_and_carry_their_values():
+    iv = load_parameter_set("ivanovic2009")
+    assert iv.values["clutch.outer_radius"] == 0.0628
+    assert iv.values["thermal.ambient_temperature"] == 32.0
+    assert iv.htc_table is not None and iv.htc_table.values.shape == (7, 7)
+    cst = load_parameter_set("cst-example")
+    assert cst.values["motor.speed"] == pytest.approx(156.0324, rel=1e-6)
+    assert math.isnan(cst.values["clutch.viscous_drag"])  # computed from the oil data
+
+
+def test_htc_table_is_the_documented_stand_in():
+    t = load_parameter_set("ivanovic2009").htc_table
+    for i, f_kn in enumerate([0, 3, 6, 9, 12, 15, 18]):
+        for j, n in enumerate([0, 5, 10, 25, 50, 100, 200]):
+            h = 375 * math.sqrt((n + 5) / 30) * (1.3 - 0.025 * f_kn)
+            # the CSV is written with 4 decimals
+            assert t.values[i, j] == pytest.approx(h, abs=5e-5)
+    assert t.force[4] == 12e3 and t.speed[3] == pytest.approx(25 * 2 * math.pi / 60)
+
+
+def test_user_file_overrides_a_builtin_set(tmp_path):
+    f = tmp_path / "mine.toml"
+    f.write_text(
+        '[set]\nbase = "cst-example"\nname = "mine"\n[clutch]\nreturn_spring_force = "18 kN"\n'
+    )
+    p = load_parameter_set(f)
+    assert p.name == "mine"
+    assert p.values["clutch.return_spring_force"] == 18e3
+    assert p.values["clutch.piston_area"] == 0.02  # inherited
+    assert p.origin["clutch.return_spring_force"].endswith("mine.toml")
+    r = cstsim.simulate("cst-start", params=f, duration=20)
+    assert r.summary["parameter_set"] == "mine"
+
+
+def test_every_problem_is_reported_at_once(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text(
+        '[gearbox]\nring_radius = "-1 m"\nsun_teeth = 2.5\n'
+        '[clutch]\nlockup_model = "stik-slip"\n[thermo]\nx = 1\n'
+    )
+    with pytest.raises(ParameterError) as err:
+        load_parameter_set(f)
+    text = "\n".join(err.value.problems)
+    assert len(err.value.problems) == 4, text
+    assert "gearbox.ring_radius: must be > 0" in text
+    assert "gearbox.sun_teeth: must be a whole number" in text
+    assert "did you mean 'stick-slip'" in text
+    assert "thermo: unknown section (did you mean 'thermal'?)" in text
+
+
+def test_missing_values_are_named_with_the_scenario(tmp_path):
+    f = tmp_path / "partial.toml"
+    f.write_text('[set]\nbase = "ivanovic2009"\n')
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate("gear-ramp", params=f)
+    text = "\n".join(err.value.problems)
+    assert "gearbox.ring_radius: is needed here but not given" in text
+    assert "scenario gear-ramp uses it" in text
+
+
+def test_invalid_toml_is_a_parameter_error(tmp_path):
+    f = tmp_path / "broken.toml"
+    f.write_text("[clutch\nouter_radius = 1\n")
+    with pytest.raises(ParameterError, match="not valid TOML"):
+        load_parameter_set(f)
+
+
+def test_bad_htc_table_file(tmp_path):
+    t = tmp_path / "t.csv"
+    t.write_text("F [kN] / n [rpm],0,10\n0,100,200\n5,100\n")
+    f = tmp_path / "p.toml"
+    f.write_text(f'[set]\nbase = "ivanovic2009"\n[thermal]\nhtc = "{t}"\n')
+    with pytest.raises(ParameterError, match="every row needs 3 columns"):
+        load_parameter_set(f)
+
+
+def test_user_htc_table_is_used(tmp_path):
+    t = tmp_path / "flat.csv"
+    t.write_text("# a flat map\nF [kN] / n [rpm],0,100\n0,500,500\n20,500,500\n")
+    r = cstsim.simulate("thermal-step", overrides={"thermal.htc": str(t)})
+    # constant through delay and lag; only the rounding of the interpolation remains
+    assert r.timeseries["htc"].to_numpy() == pytest.approx(500.0, rel=1e-13)
+
+
+def test_scenario_settings_and_inputs_can_be_overridden():
+    r = cstsim.simulate(
+        "thermal-step",
+        overrides={"scenario.duration": "60 s", "scenario.inputs.clutch_torque": "100 N*m"},
+    )
+    assert r.timeseries["time"].iloc[-1] == 60.0
+    assert (r.timeseries["tau_clutch"] == 100.0).all()
+
+
+def test_bad_scenario_settings():
+    with pytest.raises(ScenarioError, match="did you mean 'duration'"):
+        cstsim.simulate("thermal-step", overrides={"scenario.durration": 10})
+    with pytest.raises(ScenarioError, match="unknown input signal"):
+        cstsim.simulate("thermal-step", overrides={"scenario.inputs.slipspeed": 1})
+    with pytest.raises(ScenarioError, match="must be a time > 0"):
+        cstsim.simulate("thermal-step", overrides={"scenario.duration": -5})
+
+
+def test_scenario_file_with_a_table_input(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        '[scenario]\nparams = "ivanovic2009"\nduration = "30 s"\n'
+        'kinematics = "prescribed-slip"\nclutch_control = "prescribed-force"\n'
+        '[inputs.slip_speed]\ntime = [0, 30]\nvalue = ["20 rpm", "20 rpm"]\n'
+        '[inputs.applied_force]\ntime = ["0 s", "10 s", "10 s", "30 s"]\n'
+        'value = ["6 kN", "6 kN", "12 kN", "12 kN"]\n'
+    )
+    r = cstsim.simulate(f)
+    df = r.timeseries
+    before = df[df["time"] < 10]["applied_force"]
+    after = df[df["time"] > 10]["applied_force"]
+    assert (before == 6e3).all() and (after == 12e3).all()
