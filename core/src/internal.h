@@ -109,6 +109,8 @@ struct ros_work {
     double *f0, *ft, *ys, *fs, *rhsv, *ynew, *k[6], *dense[2], *yold;
     double *jac, *lu, *g0, *g1, *gtmp;
     int *piv;
+    int n_dyn;      /* leading states that are not quadratures */
+    double hgamma;  /* h * gamma of the current iteration matrix */
     int need_jac;
     double t_step0, h_step; /* the last accepted piece, for ros_dense */
     cst_stats stats;

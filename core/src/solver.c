@@ -166,6 +166,10 @@ void ros_destroy(ros_work *w)
 
 void ros_start(ros_work *w, double t, const double *y)
 {
+    /* states whose Jacobian columns are all zero (quadratures) must come last */
+    w->n_dyn = w->n;
+    while (w->n_dyn > 0 && w->jac_skip[w->n_dyn - 1])
+        w->n_dyn--;
     w->t = t;
     memcpy(w->y, y, (size_t)w->n * sizeof(double));
     w->t_step0 = t;
@@ -242,15 +246,23 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
     return 0;
 }
 
-/* k = W^-1 r with the equilibrated LU: k = D (D^-1 W D)^-1 D^-1 r */
+/* k = W^-1 r.  Leading block with the equilibrated LU, k_d = D (D^-1 W_dd D)^-1
+ * D^-1 r_d; then the quadrature rows, (I/(h gamma)) k_q - J_qd k_d = r_q. */
 static void solve_scaled(const ros_work *w, double *r)
 {
-    const int n = w->n;
-    for (int i = 0; i < n; i++)
+    const int n = w->n, nd = w->n_dyn;
+    for (int i = 0; i < nd; i++)
         r[i] /= w->scale[i];
-    lu_solve(n, w->lu, w->piv, r);
-    for (int i = 0; i < n; i++)
+    lu_solve(nd, w->lu, w->piv, r);
+    for (int i = 0; i < nd; i++)
         r[i] *= w->scale[i];
+    for (int i = nd; i < n; i++) {
+        double s = r[i];
+        const double *ji = w->jac + (size_t)i * (size_t)n;
+        for (int j = 0; j < nd; j++)
+            s += ji[j] * r[j];
+        r[i] = w->hgamma * s;
+    }
 }
 
 /* y_s = y + sum_j a_j k_j */
@@ -271,17 +283,22 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
 {
     const int n = w->n;
     const double fac = 1.0 / (h * GAMMA);
-    /* W = I/(h gamma) - J, equilibrated by the state scales D: the LU is of
-     * D^-1 W D, whose entries are comparable even when the states differ by
-     * many orders of magnitude (pressures in Pa beside speeds in rad/s). */
+    /* W = I/(h gamma) - J.  Its trailing columns for quadratures are those of
+     * I/(h gamma) only, so W is block lower-triangular and only the leading
+     * nd x nd block is factorised (see solve_w).  That block is equilibrated
+     * by the state scales D: the LU is of D^-1 W D, whose entries are
+     * comparable even when the states differ by many orders of magnitude
+     * (pressures in Pa beside speeds in rad/s). */
+    const int nd = w->n_dyn;
     const double *d = w->scale;
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++)
-            w->lu[i * n + j] = -w->jac[i * n + j] * d[j] / d[i];
-    for (int i = 0; i < n; i++)
-        w->lu[i * n + i] += fac;
+    w->hgamma = h * GAMMA;
+    for (int i = 0; i < nd; i++)
+        for (int j = 0; j < nd; j++)
+            w->lu[i * nd + j] = -w->jac[i * n + j] * d[j] / d[i];
+    for (int i = 0; i < nd; i++)
+        w->lu[i * nd + i] += fac;
     w->stats.lu_decomps++;
-    if (lu_factor(n, w->lu, w->piv) != 0)
+    if (lu_factor(nd, w->lu, w->piv) != 0)
         return 1; /* singular: caller shrinks h */
 
     double *const *k = w->k;

@@ -43,8 +43,14 @@ double htc_table_eval(const htc_table *tab, double force, double speed)
 
 /* ---- history ring buffer ------------------------------------------------ */
 
-#define HT(h, i) ((h)->t[((h)->start + (i)) % (h)->cap])
-#define HV(h, i) ((h)->v[((h)->start + (i)) % (h)->cap])
+/* position of the i-th oldest sample in the ring (i < cap) */
+static inline int slot(const htc_history *h, int i)
+{
+    const int k = h->start + i;
+    return k < h->cap ? k : k - h->cap;
+}
+#define HT(h, i) ((h)->t[slot((h), (i))])
+#define HV(h, i) ((h)->v[slot((h), (i))])
 
 void history_reset(htc_history *h, double min_spacing)
 {
