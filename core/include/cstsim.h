@@ -171,7 +171,8 @@ const char *cst_output_description(int id);
 int cst_set_param(cst_model *m, int id, double value);
 double cst_get_param(const cst_model *m, int id);
 /* HTC table: values[i * n_speed + j] at force[i] (N) and slip speed[j]
- * (rad/s), both strictly increasing.  n_force = 0 removes the table. */
+ * (rad/s), both strictly increasing.  n_force = 0 removes the table.  A
+ * refused table (and a refused signal below) leaves the previous one. */
 int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_speed,
                       const double *speed, const double *values);
 /* Time table of a signal: non-decreasing t (a repeated time is a jump).

@@ -84,12 +84,11 @@ cst_model *cst_create(void)
     return m;
 }
 
+static void free_htc(htc_table *h);
+
 static void free_setup(cst_model *m)
 {
-    free(m->htc.force);
-    free(m->htc.speed);
-    free(m->htc.values);
-    memset(&m->htc, 0, sizeof m->htc);
+    free_htc(&m->htc);
     for (int s = 0; s < CST_NUM_SIGNALS; s++) {
         free(m->sig[s].t);
         free(m->sig[s].v);
@@ -167,16 +166,23 @@ static int increasing(const double *x, int n)
     return 1;
 }
 
+static void free_htc(htc_table *h)
+{
+    free(h->force);
+    free(h->speed);
+    free(h->values);
+    memset(h, 0, sizeof *h);
+}
+
+/* A refused table leaves the previous one in place. */
 int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_speed,
                       const double *speed, const double *values)
 {
-    free(m->htc.force);
-    free(m->htc.speed);
-    free(m->htc.values);
-    memset(&m->htc, 0, sizeof m->htc);
-    m->initialized = 0;
-    if (n_force == 0)
+    if (n_force == 0) {
+        free_htc(&m->htc);
+        m->initialized = 0;
         return 0;
+    }
     if (n_force < 1 || n_speed < 1)
         return set_error(m, CST_E_PARAM, "HTC table needs at least one force and one speed");
     if (!increasing(force, n_force) || !increasing(speed, n_speed))
@@ -187,13 +193,15 @@ int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_spee
             return set_error(m, CST_E_PARAM,
                              "HTC table value %d is %g; values must be finite and >= 0", i,
                              values[i]);
-    m->htc.force = dup(force, n_force);
-    m->htc.speed = dup(speed, n_speed);
-    m->htc.values = dup(values, n_force * n_speed);
-    if (!m->htc.force || !m->htc.speed || !m->htc.values)
+    htc_table t = {n_force, n_speed, dup(force, n_force), dup(speed, n_speed),
+                   dup(values, n_force * n_speed)};
+    if (!t.force || !t.speed || !t.values) {
+        free_htc(&t);
         return set_error(m, CST_E_MEMORY, "out of memory");
-    m->htc.nf = n_force;
-    m->htc.nn = n_speed;
+    }
+    free_htc(&m->htc);
+    m->htc = t;
+    m->initialized = 0;
     return 0;
 }
 
@@ -203,12 +211,13 @@ int cst_set_signal(cst_model *m, int signal, int n, const double *t, const doubl
     if (!IN_RANGE(signal, CST_NUM_SIGNALS))
         return set_error(m, CST_E_RANGE, "unknown signal id %d", signal);
     cst_signal *s = &m->sig[signal];
-    free(s->t);
-    free(s->v);
-    memset(s, 0, sizeof *s);
-    m->initialized = 0;
-    if (n == 0)
+    if (n == 0) {
+        free(s->t);
+        free(s->v);
+        memset(s, 0, sizeof *s);
+        m->initialized = 0;
         return 0;
+    }
     if (n < 0)
         return set_error(m, CST_E_PARAM, "signal %s: negative length", SIGNALS[signal].name);
     if (interpolation != CST_INTERP_LINEAR && interpolation != CST_INTERP_PREVIOUS)
@@ -226,12 +235,19 @@ int cst_set_signal(cst_model *m, int signal, int n, const double *t, const doubl
             return set_error(m, CST_E_PARAM, "signal %s: time %g appears more than twice",
                              SIGNALS[signal].name, t[i]);
     }
-    s->t = dup(t, n);
-    s->v = dup(v, n);
-    if (!s->t || !s->v)
+    double *tt = dup(t, n), *vv = dup(v, n);
+    if (!tt || !vv) {
+        free(tt);
+        free(vv);
         return set_error(m, CST_E_MEMORY, "out of memory");
+    }
+    free(s->t);
+    free(s->v);
+    s->t = tt;
+    s->v = vv;
     s->n = n;
     s->interp = interpolation;
+    m->initialized = 0;
     return 0;
 }
 

@@ -888,12 +888,14 @@ int model_initialize(cst_model *m, double t0)
     }
     const int features = model_features(m);
     int rc;
-    if (features & CST_NEED_OIL) {
-        P(m, VISCOUS_DRAG) = cst_viscous_drag_from_oil(
-            P(m, FRICTION_SURFACES), P(m, OIL_VISCOSITY), P(m, OIL_DENSITY), P(m, OUTER_RADIUS),
-            P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
-    }
-    m->beta_v = isfinite(P(m, VISCOUS_DRAG)) ? P(m, VISCOUS_DRAG) : 0.0;
+    /* derived values live beside the parameters, never in them, so that a
+     * model initialised again after a parameter change starts afresh */
+    if (features & CST_NEED_OIL)
+        m->beta_v = cst_viscous_drag_from_oil(P(m, FRICTION_SURFACES), P(m, OIL_VISCOSITY),
+                                              P(m, OIL_DENSITY), P(m, OUTER_RADIUS),
+                                              P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
+    else
+        m->beta_v = isfinite(P(m, VISCOUS_DRAG)) ? P(m, VISCOUS_DRAG) : 0.0;
     m->use_table = isnan(P(m, HTC));
     m->has_lag = P(m, HTC_RISE_TIME) > 0.0;
     m->delay = P(m, HTC_DELAY);
