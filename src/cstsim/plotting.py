@@ -60,13 +60,16 @@ def overview(result, path: str | Path | None = None):
     ax.legend(fontsize=7, loc="best")
 
     ax = axes[1]
+    cols = ["tau_clutch"] + (["tau_load", "tau_sun"] if gear else [])
+    big = max(float(df[c].abs().max()) for c in cols) > 5e3
+    scale, unit = (1e3, "kN m") if big else (1.0, "N m")
     if gear:
-        ax.plot(t, df["tau_load"] / 1e3, label="load on carrier")
-        ax.plot(t, df["tau_sun"] / 1e3, label="sun")
-    ax.plot(t, df["tau_clutch"] / 1e3, label="clutch")
-    if result.scenario.clutch_control not in ("prescribed-torque",):
-        ax.plot(t, df["clutch_capacity"] / 1e3, ":", lw=0.9, label="clutch capacity")
-    ax.set_ylabel("torque [kN m]")
+        ax.plot(t, df["tau_load"] / scale, label="load on carrier")
+        ax.plot(t, df["tau_sun"] / scale, label="sun")
+    ax.plot(t, df["tau_clutch"] / scale, label="clutch")
+    if result.scenario.clutch_control not in ("prescribed-torque", "torque-pi"):
+        ax.plot(t, df["clutch_capacity"] / scale, ":", lw=0.9, label="clutch capacity")
+    ax.set_ylabel(f"torque [{unit}]")
     ax.legend(fontsize=7, loc="best")
 
     ax = axes[2]
@@ -79,7 +82,10 @@ def overview(result, path: str | Path | None = None):
         ax2.set_ylabel("applied force [kN]", color="C3")
         ax.legend(fontsize=7, loc="upper left")
     else:
-        ax.plot(t, df["applied_force"] / 1e3, color="C3", label="applied force")
+        label = "applied force"
+        if result.scenario.clutch_control in ("prescribed-torque", "torque-pi"):
+            label += " (behind the commanded torque, for the HTC)"
+        ax.plot(t, df["applied_force"] / 1e3, color="C3", label=label)
         ax.set_ylabel("applied force [kN]")
         ax.legend(fontsize=7, loc="best")
 
