@@ -123,3 +123,19 @@ def test_overflow_on_the_command_line_exits_2(cli, tmp_path):
     assert res.returncode == 2
     assert "non-finite" in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_breakpoint_right_after_an_event_is_not_lost():
+    # at rtol 1e-10 the gear-ramp lockup is located within 1e-11 s of the ramp end at
+    # 40 s; the ramp's end must still be stepped to, so the reference never goes negative
+    r = cstsim.simulate("gear-ramp", rtol=1e-10, output_interval=0.01)
+    df = r.timeseries
+    assert df["ring_speed_reference"].min() >= 0.0
+    assert (df[df["time"] >= 40.0]["ring_speed_reference"] == 0.0).all()
+
+
+def test_outputs_at_a_switch_time_show_the_state_after_it():
+    # thermal-step switches the slip from 25 to 10 rpm at exactly 120 s, an output time
+    df = cstsim.simulate("thermal-step").timeseries
+    row = df[df["time"] == 120.0].iloc[0]
+    assert row["omega_ring"] == pytest.approx(10 * RPM)

@@ -296,7 +296,11 @@ int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_row
     m->out_end = t_end;
     model_outputs(m, t, m->w->y, rows);
     m->nrows = 1;
-    const int rc = model_advance(m, t_end);
+    int rc = model_advance(m, t_end);
+    if (rc == 0 && m->nrows < max_rows && output_time(m, m->nrows) >= t_end) {
+        model_outputs(m, t_end, m->w->y, rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
+        m->nrows++;
+    }
     *n_rows = m->nrows;
     m->rows = NULL;
     return rc;

@@ -21,16 +21,28 @@
 
 static const double KAPPA[3] = {-1.0, 1.0, -1.0};
 
-int gearbox_solve(const double J[3], const double K[3], const int fixed[3], double tau[3],
-                  double a[3], double *F)
+void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring)
+{
+    g->K[0] = -r_sun;
+    g->K[1] = r_sun + r_ring;
+    g->K[2] = -r_ring;
+    for (int i = 0; i < 3; i++) {
+        g->J[i] = J[i];
+        g->inv_J[i] = 1.0 / J[i];
+        g->K_over_J[i] = g->K[i] / J[i];
+        g->K2_over_J[i] = g->K[i] * g->K[i] / J[i];
+    }
+}
+
+int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[3], double *F)
 {
     double num = 0.0, den = 0.0;
     for (int i = 0; i < 3; i++) {
         if (fixed[i]) {
-            num += K[i] * a[i];
+            num += g->K[i] * a[i];
         } else {
-            num += K[i] * KAPPA[i] * tau[i] / J[i];
-            den += K[i] * K[i] / J[i];
+            num += g->K_over_J[i] * KAPPA[i] * tau[i];
+            den += g->K2_over_J[i];
         }
     }
     if (!(den > 0.0))
@@ -39,10 +51,10 @@ int gearbox_solve(const double J[3], const double K[3], const int fixed[3], doub
     int last = -1;
     for (int i = 0; i < 3; i++) {
         if (fixed[i]) {
-            tau[i] = (J[i] * a[i] + K[i] * f) / KAPPA[i];
+            tau[i] = (g->J[i] * a[i] + g->K[i] * f) * KAPPA[i]; /* kappa_i = 1 / kappa_i */
         } else {
-            a[i] = (KAPPA[i] * tau[i] - K[i] * f) / J[i];
-            if (last < 0 || fabs(K[i]) > fabs(K[last]))
+            a[i] = (KAPPA[i] * tau[i] - g->K[i] * f) * g->inv_J[i];
+            if (last < 0 || fabs(g->K[i]) > fabs(g->K[last]))
                 last = i;
         }
     }
@@ -53,8 +65,8 @@ int gearbox_solve(const double J[3], const double K[3], const int fixed[3], doub
     double s = 0.0;
     for (int i = 0; i < 3; i++)
         if (i != last)
-            s += K[i] * a[i];
-    a[last] = -s / K[last];
+            s += g->K[i] * a[i];
+    a[last] = -s / g->K[last];
     *F = f;
     return 0;
 }
@@ -64,12 +76,13 @@ int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
 {
     if (!(J[0] > 0.0 && J[1] > 0.0 && J[2] > 0.0 && r_sun > 0.0 && r_ring > 0.0))
         return CST_E_PARAM;
-    const double K[3] = {-r_sun, r_sun + r_ring, -r_ring};
+    gearbox g;
+    gearbox_setup(&g, J, r_sun, r_ring);
     const int fixed[3] = {0, 0, 0};
     double t[3] = {tau[0], tau[1], tau[2]};
     double a[3];
     double F;
-    if (gearbox_solve(J, K, fixed, t, a, &F) != 0)
+    if (gearbox_solve(&g, fixed, t, a, &F) != 0)
         return CST_E_PARAM;
     out[0] = a[0];
     out[1] = a[1];

@@ -13,8 +13,23 @@
  * given and the acceleration a[i] is computed; for a fixed body (fixed[i] != 0)
  * the acceleration a[i] is given and the torque tau[i] is computed (the
  * reaction needed to impose it).  Returns 0, or -1 if no body is free. */
-int gearbox_solve(const double J[3], const double K[3], const int fixed[3], double tau[3],
-                  double a[3], double *F);
+typedef struct gearbox {
+    double J[3], K[3], inv_J[3], K_over_J[3], K2_over_J[3];
+} gearbox;
+
+void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring);
+int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[3], double *F);
+
+/* min and max that compile to single instructions (fmin/fmax are library
+ * calls for their NaN rules, which the model never needs) */
+static inline double dmin(double a, double b)
+{
+    return a < b ? a : b;
+}
+static inline double dmax(double a, double b)
+{
+    return a > b ? a : b;
+}
 
 /* ----------------------------------------------------------------- clutch */
 double clutch_friction(double slope, double offset, double temperature);
@@ -41,6 +56,12 @@ typedef struct htc_table {
 } htc_table;
 
 double htc_table_eval(const htc_table *tab, double force, double speed);
+/* The grid cell is a discrete mode of the model (its edges are kinks of the
+ * bilinear map): the cell of v on an axis, the margin to its edges (>= 0
+ * inside), and the interpolation within a given cell. */
+int htc_cell(const double *x, int n, double v);
+double htc_cell_margin(const double *x, int n, int cell, double v);
+double htc_table_eval_cell(const htc_table *tab, int cf, int cn, double force, double speed);
 
 /* History of the undelayed HTC, for the transport delay (method of steps). */
 typedef struct htc_history {
@@ -132,7 +153,7 @@ int lu_factor(int n, double *a, int *piv);
 void lu_solve(int n, const double *lu, const int *piv, double *b);
 
 /* ------------------------------------------------------------------ model */
-#define CST_HISTORY_CAP 4096
+#define CST_HISTORY_CAP 8192
 #define CST_EVENT_LOG_CAP 1024
 #define CST_DELAYED_BP_CAP 512
 #define CST_ERR_SIZE 512
@@ -143,7 +164,18 @@ enum { CAR_FREE = 0, CAR_FORWARD = 1, CAR_BACKWARD = 2, CAR_STUCK = 3 };
 enum { LAG_RISE = 0, LAG_FALL = 1 };
 enum { TREND_UP = 0, TREND_DOWN = 1 };
 /* event slots */
-enum { EV_RING, EV_CARRIER, EV_RING_PI, EV_MOTOR_PI, EV_ENGAGE, EV_LAG, EV_TREND, N_EV };
+enum {
+    EV_RING,
+    EV_CARRIER,
+    EV_RING_PI,
+    EV_MOTOR_PI,
+    EV_ENGAGE,
+    EV_LAG,
+    EV_TREND,
+    EV_CELL_F,
+    EV_CELL_N,
+    N_EV
+};
 
 struct cst_model {
     double p[CST_NUM_PARAMS];
@@ -154,9 +186,10 @@ struct cst_model {
     int initialized;
     /* settings and derived constants, fixed by cst_initialize */
     int kin, ctrl, motor, load, lockup, map_scaling;
-    int use_table, has_lag, has_delay, implied_force;
+    int use_table, has_lag, has_delay, has_friction;
     double r_S, r_R, alpha, n12; /* n12 = N2 / N1 */
     double K[3], J[3];
+    gearbox gear;
     double R_e, area, m_cp, beta_v, fric_arm; /* fric_arm = R_e N_f */
     double w_motor, w_ring_free, lockup_pressure, delay;
 
@@ -166,7 +199,7 @@ struct cst_model {
         ix_Wload;
 
     /* discrete state */
-    int m_ring, m_car, m_rpi, m_mpi, m_eng, m_lag, m_trend;
+    int m_ring, m_car, m_rpi, m_mpi, m_eng, m_lag, m_trend, m_cell_f, m_cell_n;
     double anchor;
 
     double *bp; /* static breakpoints, sorted */
@@ -194,6 +227,7 @@ int model_initialize(cst_model *m, double t0);
 int model_advance(cst_model *m, double t_target);
 void model_outputs(cst_model *m, double t, const double *y, double *out);
 int model_features(const cst_model *m);
+double output_time(const cst_model *m, int row);
 int set_error(cst_model *m, int code, const char *fmt, ...);
 
 #endif

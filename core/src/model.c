@@ -46,7 +46,7 @@ typedef struct alg {
     double a[3], F;
     double tau_m;
     double p_cmd, p, F_app, mu, cap, power;
-    double T, T_amb, h_now, h_in, h, P_rem, dT;
+    double T, T_amb, F_lk, n_lk, h_now, h_in, h, P_rem, dT;
     double w_ref, e_ring, u_ring, e_mot, u_mot;
     int ring_pi_active, motor_pi_active;
     double ke;
@@ -83,19 +83,27 @@ static double ring_reference(const cst_model *m, double t)
     return 0.0;
 }
 
-/* HTC from the table or the constant, before delay and lag */
-static double htc_now(const cst_model *m, double F_app, double w_slip)
+/* Where the HTC table is read: at F_app and |omega_slip|, or at the reference
+ * clutch's equivalent force and speed (same contact pressure and sliding
+ * speed, docs/model.md section 8). */
+static void htc_lookup_point(const cst_model *m, double F_app, double w_slip, double *F,
+                             double *n)
+{
+    *F = F_app > 0.0 ? F_app : 0.0;
+    *n = fabs(w_slip);
+    if (m->map_scaling == CST_HTC_MAP_EQUIVALENT) {
+        *F = *F / m->area * P(m, REFERENCE_AREA);
+        *n = *n * m->R_e / P(m, REFERENCE_RADIUS);
+    }
+}
+
+/* HTC from the table (in the current grid cell) or the constant, before delay
+ * and lag */
+static double htc_now(const cst_model *m, double F_lk, double n_lk)
 {
     if (!m->use_table)
         return P(m, HTC) * P(m, HTC_SCALE);
-    double F = F_app > 0.0 ? F_app : 0.0;
-    double n = fabs(w_slip);
-    if (m->map_scaling == CST_HTC_MAP_EQUIVALENT) {
-        /* same contact pressure and sliding speed on the reference clutch */
-        F = F / m->area * P(m, REFERENCE_AREA);
-        n = n * m->R_e / P(m, REFERENCE_RADIUS);
-    }
-    return htc_table_eval(&m->htc, F, n) * P(m, HTC_SCALE);
+    return htc_table_eval_cell(&m->htc, m->m_cell_f, m->m_cell_n, F_lk, n_lk) * P(m, HTC_SCALE);
 }
 
 static int eval(cst_model *m, double t, const double *y, alg *a)
@@ -118,8 +126,9 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
     a->T = y[m->ix_T];
     a->T_amb = has_sig(m, CST_SIG_AMBIENT_TEMPERATURE) ? sig(m, CST_SIG_AMBIENT_TEMPERATURE, t)
                                                         : P(m, AMBIENT_TEMPERATURE);
-    a->mu = m->fric_arm > 0.0 ? clutch_friction(P(m, FRICTION_SLOPE), P(m, FRICTION_OFFSET), a->T)
-                              : 0.0;
+    a->mu = m->has_friction
+                ? clutch_friction(P(m, FRICTION_SLOPE), P(m, FRICTION_OFFSET), a->T)
+                : 0.0;
 
     /* ring-speed controller (thesis Ch. 5) */
     a->w_ref = ring_reference(m, t);
@@ -142,9 +151,9 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
             a->u_ring = P(m, FILL_PRESSURE) + P(m, PRESSURE_KP) * a->e_ring + I_ring;
             cmd = pi_output(a->u_ring, 0.0, ps, m->m_rpi);
         }
-        a->p_cmd = fmin(fmax(cmd, 0.0), ps);
+        a->p_cmd = dmin(dmax(cmd, 0.0), ps);
     } else if (m->ctrl == CST_CTRL_PRESSURE_COMMAND) {
-        a->p_cmd = fmin(fmax(sig(m, CST_SIG_PRESSURE_COMMAND, t), 0.0), P(m, SUPPLY_PRESSURE));
+        a->p_cmd = dmin(dmax(sig(m, CST_SIG_PRESSURE_COMMAND, t), 0.0), P(m, SUPPLY_PRESSURE));
     }
     if (is_pressure(m)) {
         a->p = m->ix_p >= 0 ? y[m->ix_p] : a->p_cmd;
@@ -201,7 +210,7 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
     }
 
     if (gear) {
-        if (gearbox_solve(m->J, m->K, fixed, a->tau, a->a, &a->F) != 0)
+        if (gearbox_solve(&m->gear, fixed, a->tau, a->a, &a->F) != 0)
             return set_error(m, CST_E_STATE,
                              "gearbox over-constrained at t = %.9g s: sun, carrier and ring are "
                              "all held",
@@ -230,7 +239,8 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
     a->power = a->wR * a->tau[2];
 
     /* separator disc temperature, Eqs. 4.9-4.13 */
-    a->h_now = htc_now(m, a->F_app, a->wR);
+    htc_lookup_point(m, a->F_app, a->wR, &a->F_lk, &a->n_lk);
+    a->h_now = htc_now(m, a->F_lk, a->n_lk);
     if (m->has_delay) {
         const double tq = t - m->delay;
         const int right = tq <= m->anchor - m->delay + 1e-9 * (1.0 + fabs(t));
@@ -325,6 +335,10 @@ static void events_from(const cst_model *m, const alg *a, double *g)
     if (m->has_lag)
         g[EV_LAG] = m->m_lag == LAG_RISE ? a->h_in - a->h : a->h - a->h_in;
     g[EV_TREND] = m->m_trend == TREND_UP ? a->dT : -a->dT;
+    if (m->use_table) {
+        g[EV_CELL_F] = htc_cell_margin(m->htc.force, m->htc.nf, m->m_cell_f, a->F_lk);
+        g[EV_CELL_N] = htc_cell_margin(m->htc.speed, m->htc.nn, m->m_cell_n, a->n_lk);
+    }
 }
 
 static void events(void *ctx, double t, const double *y, double *g)
@@ -439,6 +453,15 @@ static int switch_mode(cst_model *m, int k, double t, const double *y)
     case EV_TREND:
         m->m_trend = m->m_trend == TREND_UP ? TREND_DOWN : TREND_UP;
         break;
+    case EV_CELL_F:
+    case EV_CELL_N:
+        if ((rc = eval(m, t, y, &a)))
+            return rc;
+        if (k == EV_CELL_F)
+            m->m_cell_f = htc_cell(m->htc.force, m->htc.nf, a.F_lk);
+        else
+            m->m_cell_n = htc_cell(m->htc.speed, m->htc.nn, a.n_lk);
+        break;
     default:
         break;
     }
@@ -542,6 +565,12 @@ static void set_anchor(void *ctx, double t)
 
 /* ---- accepted pieces: history, outputs, peak -------------------------------------- */
 
+double output_time(const cst_model *m, int row)
+{
+    const double to = m->out_t0 + row * m->out_dt;
+    return to > m->out_end - 1e-9 * m->out_dt ? m->out_end : to;
+}
+
 static int on_step(void *ctx, const ros_work *w, double t0, double t1)
 {
     cst_model *m = ctx;
@@ -549,9 +578,11 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
     alg a;
     int rc;
     if (m->has_delay) {
-        const double ds = m->hist.min_spacing;
-        const double oldest = t1 - m->delay - ds;
-        const int n_in = (int)fmin(16.0, floor((t1 - t0) / ds));
+        /* samples at most h/4 and delay/16 apart, so that the interpolated
+         * history refines with the steps; kinks and jumps of the table value
+         * are events and get a sample of their own */
+        const double oldest = t1 - m->delay - m->hist.min_spacing;
+        const int n_in = (int)dmin(16.0, dmax(4.0, ceil((t1 - t0) / (m->delay / 16.0))));
         for (int i = 1; i < n_in; i++) {
             const double s = t0 + (t1 - t0) * i / n_in;
             ros_dense(w, s, y);
@@ -567,18 +598,17 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
             return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t1);
     }
     if (m->rows) {
+        /* rows strictly inside the piece; a row at its end belongs to the next
+         * piece, so that at a switch it shows the state after the switch (the
+         * last row is written by cst_run) */
         const double eps = 1e-9 * m->out_dt;
         while (m->nrows < m->max_rows) {
-            double to = m->out_t0 + m->nrows * m->out_dt;
-            if (to > m->out_end - eps)
-                to = m->out_end;
-            if (to > t1 + eps)
+            const double to = output_time(m, m->nrows);
+            if (to >= t1 - eps)
                 break;
             ros_dense(w, to, y);
             model_outputs(m, to, y, m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
             m->nrows++;
-            if (to >= m->out_end)
-                break;
         }
     }
     ros_dense(w, t1, y);
@@ -839,12 +869,17 @@ static int seed_htc(cst_model *m, double t0, double *y)
     alg a;
     const int delayed = m->has_delay;
     m->has_delay = 0;
-    const int rc = eval(m, t0, y, &a);
+    int rc = eval(m, t0, y, &a);
+    if (!rc && m->use_table) {
+        m->m_cell_f = htc_cell(m->htc.force, m->htc.nf, a.F_lk);
+        m->m_cell_n = htc_cell(m->htc.speed, m->htc.nn, a.n_lk);
+        rc = eval(m, t0, y, &a);
+    }
     m->has_delay = delayed;
     if (rc)
         return rc;
     if (delayed) {
-        history_reset(&m->hist, m->delay / 64.0);
+        history_reset(&m->hist, m->delay / 4096.0);
         history_append(&m->hist, t0, a.h_now, t0 - 1.0, 1);
     }
     if (m->ix_h >= 0)
@@ -896,6 +931,7 @@ int model_initialize(cst_model *m, double t0)
                                               P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
     else
         m->beta_v = isfinite(P(m, VISCOUS_DRAG)) ? P(m, VISCOUS_DRAG) : 0.0;
+    m->has_friction = isfinite(P(m, FRICTION_SLOPE)) && isfinite(P(m, FRICTION_OFFSET));
     m->use_table = isnan(P(m, HTC));
     m->has_lag = P(m, HTC_RISE_TIME) > 0.0;
     m->delay = P(m, HTC_DELAY);
@@ -920,6 +956,7 @@ int model_initialize(cst_model *m, double t0)
         m->J[0] = P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12;
         m->J[1] = P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA);
         m->J[2] = P(m, RING_INERTIA);
+        gearbox_setup(&m->gear, m->J, m->r_S, m->r_R);
         m->w_motor = P(m, MOTOR_SPEED);
         m->w_ring_free = m->alpha * m->w_motor / m->n12; /* Eq. 3.1 with omega_C = 0 */
     } else {
@@ -966,7 +1003,7 @@ int model_initialize(cst_model *m, double t0)
     m->w->fixed_step = m->fixed_step;
     m->w->max_step = m->max_step;
     if (m->has_delay)
-        m->w->max_step = m->max_step > 0.0 ? fmin(m->max_step, m->delay) : m->delay;
+        m->w->max_step = m->max_step > 0.0 ? dmin(m->max_step, m->delay) : m->delay;
 
     if (m->has_delay) {
         if (!m->hist.t) {
@@ -1010,6 +1047,7 @@ int model_initialize(cst_model *m, double t0)
     m->m_eng = 0;
     m->m_lag = LAG_RISE;
     m->m_trend = TREND_UP;
+    m->m_cell_f = m->m_cell_n = 0;
     m->nev = 0;
     m->lockup_t = m->breakaway_t = NAN;
 
@@ -1041,12 +1079,12 @@ int model_initialize(cst_model *m, double t0)
     /* error scales */
     if ((rc = eval(m, t0, y, &a)))
         return rc;
-    double ws = fmax(fmax(fabs(m->w_motor / m->n12), fabs(w_slip0)), 1e-3);
-    double ps = fmax(fabs(a.power), 1.0);
+    double ws = dmax(dmax(fabs(m->w_motor / m->n12), fabs(w_slip0)), 1e-3);
+    double ps = dmax(fabs(a.power), 1.0);
     if (gear) {
-        ps = fmax(ps, fabs(a.tau[0] * a.wS));
+        ps = dmax(ps, fabs(a.tau[0] * a.wS));
         if (m->motor == CST_MOTOR_PI)
-            ps = fmax(ps, P(m, MOTOR_TORQUE_LIMIT) * m->w_motor);
+            ps = dmax(ps, P(m, MOTOR_TORQUE_LIMIT) * m->w_motor);
     }
     double *sc = m->w->scale;
     for (int i = 0; i < n; i++)
@@ -1062,7 +1100,7 @@ int model_initialize(cst_model *m, double t0)
         sc[m->ix_p] = P(m, SUPPLY_PRESSURE);
     sc[m->ix_T] = 100.0;
     if (m->ix_h >= 0)
-        sc[m->ix_h] = fmax(a.h_now, 100.0);
+        sc[m->ix_h] = dmax(a.h_now, 100.0);
     sc[m->ix_Q] = sc[m->ix_Qcool] = ps;
     m->w->jac_skip[m->ix_Q] = m->w->jac_skip[m->ix_Qcool] = 1;
     if (gear) {

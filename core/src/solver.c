@@ -554,6 +554,12 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             }
         }
         if (kev >= 0) {
+            /* an event a hair before a breakpoint is moved onto it; else the
+             * breakpoint would lie inside the tolerance of the restart time
+             * and be passed over */
+            const int at_bp = isfinite(t_bp) && t_bp - tev <= 1e-10 * fmax(1.0, fabs(t_bp));
+            if (at_bp)
+                tev = t_bp;
             if ((rc = cb->on_step(cb->ctx, w, t, tev)))
                 break;
             ros_dense(w, tev, w->ys);
@@ -563,6 +569,11 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             cb->set_anchor(cb->ctx, tev);
             if ((rc = cb->on_event(cb->ctx, kev, tev, w->y)))
                 break;
+            if (at_bp) {
+                w->stats.time_events++;
+                if ((rc = cb->on_breakpoint(cb->ctx, tev, w->y)))
+                    break;
+            }
             fresh_events(w, cb);
             w->h = fmax(hnew, 1e-6 * fmax(1.0, fabs(tev)));
             continue;

@@ -5,17 +5,16 @@
  */
 #include "internal.h"
 
-/* interval index i with x[i] <= v <= x[i+1], and the clamped weight */
-static int bracket(const double *x, int n, double v, double *w)
+/* Grid cell of v along an axis x[0..n-1]: -1 below x[0], n-1 above x[n-1],
+ * else i with x[i] <= v < x[i+1]. */
+int htc_cell(const double *x, int n, double v)
 {
-    if (n == 1 || v <= x[0]) {
-        *w = 0.0;
+    if (n == 1)
         return 0;
-    }
-    if (v >= x[n - 1]) {
-        *w = 1.0;
-        return n - 2;
-    }
+    if (v < x[0])
+        return -1;
+    if (v >= x[n - 1])
+        return n - 1;
     int lo = 0, hi = n - 1;
     while (hi - lo > 1) {
         const int mid = (lo + hi) / 2;
@@ -24,21 +23,57 @@ static int bracket(const double *x, int n, double v, double *w)
         else
             hi = mid;
     }
-    *w = (v - x[lo]) / (x[lo + 1] - x[lo]);
     return lo;
 }
 
-/* Bilinear interpolation, clamped at the edges of the grid. */
-double htc_table_eval(const htc_table *tab, double force, double speed)
+/* Distance of v to the edges of its cell, >= 0 while v stays inside. */
+double htc_cell_margin(const double *x, int n, int cell, double v)
+{
+    if (n == 1)
+        return 1.0;
+    if (cell < 0)
+        return x[0] - v;
+    if (cell >= n - 1)
+        return v - x[n - 1];
+    const double below = v - x[cell], above = x[cell + 1] - v;
+    return below < above ? below : above;
+}
+
+/* position and weight of v inside cell: a clamped side is constant, an inner
+ * cell is linear (and extends smoothly past its edges until the located event
+ * moves the lookup to the next cell) */
+static int corner(const double *x, int n, int cell, double v, double *w)
+{
+    if (n == 1 || cell < 0) {
+        *w = 0.0;
+        return 0;
+    }
+    if (cell >= n - 1) {
+        *w = 1.0;
+        return n - 2;
+    }
+    *w = (v - x[cell]) / (x[cell + 1] - x[cell]);
+    return cell;
+}
+
+/* Bilinear interpolation inside cell (cf, cn), clamped beyond the grid. */
+double htc_table_eval_cell(const htc_table *tab, int cf, int cn, double force, double speed)
 {
     double wf, wn;
-    const int i = bracket(tab->force, tab->nf, force, &wf);
-    const int j = bracket(tab->speed, tab->nn, speed, &wn);
+    const int i = corner(tab->force, tab->nf, cf, force, &wf);
+    const int j = corner(tab->speed, tab->nn, cn, speed, &wn);
     const int nn = tab->nn;
     const int i1 = tab->nf > 1 ? i + 1 : i, j1 = nn > 1 ? j + 1 : j;
     const double v00 = tab->values[i * nn + j], v01 = tab->values[i * nn + j1];
     const double v10 = tab->values[i1 * nn + j], v11 = tab->values[i1 * nn + j1];
     return (1.0 - wf) * ((1.0 - wn) * v00 + wn * v01) + wf * ((1.0 - wn) * v10 + wn * v11);
+}
+
+/* Bilinear interpolation, clamped at the edges of the grid. */
+double htc_table_eval(const htc_table *tab, double force, double speed)
+{
+    return htc_table_eval_cell(tab, htc_cell(tab->force, tab->nf, force),
+                               htc_cell(tab->speed, tab->nn, speed), force, speed);
 }
 
 /* ---- history ring buffer ------------------------------------------------ */
