@@ -70,9 +70,20 @@ def to_unit(value: object, unit: str) -> float:
     number, text = float(match.group(1)), match.group(2)
     if not text:
         return number
+    try:
+        scale, offset = _conversion(text, unit)
+    except UnitError as exc:
+        raise UnitError(f"{exc} in {value!r}") from None
+    return scale * number + offset
+
+
+@lru_cache(maxsize=1024)
+def _conversion(text: str, unit: str) -> tuple[float, float]:
+    """(a, b) with value_in_unit = a * value_in_text + b; every unit here is linear."""
     ureg = registry()
     try:
-        quantity = ureg.Quantity(number, text)
+        zero = ureg.Quantity(0.0, text)
+        one = ureg.Quantity(1.0, text)
     except (
         pint.errors.UndefinedUnitError,
         pint.errors.DefinitionSyntaxError,
@@ -81,13 +92,15 @@ def to_unit(value: object, unit: str) -> float:
         ValueError,
         AssertionError,
     ) as exc:
-        raise UnitError(f"unknown unit {text!r} in {value!r}") from exc
+        raise UnitError(f"unknown unit {text!r}") from exc
     target = unit or "dimensionless"
     try:
-        return float(quantity.to(target).magnitude)
+        b = float(zero.to(target).magnitude)
+        a = float(one.to(target).magnitude) - b
     except pint.errors.DimensionalityError:
-        got = str(quantity.dimensionality)
-        raise UnitError(f"expected {describe(unit)}, got {value!r} ({got})") from None
+        got = str(one.dimensionality)
+        raise UnitError(f"expected {describe(unit)}, got {got}") from None
+    return a, b
 
 
 def is_finite(x: float) -> bool:
