@@ -66,6 +66,13 @@ enum cst_signal_id {
     CST_NUM_SIGNALS
 };
 
+enum cst_batch_id {
+#define CST_BATCH(id, name, unit, desc) CST_BATCH_##id,
+#include "cstsim_batch.def"
+#undef CST_BATCH
+    CST_NUM_BATCH
+};
+
 enum cst_output_id {
 #define CST_OUTPUT(id, name, unit, desc) CST_OUT_##id,
 #include "cstsim_outputs.def"
@@ -214,6 +221,28 @@ int cst_get_summary(const cst_model *m, cst_summary *summary);
 int cst_event_count(const cst_model *m);
 int cst_event_get(const cst_model *m, int i, double *time, int *kind);
 const char *cst_last_error(const cst_model *m);
+
+/* --- batches -------------------------------------------------------------- */
+int cst_batch_count(void);
+const char *cst_batch_name(int id);
+const char *cst_batch_unit(int id);
+/* Run n_runs variants of the set-up model tmpl (left unchanged), one after the
+ * other in the calling thread: run r sets parameter param_ids[j] to
+ * values[r * n_vary + j] for j < n_vary, initialises at t0 and runs to t_end.
+ *   results[r * CST_NUM_BATCH + k]  per-run results (cstsim_batch.def), NaN if the
+ *                                   run failed
+ *   status[r]                       0, or the CST_E_* code of the failure
+ *   errors + r * err_stride         the failure's message (if errors != NULL)
+ *   series[(r * n_samples + i) * n_series + c]
+ *                                   output series_ids[c] at t0 + i (t_end - t0) /
+ *                                   (n_samples - 1), if n_series > 0 (n_samples >= 2)
+ *   progress                        incremented after every run (if not NULL)
+ * Returns the number of failed runs, or a negative CST_E_* code if the batch
+ * itself could not run.  Several batches may run in parallel threads. */
+int cst_batch_run(const cst_model *tmpl, double t0, double t_end, int n_runs, int n_vary,
+                  const int *param_ids, const double *values, double *results, int *status,
+                  char *errors, int err_stride, int n_series, const int *series_ids,
+                  int n_samples, double *series, volatile long *progress);
 
 /* --- component functions, for direct use and testing -------------------- */
 /* Planetary stage, Eq. 3.9: accelerations [dw_S, dw_C, dw_R] and mesh force F

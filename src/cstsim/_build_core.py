@@ -82,6 +82,13 @@ int cst_get_summary(const cst_model *m, cst_summary *summary);
 int cst_event_count(const cst_model *m);
 int cst_event_get(const cst_model *m, int i, double *time, int *kind);
 const char *cst_last_error(const cst_model *m);
+int cst_batch_count(void);
+const char *cst_batch_name(int id);
+const char *cst_batch_unit(int id);
+int cst_batch_run(const cst_model *tmpl, double t0, double t_end, int n_runs, int n_vary,
+                  const int *param_ids, const double *values, double *results, int *status,
+                  char *errors, int err_stride, int n_series, const int *series_ids,
+                  int n_samples, double *series, volatile long *progress);
 int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
                               const double tau[3], double out[4]);
 double cst_effective_radius(double outer_radius, double inner_radius);

@@ -1,0 +1,351 @@
+"""Batches: one scenario, many parameter sets, run by the C core in chunks.
+
+A batch is a table of parameter values, one row per run. It is cut into
+chunks; each chunk is one call of the C function ``cst_batch_run``, which runs
+its rows one after the other with no Python work in between. Chunks go to a
+``concurrent.futures.Executor``:
+
+- by default a thread pool over all local cores (the C call releases the GIL,
+  so the threads run in parallel);
+- any other executor, such as a ``ProcessPoolExecutor`` or the executor of a
+  Dask ``distributed.Client`` (:func:`dask_executor`): the chunk task rebuilds
+  the model from a picklable :class:`RunSpec` once per process.
+
+Rows are reassembled in their original order, so the same table gives the
+same results on one worker or many, locally or on a cluster. A run that fails
+(an invalid sample, a solver error) is recorded with its reason and does not
+stop the batch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import pickle
+import sys
+import threading
+from collections.abc import Sequence
+from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ._core import ffi, lib
+from .core import OUTPUT_NAMES, PARAMETERS, CoreModel
+from .errors import ParameterError
+from .params import ParameterSet, load_parameter_set
+from .scenario import Scenario, load_scenario
+from .simulation import DEFAULT_RTOL, build_model
+
+RESULT_NAMES = [ffi.string(lib.cst_batch_name(i)).decode() for i in range(lib.cst_batch_count())]
+RESULT_UNITS = {
+    name: ffi.string(lib.cst_batch_unit(i)).decode() for i, name in enumerate(RESULT_NAMES)
+}
+ERROR_WIDTH = 240
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What every run of a batch shares: scenario, parameter set, solver settings."""
+
+    scenario: Scenario
+    params: ParameterSet
+    duration: float
+    rtol: float = DEFAULT_RTOL
+    max_step: float = 0.0
+    fixed_step: float = 0.0
+
+    @classmethod
+    def create(
+        cls,
+        scenario="cst-start",
+        params=None,
+        overrides=None,
+        *,
+        duration=None,
+        rtol=DEFAULT_RTOL,
+        max_step=0.0,
+        fixed_step=0.0,
+    ) -> RunSpec:
+        """Resolve names and overrides (as :func:`cstsim.simulate` does) into a spec."""
+        scn = load_scenario(scenario)
+        overrides = dict(overrides or {})
+        scn = scn.with_settings({k: v for k, v in overrides.items() if k.startswith("scenario.")})
+        pset = load_parameter_set(params if params is not None else scn.params)
+        pset = pset.with_overrides(scn.overrides, scn.path or scn.name)
+        pset = pset.with_overrides(
+            {k: v for k, v in overrides.items() if not k.startswith("scenario.")}, "override"
+        )
+        spec = cls(
+            scn,
+            pset,
+            float(duration if duration is not None else scn.duration),
+            rtol,
+            max_step,
+            fixed_step,
+        )
+        spec.template()  # every problem of the base configuration is reported here
+        return spec
+
+    @property
+    def key(self) -> str:
+        return hashlib.sha1(pickle.dumps(self)).hexdigest()
+
+    def template(self) -> CoreModel:
+        """The set-up C model of this spec, built once per process."""
+        key = self.key
+        with _LOCK:
+            model = _TEMPLATES.get(key)
+            if model is None:
+                model = build_model(
+                    self.scenario, self.params, self.rtol, self.max_step, self.fixed_step
+                )
+                if len(_TEMPLATES) > 16:
+                    _TEMPLATES.clear()
+                _TEMPLATES[key] = model
+        return model
+
+    def nominal(self, name: str) -> float:
+        """The value of parameter ``name`` in this spec (SI)."""
+        return self.params.resolved()[name]
+
+
+_TEMPLATES: dict[str, CoreModel] = {}
+_LOCK = threading.Lock()
+
+
+@dataclass
+class ChunkResult:
+    start: int
+    results: np.ndarray
+    status: np.ndarray
+    errors: list[str]
+    series: np.ndarray | None
+
+
+def run_chunk(
+    spec: RunSpec,
+    names: Sequence[str],
+    values: np.ndarray,
+    start: int = 0,
+    series: Sequence[str] = (),
+    n_samples: int = 0,
+) -> ChunkResult:
+    """Run the rows of ``values`` (runs x len(names), SI) in the C core."""
+    model = spec.template()
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    n = values.shape[0]
+    ids = ffi.new("int[]", [PARAMETERS[k].id for k in names] or [0])
+    out = np.empty((n, len(RESULT_NAMES)))
+    status = np.empty(n, dtype=np.intc)
+    errors = ffi.new("char[]", max(n, 1) * ERROR_WIDTH)
+    sids = [OUTPUT_NAMES.index(c) for c in series]
+    ser = np.empty((n, n_samples, len(sids))) if sids else np.empty(1)
+    rc = lib.cst_batch_run(
+        model._m,
+        0.0,
+        spec.duration,
+        n,
+        len(names),
+        ids,
+        ffi.from_buffer("double[]", values) if values.size else ffi.NULL,
+        ffi.from_buffer("double[]", out),
+        ffi.from_buffer("int[]", status),
+        errors,
+        ERROR_WIDTH,
+        len(sids),
+        ffi.new("int[]", sids or [0]),
+        max(n_samples, 2) if sids else 0,
+        ffi.from_buffer("double[]", ser),
+        ffi.NULL,
+    )
+    if rc < 0:
+        raise RuntimeError(f"cst_batch_run refused the batch (code {rc})")
+    msgs = [ffi.string(errors + i * ERROR_WIDTH).decode(errors="replace") for i in range(n)]
+    return ChunkResult(start, out, status, msgs, ser if sids else None)
+
+
+@dataclass
+class BatchResult:
+    """Per-run results in input order.
+
+    ``table``: the varied parameters, the results of ``RESULT_NAMES``, ``status``
+    (0 = ok) and ``error`` (the reason of a failed run). ``series``: array of
+    runs x times x channels when requested, with ``times`` and ``channels``.
+    """
+
+    table: pd.DataFrame
+    series: np.ndarray | None = None
+    times: np.ndarray | None = None
+    channels: list[str] = field(default_factory=list)
+
+    @property
+    def failed(self) -> pd.DataFrame:
+        return self.table[self.table["status"] != 0]
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class SimulationTask:
+    """Chunk task: runs of ``spec`` with the parameters ``names`` set per row."""
+
+    spec: RunSpec
+    names: tuple[str, ...]
+    series: tuple[str, ...] = ()
+    n_samples: int = 0
+
+    result_names = tuple(RESULT_NAMES)
+
+    def prepare(self) -> None:
+        self.spec.template()
+
+    def __call__(self, values: np.ndarray, start: int) -> ChunkResult:
+        return run_chunk(self.spec, self.names, values, start, self.series, self.n_samples)
+
+
+@dataclass(frozen=True)
+class FunctionTask:
+    """Chunk task around a plain function of the rows (vectorised over runs).
+
+    ``fn(values) -> (runs x len(result_names))``; used to check the analysis
+    machinery on functions with known answers through the same executor path."""
+
+    fn: object
+    result_names: tuple[str, ...]
+
+    def prepare(self) -> None:
+        pass
+
+    def __call__(self, values: np.ndarray, start: int) -> ChunkResult:
+        out = np.asarray(self.fn(values), dtype=float).reshape(len(values), -1)
+        ok = np.isfinite(out).all(axis=1)
+        status = np.where(ok, 0, lib.CST_E_NONFINITE).astype(np.intc)
+        errors = ["" if g else "non-finite result" for g in ok]
+        return ChunkResult(start, out, status, errors, None)
+
+
+def run_batch(
+    spec: RunSpec,
+    names: Sequence[str],
+    values,
+    *,
+    series: Sequence[str] = (),
+    n_samples: int = 201,
+    **options,
+) -> BatchResult:
+    """Run every row of ``values`` (runs x len(names), SI units) of ``spec``.
+
+    Options as :func:`run_task`."""
+    names = list(names)
+    unknown = [k for k in names if k not in PARAMETERS]
+    if unknown:
+        raise ParameterError([f"batch: {k}: unknown parameter" for k in unknown])
+    bad_series = [c for c in series if c not in OUTPUT_NAMES]
+    if bad_series:
+        raise ParameterError([f"batch: {c}: unknown output" for c in bad_series])
+    task = SimulationTask(spec, tuple(names), tuple(series), n_samples if series else 0)
+    out = run_task(task, names, values, **options)
+    if series:
+        out.times = np.linspace(0.0, spec.duration, n_samples)
+        out.channels = list(series)
+    return out
+
+
+def run_task(
+    task,
+    names: Sequence[str],
+    values,
+    *,
+    executor: Executor | None = None,
+    workers: int | None = None,
+    chunk_size: int | None = None,
+    progress: bool | None = None,
+    label: str = "runs",
+) -> BatchResult:
+    """Cut ``values`` into chunks, run them on ``executor`` and reassemble in order.
+
+    ``executor``: any concurrent.futures.Executor; default a thread pool of
+    ``workers`` threads (default: all cores). ``progress``: show a bar (default:
+    only when stderr is a terminal)."""
+    names = list(names)
+    values = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    if values.shape[1] != len(names):
+        raise ValueError(f"values have {values.shape[1]} columns for {len(names)} names")
+    n = values.shape[0]
+    task.prepare()
+    workers = workers or default_workers()
+    if chunk_size is None:
+        chunk_size = max(1, min(500, math.ceil(n / (4 * workers))))
+    own = executor is None
+    pool = ThreadPoolExecutor(max_workers=workers) if own else executor
+    bar = _progress_bar(n, progress, label)
+    chunks: list[ChunkResult] = []
+    try:
+        futures = [
+            pool.submit(task, values[s : s + chunk_size], s) for s in range(0, n, chunk_size)
+        ]
+        for fut in as_completed(futures):
+            res = fut.result()
+            chunks.append(res)
+            if bar is not None:
+                bar.update(len(res.status))
+    finally:
+        if bar is not None:
+            bar.close()
+        if own:
+            pool.shutdown()
+    chunks.sort(key=lambda c: c.start)
+    k = len(task.result_names)
+    results = np.concatenate([c.results for c in chunks]) if chunks else np.empty((0, k))
+    table = pd.DataFrame(values, columns=names)
+    for j, name in enumerate(task.result_names):
+        table[name] = results[:, j]
+    table["status"] = np.concatenate([c.status for c in chunks]) if chunks else np.empty(0, int)
+    table["error"] = [e for c in chunks for e in c.errors]
+    out = BatchResult(table)
+    if chunks and chunks[0].series is not None:
+        out.series = np.concatenate([c.series for c in chunks])
+    return out
+
+
+def _progress_bar(total: int, progress: bool | None, label: str):
+    show = sys.stderr.isatty() if progress is None else progress
+    if not show or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc=label, file=sys.stderr, leave=False)
+
+
+class DaskExecutor(Executor):
+    """A concurrent.futures executor on a Dask distributed cluster; closing it (or
+    leaving its ``with`` block) closes the connection."""
+
+    def __init__(self, address: str):
+        from distributed import Client
+
+        self.address = address
+        self.client = Client(address, timeout="20s")
+        self._executor = self.client.get_executor()
+
+    def submit(self, fn, /, *args, **kwargs):
+        return self._executor.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._executor.shutdown(wait=wait)
+        self.client.close()
+
+
+def dask_executor(address: str) -> DaskExecutor:
+    """Executor on the Dask scheduler at ``address`` (``tcp://HOST:PORT``)."""
+    try:
+        return DaskExecutor(address)
+    except (OSError, TimeoutError) as exc:
+        raise ParameterError(
+            f"--scheduler {address}: cannot reach a Dask scheduler there ({exc})"
+        ) from None
