@@ -668,6 +668,106 @@ static void test_threads(const result *solo)
               i, SCENARIOS[which[i]].name, REPEATS, N_THREADS - 1);
 }
 
+/* ---- 3b. batches ------------------------------------------------------------- */
+
+/* A batch of gear-ramp variants (load torque varied, one invalid) against the
+ * same variants run one by one. */
+enum { BATCH_RUNS = 5 };
+static const double BATCH_LOAD[BATCH_RUNS] = {400.0, 350.0, 450.0, 300.0, 420.0};
+static const double BATCH_DISCS[BATCH_RUNS] = {12.0, 12.0, -1.0, 12.0, 12.0};
+
+typedef struct batch_job {
+    const cst_model *tmpl;
+    double results[BATCH_RUNS * CST_NUM_BATCH];
+    int status[BATCH_RUNS];
+    double series[BATCH_RUNS * 11 * 2];
+    long progress;
+    int rc;
+} batch_job;
+
+static void run_batch_job(batch_job *j)
+{
+    const int ids[2] = {cst_param_index("load.torque"), cst_param_index("clutch.separator_discs")};
+    const int sids[2] = {CST_OUT_DISC_TEMPERATURE, CST_OUT_OMEGA_RING};
+    double values[BATCH_RUNS * 2];
+    for (int r = 0; r < BATCH_RUNS; r++) {
+        values[2 * r] = BATCH_LOAD[r];
+        values[2 * r + 1] = BATCH_DISCS[r];
+    }
+    j->progress = 0;
+    j->rc = cst_batch_run(j->tmpl, 0.0, 60.0, BATCH_RUNS, 2, ids, values, j->results,
+                          j->status, NULL, 0, 2, sids, 11, j->series, &j->progress);
+}
+
+static void *batch_thread(void *arg)
+{
+    run_batch_job(arg);
+    return NULL;
+}
+
+static void test_batches(void)
+{
+    cst_model *tmpl = make_scenario(GEAR_RAMP, 0.0);
+    batch_job a;
+    memset(&a, 0, sizeof a);
+    a.tmpl = tmpl;
+    run_batch_job(&a);
+    check(a.rc == 1 && a.progress == BATCH_RUNS,
+          "batch: 5 runs, the one with -1 separator discs fails (returned %d, progress %ld)",
+          a.rc, a.progress);
+    check(a.status[2] == CST_E_PARAM && isnan(a.results[2 * CST_NUM_BATCH]),
+          "batch: the failed run has CST_E_PARAM and NaN results");
+    int same = 1;
+    for (int r = 0; r < BATCH_RUNS; r++) {
+        if (a.status[r] != 0)
+            continue;
+        cst_model *m = make_scenario(GEAR_RAMP, 0.0);
+        set(m, "load.torque", BATCH_LOAD[r]);
+        double rows[12 * NOUT];
+        int n = 0;
+        if (cst_initialize(m, 0.0) != 0 || cst_run(m, 60.0, 6.0, rows, 12, &n) != 0) {
+            same = 0;
+        } else {
+            cst_summary s;
+            cst_get_summary(m, &s);
+            const double *res = a.results + (size_t)r * CST_NUM_BATCH;
+            same &= res[CST_BATCH_PEAK_DISC_TEMPERATURE] == s.peak_disc_temperature &&
+                    res[CST_BATCH_CLUTCH_HEAT] == s.clutch_heat &&
+                    res[CST_BATCH_LOCKUP_TIME] == s.lockup_time;
+            for (int i = 0; i < 11 && i < n; i++)
+                same &= a.series[(r * 11 + i) * 2] == rows[i * NOUT + CST_OUT_DISC_TEMPERATURE];
+        }
+        cst_free(m);
+    }
+    check(same, "batch: each run equals the same variant run alone, bit for bit (summary and "
+                "series)");
+
+    /* the template is shared, read-only, by batches in parallel threads */
+    enum { N = 3 };
+    pthread_t tid[N];
+    batch_job *jobs = xmalloc(N * sizeof *jobs);
+    for (int i = 0; i < N; i++) {
+        memset(&jobs[i], 0, sizeof jobs[i]);
+        jobs[i].tmpl = tmpl;
+        if (pthread_create(&tid[i], NULL, batch_thread, &jobs[i]) != 0)
+            die("pthread_create failed");
+    }
+    int all = 1;
+    for (int i = 0; i < N; i++) {
+        pthread_join(tid[i], NULL);
+        all &= jobs[i].rc == a.rc &&
+               memcmp(jobs[i].status, a.status, sizeof a.status) == 0 &&
+               memcmp(jobs[i].series, a.series, sizeof a.series) == 0;
+        for (int k = 0; k < BATCH_RUNS * CST_NUM_BATCH; k++)
+            all &= (isnan(jobs[i].results[k]) && isnan(a.results[k])) ||
+                   jobs[i].results[k] == a.results[k];
+    }
+    check(all, "batch: %d batches on one template in parallel threads equal the serial batch",
+          N);
+    free(jobs);
+    cst_free(tmpl);
+}
+
 /* ---- 4. error paths ------------------------------------------------------------ */
 
 static int contains(const char *s, const char *part)
@@ -1006,6 +1106,7 @@ int main(void)
     test_interleaved(GEAR_RAMP, CST_START, 2.5);
     test_chunked_vs_run(solo);
     test_threads(solo);
+    test_batches();
 
     test_api_tables();
     test_not_initialized();
