@@ -1,11 +1,12 @@
 """Parameter sets, units and scenarios: reading, validation and error messages."""
 
 import math
+import re
 
 import pytest
 
 import cstsim
-from cstsim.errors import ParameterError, ScenarioError
+from cstsim.errors import ParameterError
 from cstsim.params import load_parameter_set
 from cstsim.units import UnitError, to_unit
 
@@ -136,12 +137,56 @@ def test_scenario_settings_and_inputs_can_be_overridden():
 
 
 def test_bad_scenario_settings():
-    with pytest.raises(ScenarioError, match="did you mean 'duration'"):
+    with pytest.raises(ParameterError, match="did you mean 'duration'"):
         cstsim.simulate("thermal-step", overrides={"scenario.durration": 10})
-    with pytest.raises(ScenarioError, match="unknown input signal"):
+    with pytest.raises(ParameterError, match="unknown input signal"):
         cstsim.simulate("thermal-step", overrides={"scenario.inputs.slipspeed": 1})
-    with pytest.raises(ScenarioError, match="must be a time > 0"):
+    with pytest.raises(ParameterError, match="must be a time > 0"):
         cstsim.simulate("thermal-step", overrides={"scenario.duration": -5})
+
+
+def test_problems_of_every_stage_are_reported_together():
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(
+            "cst-start",
+            overrides={"scenario.duration": -5, "motor.speed": "50 Hz", "clutch.outer": 1},
+        )
+    text = "\n".join(err.value.problems)
+    assert len(err.value.problems) == 3, text
+    assert "Hz is ambiguous" in text and "did you mean" in text
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"load.coulomb_torque": "60 kN*m"}, "must be at least load.coulomb_torque"),
+        ({"gearbox.ring_teeth": 20}, "must be larger than gearbox.sun_teeth"),
+        ({"thermal.ambient_temperature": "-300 degC"}, "below absolute zero"),
+        ({"clutch.friction_offset": -0.1}, "friction coefficient of"),
+        ({"clutch.friction_slope": 1.0}, "must lie in (0, 1]"),
+    ],
+)
+def test_physically_impossible_values_are_refused(overrides, message):
+    with pytest.raises(ParameterError, match=re.escape(message)):
+        cstsim.simulate("cst-start", overrides=overrides, duration=5)
+
+
+def test_ramp_time_zero_is_a_step():
+    r = cstsim.simulate("cst-start", overrides={"controller.ramp_time": 0}, duration=60)
+    df = r.timeseries
+    assert (df[df["time"] >= 5.0]["ring_speed_reference"] == 0.0).all()
+    assert r.summary["lockup_time"] is not None
+
+
+def test_start_problems_are_warned_about():
+    w = cstsim.simulate("cst-start", overrides={"motor.torque_limit": "100 N*m"}).summary[
+        "warnings"
+    ]
+    assert any("motor slowed" in x for x in w)
+    w = cstsim.simulate(
+        "cst-start", overrides={"actuator.supply_pressure": 69}, duration=60
+    ).summary["warnings"]
+    assert any("never broke away" in x for x in w) and any("never locked" in x for x in w)
 
 
 def test_scenario_file_with_a_table_input(tmp_path):

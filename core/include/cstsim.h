@@ -118,7 +118,8 @@ enum {
     CST_EV_DISENGAGE = 8,
     CST_EV_HTC_RISE = 9,    /* HTC lag switches between rise and fall */
     CST_EV_HTC_FALL = 10,
-    CST_EV_TIME = 11        /* time breakpoint (input table, ramp) */
+    CST_EV_TIME = 11,       /* time breakpoint (input table, ramp) */
+    CST_EV_CARRIER_BACK = 12 /* conveyor starts to run backwards */
 };
 
 typedef struct cst_model cst_model;
@@ -138,7 +139,7 @@ typedef struct cst_summary {
     double peak_disc_temperature; /* degC */
     double time_of_peak;          /* s */
     double lockup_time;           /* s of first lockup, NaN if none */
-    double breakaway_time;        /* s the conveyor first moves, NaN if none */
+    double breakaway_time;        /* s the conveyor first moves forward, NaN if none */
     double clutch_heat;           /* J */
     double cooling_heat;          /* J, all separator discs */
     double stored_heat;           /* J, N_sep * M_SD * C_p * (T_end - T_0) */

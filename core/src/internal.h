@@ -115,8 +115,9 @@ typedef struct ros_callbacks {
     int (*on_breakpoint)(void *ctx, double t, double *y);
     /* the solver is about to evaluate the RHS on a step starting at t */
     void (*set_anchor)(void *ctx, double t);
-    /* name of state i, for error messages */
+    /* names of state i and event k, for error messages */
     const char *(*state_name)(void *ctx, int i);
+    const char *(*event_name)(void *ctx, int k);
 } ros_callbacks;
 
 struct ros_work {
@@ -135,6 +136,8 @@ struct ros_work {
     int need_jac;
     double t_step0, h_step; /* the last accepted piece, for ros_dense */
     cst_stats stats;
+    double zeno_t0; /* start of the current burst of events */
+    int zeno_count;
     char *err;      /* message buffer (owned by the model) */
     int err_size;
 };

@@ -74,13 +74,11 @@ static double ring_reference(const cst_model *m, double t)
     if (has_sig(m, CST_SIG_RING_SPEED_REFERENCE))
         return sig(m, CST_SIG_RING_SPEED_REFERENCE, t);
     const double t1 = P(m, RAMP_START), T = P(m, RAMP_TIME);
-    if (!(T > 0.0) || !isfinite(t1))
+    if (!isfinite(t1) || m->anchor < t1)
         return m->w_ring_free;
-    if (m->anchor < t1)
-        return m->w_ring_free;
-    if (m->anchor < t1 + T)
+    if (T > 0.0 && m->anchor < t1 + T)
         return m->w_ring_free * (1.0 - (t - t1) / T);
-    return 0.0;
+    return 0.0; /* ramp_time = 0: a step to zero */
 }
 
 /* Where the HTC table is read: at F_app and |omega_slip|, or at the reference
@@ -411,16 +409,19 @@ static int switch_mode(cst_model *m, int k, double t, const double *y)
             if ((rc = eval(m, t, y, &a)))
                 return rc;
             m->m_car = a.tau[1] - P(m, LOAD_GRAVITY_TORQUE) >= 0.0 ? CAR_FORWARD : CAR_BACKWARD;
-            log_event(m, t, CST_EV_CARRIER_START);
+            log_event(m, t, m->m_car == CAR_FORWARD ? CST_EV_CARRIER_START : CST_EV_CARRIER_BACK);
         } else {
             m->m_car = CAR_STUCK;
             if ((rc = eval(m, t, y, &a)))
                 return rc;
             const double need = a.tau[1] - P(m, LOAD_GRAVITY_TORQUE);
-            if (fabs(need) <= P(m, LOAD_BREAKAWAY_TORQUE))
+            if (fabs(need) <= P(m, LOAD_BREAKAWAY_TORQUE)) {
                 log_event(m, t, CST_EV_CARRIER_STOP);
-            else
+            } else {
                 m->m_car = need >= 0.0 ? CAR_FORWARD : CAR_BACKWARD;
+                log_event(m, t,
+                          m->m_car == CAR_FORWARD ? CST_EV_CARRIER_START : CST_EV_CARRIER_BACK);
+            }
         }
         break;
     case EV_RING_PI:
@@ -496,9 +497,17 @@ static int settle_modes(cst_model *m, double t, const double *y)
 static int on_event(void *ctx, int k, double t, double *y)
 {
     cst_model *m = ctx;
+    const int was_locked = m->m_ring == RING_LOCKED;
     int rc = switch_mode(m, k, t, y);
     if (rc)
         return rc;
+    if (k == EV_RING && m->kin == CST_KIN_GEARBOX && m->lockup == CST_LOCKUP_STICK_SLIP &&
+        !was_locked && m->m_ring == RING_LOCKED) {
+        /* the located root leaves |omega_R| ~ 1e-13: make the held ring stand
+         * exactly still, the carrier taking up the difference (Eq. 3.1) */
+        y[m->ix_wR] = 0.0;
+        y[m->ix_wC] = m->alpha * y[m->ix_wS] / (1.0 + m->alpha);
+    }
     if (k != EV_TREND && k != EV_LAG)
         add_delayed_breakpoint(m, t);
     if (m->has_delay) {
@@ -626,6 +635,16 @@ static int rhs_cb(void *ctx, double t, const double *y, double *f)
 
 static const char *state_name(void *ctx, int i);
 
+static const char *event_name(void *ctx, int k)
+{
+    (void)ctx;
+    static const char *const names[N_EV] = {
+        "clutch lockup / breakaway", "belt stick / slip", "ring-speed controller limit",
+        "motor controller limit", "piston touch point", "HTC rise / fall",
+        "disc temperature peak", "HTC table cell (force)", "HTC table cell (speed)"};
+    return k >= 0 && k < N_EV ? names[k] : "?";
+}
+
 static ros_callbacks callbacks(cst_model *m)
 {
     ros_callbacks cb = {0};
@@ -639,6 +658,7 @@ static ros_callbacks callbacks(cst_model *m)
     cb.on_breakpoint = on_breakpoint;
     cb.set_anchor = set_anchor;
     cb.state_name = state_name;
+    cb.event_name = event_name;
     return cb;
 }
 
@@ -656,7 +676,7 @@ void model_outputs(cst_model *m, double t, const double *y, double *out)
     out[CST_OUT_OMEGA_SUN] = a.wS;
     out[CST_OUT_OMEGA_CARRIER] = a.wC;
     out[CST_OUT_OMEGA_RING] = a.wR;
-    out[CST_OUT_OMEGA_MOTOR] = a.wm;
+    out[CST_OUT_OMEGA_MOTOR] = a.wm + 0.0; /* no -0 in files */
     out[CST_OUT_TAU_SUN] = a.tau[0];
     out[CST_OUT_TAU_LOAD] = a.tau[1];
     out[CST_OUT_TAU_CLUTCH] = a.tau[2];
@@ -671,6 +691,8 @@ void model_outputs(cst_model *m, double t, const double *y, double *out)
     out[CST_OUT_DISC_TEMPERATURE] = a.T;
     out[CST_OUT_HTC] = a.h;
     out[CST_OUT_HTC_TABLE] = a.h_now;
+    out[CST_OUT_HTC_LOOKUP_FORCE] = a.F_lk;
+    out[CST_OUT_HTC_LOOKUP_SPEED] = a.n_lk;
     out[CST_OUT_AMBIENT_TEMPERATURE] = a.T_amb;
     out[CST_OUT_RING_SPEED_REFERENCE] = a.w_ref;
     out[CST_OUT_LOCKED] = (gear && m->m_ring == RING_LOCKED) ? 1.0 : 0.0;
@@ -788,6 +810,28 @@ int cst_validate(const cst_model *m, int flags, char *buf, int size)
     if (P(m, INNER_RADIUS) >= P(m, OUTER_RADIUS))
         problem(&pr, "clutch.inner_radius", "must be smaller than clutch.outer_radius (%g m >= %g m)",
                 P(m, INNER_RADIUS), P(m, OUTER_RADIUS));
+    if (P(m, RING_TEETH) <= P(m, SUN_TEETH))
+        problem(&pr, "gearbox.ring_teeth", "must be larger than gearbox.sun_teeth (%g <= %g)",
+                P(m, RING_TEETH), P(m, SUN_TEETH));
+    if (P(m, AMBIENT_TEMPERATURE) < -273.15)
+        problem(&pr, "thermal.ambient_temperature", "is below absolute zero (%g degC)",
+                P(m, AMBIENT_TEMPERATURE));
+    if (P(m, INITIAL_TEMPERATURE) < -273.15)
+        problem(&pr, "thermal.initial_temperature", "is below absolute zero (%g degC)",
+                P(m, INITIAL_TEMPERATURE));
+    {
+        const double mu = P(m, FRICTION_SLOPE) * P(m, AMBIENT_TEMPERATURE) + P(m, FRICTION_OFFSET);
+        if (isfinite(mu) && !(mu > 0.0 && mu <= 1.0))
+            problem(&pr, "clutch.friction_offset",
+                    "gives a friction coefficient of %g at the ambient temperature "
+                    "(C1 T_amb + C2 must lie in (0, 1]; wet clutches run at 0.05-0.15)",
+                    mu);
+    }
+    if (P(m, LOAD_BREAKAWAY_TORQUE) < P(m, LOAD_COULOMB_TORQUE))
+        problem(&pr, "load.breakaway_torque",
+                "must be at least load.coulomb_torque (static resistance %g N*m < running "
+                "resistance %g N*m: the belt would stop and start endlessly)",
+                P(m, LOAD_BREAKAWAY_TORQUE), P(m, LOAD_COULOMB_TORQUE));
     if ((P(m, HTC_RISE_TIME) > 0.0) != (P(m, HTC_FALL_TIME) > 0.0))
         problem(&pr, "thermal.htc_rise_time",
                 "and thermal.htc_fall_time must both be > 0 (a lag) or both 0 (no lag)");

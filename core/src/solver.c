@@ -174,6 +174,8 @@ void ros_start(ros_work *w, double t, const double *y)
     memcpy(w->y, y, (size_t)w->n * sizeof(double));
     w->t_step0 = t;
     w->h_step = 0.0;
+    w->zeno_t0 = -INFINITY;
+    w->zeno_count = 0;
     memcpy(w->yold, y, (size_t)w->n * sizeof(double));
     memcpy(w->ynew, y, (size_t)w->n * sizeof(double));
     memset(w->dense[0], 0, (size_t)w->n * sizeof(double));
@@ -566,6 +568,21 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             memcpy(w->y, w->ys, (size_t)w->n * sizeof(double));
             w->t = tev;
             w->stats.events++;
+            /* a mode that flips back and forth without time passing has no
+             * consistent solution (a Zeno sequence): stop and say which */
+            if (tev - w->zeno_t0 > 1e-6 * fmax(1.0, fabs(tev))) {
+                w->zeno_t0 = tev;
+                w->zeno_count = 0;
+            }
+            if (++w->zeno_count > 200) {
+                char msg[200];
+                snprintf(msg, sizeof msg,
+                         "the %s switch flips back and forth at t = %.9g s without time passing: "
+                         "the model has no consistent state there",
+                         cb->event_name ? cb->event_name(cb->ctx, kev) : "event", tev);
+                rc = fail(w, CST_E_SOLVER, msg);
+                break;
+            }
             cb->set_anchor(cb->ctx, tev);
             if ((rc = cb->on_event(cb->ctx, kev, tev, w->y)))
                 break;

@@ -12,9 +12,9 @@ from . import gearbox
 from .errors import CstError, ParameterError, ScenarioError, SolverError
 from .params import ParameterSet, builtin_sets, load_parameter_set
 from .scenario import Scenario, builtin_scenarios, load_scenario
-from .simulation import Result, simulate
+from .simulation import VERSION, Result, simulate
 
-__version__ = "0.1.0"
+__version__ = VERSION
 
 __all__ = [
     "simulate",

@@ -7,9 +7,17 @@ import json
 import sys
 from pathlib import Path
 
+from . import __version__
 from .core import PARAMETERS
 from .errors import CstError
-from .params import builtin_sets, describe_parameter, load_parameter_set, parse_assignments
+from .params import (
+    ENUMS,
+    SPECIAL_WORDS,
+    builtin_sets,
+    describe_parameter,
+    load_parameter_set,
+    parse_assignments,
+)
 from .scenario import DEFAULT_SCENARIO, builtin_scenarios, load_scenario
 from .simulation import DEFAULT_RTOL, simulate
 
@@ -29,7 +37,8 @@ def print_summary(result, files) -> None:
     )
     print(f"  clutch heat            {s['clutch_heat'] / 1e6:.4g} MJ")
     if result.scenario.kinematics == "gearbox":
-        print(f"  conveyor breakaway     {_fmt_time(s['conveyor_breakaway_time'])}")
+        if result.params.display("load.model") == "conveyor":
+            print(f"  conveyor breakaway     {_fmt_time(s['conveyor_breakaway_time'])}")
         print(f"  lockup                 {_fmt_time(s['lockup_time'])}")
         print(f"  energy balance         relative residual {e['relative_residual']:.1e}")
     print(
@@ -41,6 +50,8 @@ def print_summary(result, files) -> None:
         f"({sv['rejected_steps']} rejected), {sv['rhs_evaluations']} RHS evaluations, "
         f"{sv['state_events']} events, {sv['wall_time'] * 1e3:.2f} ms"
     )
+    for w in s.get("warnings", []):
+        print(f"  warning: {w}")
     if files:
         folder = files[0].parent
         print(f"  wrote {', '.join(str(f.name) for f in files)} to {folder}/")
@@ -57,9 +68,19 @@ def cmd_run(args) -> int:
         duration=args.duration,
         max_step=args.max_step,
         fixed_step=args.fixed_step,
+        overrides_origin="--set",
     )
-    out = Path(args.out) if args.out else Path("out") / result.scenario.name
-    files = result.save(out, plot=not args.no_plot)
+    if args.out:
+        out = Path(args.out)
+    else:
+        name = result.scenario.name
+        if args.params:
+            name += f"-{result.params.name}"
+        out = Path("out") / name
+    try:
+        files = result.save(out, plot=not args.no_plot)
+    except OSError as exc:
+        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
     print_summary(result, files)
     return 0
 
@@ -79,7 +100,13 @@ def cmd_params_list(args) -> int:
     print("\nparameters (dotted names, unit of plain numbers, meaning):")
     for key, info in PARAMETERS.items():
         unit = info.unit or "-"
-        print(f"  {key:36s} {unit:10s} {info.description}")
+        extra = ""
+        if key in ENUMS:
+            unit = "word"
+            extra = f" [{' | '.join(ENUMS[key])}]"
+        elif key in SPECIAL_WORDS:
+            extra = f' [or "{SPECIAL_WORDS[key]}"]'
+        print(f"  {key:36s} {unit:10s} {info.description}{extra}")
     return 0
 
 
@@ -129,7 +156,10 @@ def cmd_sensitivity(args) -> int:
     else:
         result = sensitivity.ANALYSES[args.method](study, workers=args.workers)
     out = Path(args.out) if args.out else Path("out") / f"{study.name}-{args.method}"
-    files = sensitivity.save(result, out)
+    try:
+        files = sensitivity.save(result, out)
+    except OSError as exc:
+        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
     print(
         f"cstsim sensitivity {args.method}: {study.name}, {result.n_runs} runs "
         f"({result.n_failed} failed) in {result.wall_time:.2f} s"
@@ -165,9 +195,16 @@ def build_parser() -> argparse.ArgumentParser:
         "clutch and separator disc temperature.",
     )
     p.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    p.add_argument("--version", action="version", version=f"cstsim {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument(
+        "--debug", action="store_true", default=argparse.SUPPRESS, help="show tracebacks of errors"
+    )
 
-    r = sub.add_parser("run", help="run a scenario and write timeseries, summary and a figure")
+    r = sub.add_parser(
+        "run", parents=[common], help="run a scenario and write timeseries, summary and a figure"
+    )
     r.add_argument(
         "scenario",
         nargs="?",
@@ -198,24 +235,29 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plot", action="store_true", help="skip the PNG overview")
     r.set_defaults(func=cmd_run)
 
-    s = sub.add_parser("scenarios", help="list the built-in scenarios")
+    s = sub.add_parser("scenarios", parents=[common], help="list the built-in scenarios")
     s.set_defaults(func=cmd_scenarios)
 
-    pp = sub.add_parser("params", help="parameter sets")
+    pp = sub.add_parser("params", parents=[common], help="parameter sets")
     psub = pp.add_subparsers(dest="params_command", required=True)
-    pl = psub.add_parser("list", help="list built-in sets and every parameter name")
+    pl = psub.add_parser(
+        "list", parents=[common], help="list built-in sets and every parameter name"
+    )
     pl.set_defaults(func=cmd_params_list)
-    ps = psub.add_parser("show", help="validate a set and print its resolved SI values")
+    ps = psub.add_parser(
+        "show", parents=[common], help="validate a set and print its resolved SI values"
+    )
     ps.add_argument("name", help="built-in name or TOML file")
     ps.add_argument("--set", action="append", metavar="KEY=VALUE")
     ps.add_argument("--json", action="store_true", help="print JSON nested by section")
     ps.set_defaults(func=cmd_params_show)
-    pd = psub.add_parser("describe", help="describe parameters by dotted name")
+    pd = psub.add_parser("describe", parents=[common], help="describe parameters by dotted name")
     pd.add_argument("keys", nargs="+")
     pd.set_defaults(func=cmd_params_describe)
 
     se = sub.add_parser(
         "sensitivity",
+        parents=[common],
         help="one-at-a-time, Sobol, Morris or Monte Carlo study (tables, plots, HTML report)",
     )
     se.add_argument("method", choices=["oat", "sobol", "morris", "mc"])
@@ -231,7 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
     se.add_argument("--seed", type=int, help="override the study's seed")
     se.set_defaults(func=cmd_sensitivity)
 
-    v = sub.add_parser("validate", help="run the thesis validation cases and analytic checks")
+    v = sub.add_parser(
+        "validate", parents=[common], help="run the thesis validation cases and analytic checks"
+    )
     v.set_defaults(func=cmd_validate)
     return p
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._core import ffi, lib
-from .errors import SolverError
+from .errors import ParameterError, SolverError
 
 
 def _str(p) -> str:
@@ -77,6 +77,7 @@ EVENT_KINDS = {
     lib.CST_EV_LOCKUP: "lockup",
     lib.CST_EV_BREAKAWAY: "clutch breakaway",
     lib.CST_EV_CARRIER_START: "conveyor breakaway",
+    lib.CST_EV_CARRIER_BACK: "conveyor runs back",
     lib.CST_EV_CARRIER_STOP: "conveyor stop",
     lib.CST_EV_SATURATION: "controller at limit",
     lib.CST_EV_DESATURATION: "controller off limit",
@@ -130,7 +131,7 @@ class CoreModel:
 
     def set_solver(self, rtol: float, max_step: float = 0.0, fixed_step: float = 0.0) -> None:
         if lib.cst_set_solver(self._m, rtol, max_step, fixed_step) != 0:
-            raise ValueError(self.error())
+            raise ParameterError(f"solver settings: {self.error()}")
 
     def features(self) -> int:
         return int(lib.cst_features(self._m))

@@ -96,8 +96,17 @@ class ParameterSet:
 
     def with_overrides(self, overrides: Mapping[str, object] | None, origin: str) -> ParameterSet:
         """A copy with ``overrides`` (dotted name -> value) applied."""
+        new, problems = self.try_overrides(overrides, origin)
+        if problems:
+            raise ParameterError(problems)
+        return new
+
+    def try_overrides(
+        self, overrides: Mapping[str, object] | None, origin: str
+    ) -> tuple[ParameterSet, list[str]]:
+        """A copy with the valid ``overrides`` applied, and the problems of the others."""
         if not overrides:
-            return self
+            return self, []
         new = replace(
             self,
             values=dict(self.values),
@@ -107,10 +116,14 @@ class ParameterSet:
         )
         problems: list[str] = []
         for key, value in overrides.items():
+            if key.startswith("scenario."):
+                problems.append(
+                    f"{origin}: {key}: scenario settings belong to a run "
+                    "(cstsim run --set ...), not to a parameter set"
+                )
+                continue
             _apply(new, key, value, origin, Path.cwd(), problems)
-        if problems:
-            raise ParameterError(problems)
-        return new
+        return new, problems
 
     def apply_to(self, model: CoreModel) -> None:
         for key, value in self.values.items():
@@ -133,10 +146,12 @@ class ParameterSet:
         return None if math.isnan(value) else value
 
     def nested(self) -> dict:
-        """Resolved values nested by section, for JSON."""
+        """Resolved values nested by section, for JSON (SI units, temperatures in degC)."""
         out: dict[str, dict] = {}
         for key in PARAMETERS:
             section, name = key.split(".", 1)
+            if section == "scenario":
+                continue  # how a run is driven belongs to a scenario, not to a set
             out.setdefault(section, {})[name] = self.display(key)
         return out
 
@@ -249,9 +264,9 @@ def _parse(key: str, unit: str, value: object, base_dir: Path, pset: ParameterSe
     if key in SPECIAL_WORDS and value == SPECIAL_WORDS[key]:
         return math.nan
     if key == "thermal.htc" and isinstance(value, str):
-        try:
-            number = to_unit(value, unit)
-        except UnitError:
+        if value.strip()[:1].isdigit() or value.strip()[:1] in "+-.":
+            number = to_unit(value, unit)  # a number with a unit: a constant HTC
+        else:
             pset.htc_table = load_htc_table(value, base_dir)
             return math.nan
     else:
@@ -336,7 +351,10 @@ def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> Param
     else:
         pset = ParameterSet(name=path.stem)
     pset.name = str(meta.get("name", path.stem))
-    pset.description = str(meta.get("description", pset.description))
+    if "description" in meta:
+        pset.description = str(meta["description"])
+    elif base is not None:
+        pset.description = f"{pset.name}: based on {base}"
     pset.files.append(label)
     for section, body in data.items():
         if not isinstance(body, Mapping):
@@ -358,9 +376,19 @@ def value_problems(pset: ParameterSet, default_origin: str) -> list[str]:
     model = CoreModel()
     pset.apply_to(model)
     return [
-        f"{pset.origin.get(key, default_origin)}: {key}: {reason}"
+        f"{pset.origin.get(key, default_origin)}: {key}: {reason}{other_origins(pset, key, reason)}"
         for key, reason in model.validate(values_only=True)
     ]
+
+
+def other_origins(pset: ParameterSet, key: str, reason: str) -> str:
+    """Where the other parameters named in a problem were set, if not where ``key`` was."""
+    own = pset.origin.get(key)
+    notes = []
+    for other in PARAMETERS:
+        if other != key and other in reason and pset.origin.get(other, own) != own:
+            notes.append(f"{other} from {pset.origin[other]}")
+    return f" ({'; '.join(notes)})" if notes else ""
 
 
 def parse_assignments(items: list[str] | None) -> dict[str, str]:

@@ -13,10 +13,11 @@ import pandas as pd
 
 from .core import OUTPUT_NAMES, OUTPUTS, CoreModel
 from .errors import ParameterError, SolverError
-from .params import ParameterSet, load_parameter_set
+from .params import ParameterSet, load_parameter_set, other_origins
 from .scenario import Scenario, load_scenario
 
 DEFAULT_RTOL = 1e-6
+VERSION = "0.1.0"
 
 
 @dataclass
@@ -87,7 +88,7 @@ def build_model(
         else:
             where = pset.origin.get(key, set_label)
             hint = "" if key in pset.origin else f" (scenario {scenario.name} uses it)"
-            problems.append(f"{where}: {key}: {reason}{hint}")
+            problems.append(f"{where}: {key}: {reason}{hint}{other_origins(pset, key, reason)}")
     if problems:
         raise ParameterError(problems)
     return model
@@ -103,6 +104,7 @@ def simulate(
     duration: float | None = None,
     max_step: float = 0.0,
     fixed_step: float = 0.0,
+    overrides_origin: str = "override",
 ) -> Result:
     """Run a scenario and return its :class:`Result`.
 
@@ -119,27 +121,12 @@ def simulate(
     duration : end time in s (default: the scenario's).
     max_step : largest solver step in s (0 = no limit).
     fixed_step : > 0 integrates with this fixed step instead (real-time use).
+    overrides_origin : how error messages name the source of ``overrides``.
     """
-    scn = load_scenario(scenario)
-    overrides = dict(overrides or {})
-    scn_settings = {
-        k: v
-        for k, v in overrides.items()
-        if k.startswith("scenario.") and k not in ("scenario.kinematics", "scenario.clutch_control")
-    }
-    for key in ("scenario.kinematics", "scenario.clutch_control"):
-        if key in overrides:
-            scn_settings[key] = overrides[key]
-    param_overrides = {k: v for k, v in overrides.items() if not k.startswith("scenario.")}
-    scn = scn.with_settings(scn_settings)
-    pset = load_parameter_set(params if params is not None else scn.params)
-    pset = pset.with_overrides(scn.overrides, scn.path or scn.name)
-    pset = pset.with_overrides(param_overrides, "override")
+    scn, pset = prepare(scenario, params, overrides, overrides_origin)
     t_end = float(duration if duration is not None else scn.duration)
     dt = float(output_interval if output_interval is not None else scn.output_interval)
-    if not (dt > 0 and t_end > 0):
-        raise ParameterError("output_interval and duration must be > 0")
-
+    check_grid(t_end, dt)
     model = build_model(scn, pset, rtol, max_step, fixed_step)
     model.initialize(0.0)
     rows = model.run(t_end, dt)
@@ -147,8 +134,134 @@ def simulate(
     df = pd.DataFrame(rows, columns=OUTPUT_NAMES)
     for col in ("locked", "carrier_stuck"):
         df[col] = df[col].astype(int)
+    events = model.events()
     summary = make_summary(scn, pset, model, rtol, fixed_step)
-    return Result(scn, pset, df, summary, model.events())
+    summary["events"] = [{"time": t, "kind": k} for t, k in events]
+    summary["warnings"] = assess(scn, pset, df, summary, fixed_step)
+    summary["overrides"] = {k: str(v) for k, v in (overrides or {}).items()}
+    summary["scenario_settings"] = {
+        "kinematics": scn.kinematics,
+        "clutch_control": scn.clutch_control,
+        "duration": t_end,
+        "output_interval": dt,
+        "inputs": sorted(scn.inputs),
+    }
+    summary["parameters"] = pset.nested()
+    summary["version"] = VERSION
+    return Result(scn, pset, df, summary, events)
+
+
+MAX_ROWS = 5_000_000
+
+
+def check_grid(t_end: float, dt: float) -> None:
+    """Refuse end times and output intervals that cannot give a sensible table."""
+    problems = []
+    if not (math.isfinite(t_end) and t_end > 0):
+        problems.append(f"duration: must be a finite time > 0 s (got {t_end:g})")
+    if not (math.isfinite(dt) and dt > 0):
+        problems.append(f"output_interval: must be a finite time > 0 s (got {dt:g})")
+    if not problems and t_end / dt + 1 > MAX_ROWS:
+        problems.append(
+            f"output_interval: {dt:g} s over {t_end:g} s gives {t_end / dt + 1:.3g} rows; "
+            f"the limit is {MAX_ROWS:,} (use at least {t_end / (MAX_ROWS - 1):.3g} s)"
+        )
+    if problems:
+        raise ParameterError(problems)
+
+
+def prepare(scenario, params, overrides, origin: str = "override"):
+    """Scenario and parameter set with every override applied; all problems at once."""
+    scn = load_scenario(scenario)
+    overrides = dict(overrides or {})
+    scn_keys = {k: v for k, v in overrides.items() if k.startswith("scenario.")}
+    problems: list[str] = []
+    try:
+        scn = scn.with_settings(scn_keys, origin)
+    except ParameterError as exc:
+        problems += exc.problems
+    try:
+        pset = load_parameter_set(params if params is not None else scn.params)
+    except ParameterError as exc:
+        raise ParameterError(problems + exc.problems) from None
+    pset, from_scenario = pset.try_overrides(scn.overrides, scn.path or scn.name)
+    plain = {k: v for k, v in overrides.items() if not k.startswith("scenario.")}
+    pset, from_caller = pset.try_overrides(plain, origin)
+    problems += from_scenario + from_caller
+    if problems:
+        raise ParameterError(problems)
+    return scn, pset
+
+
+def assess(
+    scn: Scenario, pset: ParameterSet, df: pd.DataFrame, summary: dict, fixed_step: float
+) -> list[str]:
+    """Plain-language warnings about a run that finished but may not mean what it seems."""
+    out: list[str] = []
+    values = pset.resolved()
+    gear = scn.kinematics == "gearbox"
+    conveyor = pset.display("load.model") == "conveyor"
+    if gear and conveyor and summary["conveyor_breakaway_time"] is None:
+        out.append(
+            "the belt never broke away: the drive torque at the carrier stayed below "
+            "load.breakaway_torque"
+        )
+    controlled = scn.clutch_control in ("pressure-pi", "torque-pi")
+    if gear and controlled and summary["lockup_time"] is None:
+        hint = ""
+        if pset.display("clutch.lockup_model") == "switch":
+            hint = (
+                " (with the switch model the ring creeps at about slip_smoothing * "
+                "atanh(holding torque / capacity); clutch.lockup_tolerance must be above that)"
+            )
+        out.append(f"the clutch never locked within {summary['duration']:g} s{hint}")
+    if gear:
+        w_nom = values["motor.speed"]
+        w_end = abs(float(df["omega_motor"].iloc[-1]))
+        if w_end < 0.5 * w_nom:
+            out.append(
+                f"the motor slowed to {w_end * 30 / math.pi:.0f} rpm of "
+                f"{w_nom * 30 / math.pi:.0f} rpm (motor.torque_limit too low?)"
+            )
+        back = df["omega_carrier"] > 1e-3 * w_nom
+        if back.any():
+            out.append(f"the belt ran backwards (from t = {float(df['time'][back].iloc[0]):.2f} s)")
+    if summary["peak_disc_temperature"] > 200.0:
+        out.append(
+            f"the separator disc reached {summary['peak_disc_temperature']:.0f} degC, far "
+            "beyond the usual range of wet clutches"
+        )
+    res = summary["energy"].get("relative_residual")
+    if res is not None and abs(res) > 1e-4:
+        out.append(
+            f"the energy balance misses by {res:.1e} of the largest term: the solution is not "
+            "accurate (a fixed step too coarse, or rtol too loose)"
+        )
+    delay = values["thermal.htc_delay"]
+    if fixed_step > delay > 0:
+        out.append(f"the fixed step is limited to the HTC delay ({delay:g} s)")
+    table = pset.htc_table
+    if table is not None and math.isnan(values["thermal.htc"]) and len(df) > 1:
+        slip = (df["locked"] == 0) & (df["omega_ring"].abs() > 0)
+        beyond = slip & (
+            (df["htc_lookup_speed"] > table.speed[-1] * (1 + 1e-12))
+            | (df["htc_lookup_force"] > table.force[-1] * (1 + 1e-12))
+        )
+        if beyond.any():
+            dt = float(df["time"].iloc[1] - df["time"].iloc[0])
+            i_peak = int(np.argmin(np.abs(df["time"].to_numpy() - summary["time_of_peak"])))
+            at_peak = bool(beyond.iloc[i_peak])
+            out.append(
+                f"the HTC table was read beyond its grid (held at its edge values) for "
+                f"{beyond.sum() * dt:.0f} of {slip.sum() * dt:.0f} s of slip"
+                + (
+                    ", including the temperature peak, which therefore rests on the "
+                    "table's edge values"
+                    if at_peak
+                    else ""
+                )
+            )
+    return out
 
 
 def check_finite_rows(rows: np.ndarray) -> None:

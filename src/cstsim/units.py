@@ -70,6 +70,11 @@ def to_unit(value: object, unit: str) -> float:
     number, text = float(match.group(1)), match.group(2)
     if not text:
         return number
+    if unit == "rad/s" and re.search(r"\bHz\b|hertz", text):
+        raise UnitError(
+            f"{value!r}: give rotational speeds in rpm, rev/s or rad/s; Hz is ambiguous "
+            "(pint reads 1 Hz as 1 rad/s, an engineer means 1 rev/s)"
+        )
     try:
         scale, offset = _conversion(text, unit)
     except UnitError as exc:
