@@ -29,6 +29,7 @@ validate: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/bench_solver.py
+	$(BIN)/python bench/bench_batch.py
 
 clean:
 	rm -rf $(VENV) build out src/cstsim/_core*.so src/cstsim/_core.c core/tests/build

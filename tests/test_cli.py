@@ -117,3 +117,13 @@ def test_validate_passes(cli):
     res = cli("validate")
     assert res.returncode == 0, res.stdout + res.stderr
     assert "FAIL" not in res.stdout
+
+
+def test_docs_list_every_output_column():
+    from conftest import ROOT
+
+    from cstsim.core import OUTPUTS
+
+    text = (ROOT / "docs" / "outputs.md").read_text()
+    missing = [c.name for c in OUTPUTS if f"`{c.name}`" not in text]
+    assert not missing, f"docs/outputs.md does not describe {missing}"

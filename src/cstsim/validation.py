@@ -1,8 +1,12 @@
 """Model checks behind ``cstsim validate``: thesis validation cases and closed forms.
 
-Each check compares a simulated number with an expected one that is derived
-here independently (closed forms, a numeric solve of Eq. 3.9, conservation
-laws), with a tolerance stated next to it.
+Each check compares a simulated number with an expected one derived here
+independently of the C core: closed forms of the thesis's equations for its
+validation cases (sections 3.2, 4.3.1, 4.3.2), a numeric solve of Eq. 3.9, and
+conservation laws. The thesis publishes its validation results as figures only,
+so no check compares with a printed thesis number except R_e (Eq. 4.15). The
+table prints the tolerance of each check; those on simulated values follow from
+the solver tolerance (rtol 1e-6 on the states' scales).
 """
 
 from __future__ import annotations
@@ -214,21 +218,23 @@ def run_checks() -> list[Check]:
 
 
 def format_table(checks: list[Check]) -> str:
-    rows = [("check", "expected", "got", "pass")]
+    rows = [("check", "expected", "got", "tolerance", "pass")]
     for c in checks:
         unit = f" {c.unit}" if c.unit else ""
+        tol = f"{c.tolerance:.0e}" + (" rel." if c.relative else unit)
         rows.append(
             (
                 c.name,
                 f"{c.expected:.8g}{unit}",
                 f"{c.got:.8g}{unit}",
+                tol,
                 "PASS" if c.passed else "FAIL",
             )
         )
-    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
     lines = []
     for k, r in enumerate(rows):
-        lines.append("  ".join(r[i].ljust(widths[i]) for i in range(4)).rstrip())
+        lines.append("  ".join(r[i].ljust(widths[i]) for i in range(5)).rstrip())
         if k == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
