@@ -83,7 +83,10 @@ def overview(result, path: str | Path | None = None):
         ax.legend(fontsize=7, loc="upper left")
     else:
         label = "applied force"
-        if result.scenario.clutch_control in ("prescribed-torque", "torque-pi"):
+        if "applied_force" in result.scenario.inputs:
+            if result.scenario.clutch_control == "prescribed-torque":
+                label += " (prescribed, for the HTC look-up only)"
+        elif result.scenario.clutch_control in ("prescribed-torque", "torque-pi"):
             label += " (behind the commanded torque, for the HTC)"
         ax.plot(t, df["applied_force"] / 1e3, color="C3", label=label)
         ax.set_ylabel("applied force [kN]")

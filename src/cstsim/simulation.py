@@ -200,6 +200,27 @@ def assess(
     out: list[str] = []
     values = pset.resolved()
     gear = scn.kinematics == "gearbox"
+    t_amb = values["thermal.ambient_temperature"]
+    if not -40.0 <= t_amb <= 150.0:
+        out.append(
+            f"the oil temperature {t_amb:g} degC is unusual (plain numbers are degC; "
+            "write '313 K' for kelvin)"
+        )
+    if gear:
+        rpm = values["motor.speed"] * 30 / math.pi
+        if not 100.0 <= rpm <= 4000.0:
+            out.append(
+                f"the motor speed {rpm:.0f} rpm is unusual (plain numbers are rad/s; "
+                "write '1490 rpm')"
+            )
+    if scn.clutch_control in ("pressure-pi", "pressure-command"):
+        touch = values["clutch.return_spring_force"] / values["clutch.piston_area"]
+        if values["actuator.supply_pressure"] <= touch:
+            out.append(
+                f"the supply pressure ({values['actuator.supply_pressure'] / 1e5:.3g} bar) "
+                f"is below the touch point F_spring/A_piston ({touch / 1e5:.3g} bar): the "
+                "clutch can never close (plain numbers are Pa; write '69 bar')"
+            )
     conveyor = pset.display("load.model") == "conveyor"
     if gear and conveyor and summary["conveyor_breakaway_time"] is None:
         out.append(
