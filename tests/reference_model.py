@@ -28,11 +28,11 @@ from __future__ import annotations
 
 import bisect
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tomllib
 from scipy.integrate import solve_ivp
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "cstsim" / "data"

@@ -153,7 +153,7 @@ def test_problems_of_every_stage_are_reported_together():
         )
     text = "\n".join(err.value.problems)
     assert len(err.value.problems) == 3, text
-    assert "Hz is ambiguous" in text and "did you mean" in text
+    assert "'Hz' names no angle" in text and "did you mean" in text
 
 
 @pytest.mark.parametrize(

@@ -228,3 +228,18 @@ def test_report_json_free_of_nan_in_tables(tmp_path, oat_rig):
     md = (tmp_path / "r_comp.md").read_text()
     assert md.startswith("|") and "+20%" in md
     json.dumps(oat_rig.tables["r_comp"].to_dict())
+
+
+def test_log_driven_ranking_has_the_thesis_structure():
+    # thesis Table 6.1 (site log, pressure-driven clutch): ambient temperature and piston
+    # area lead; the friction slope C1, viscous drag and gamma come last. Driven by the
+    # shipped synthetic site log, the same structure must appear.
+    res = sensitivity.run_oat(load_study("thesis-ch6-log"))
+    order = list(res.tables["ranking"]["factor"])
+    assert order[:2] == ["Ambient temperature", "Piston area"], order
+    assert set(order[-3:]) == {
+        "Friction coefficient 1 (C1)",
+        "Viscous friction (beta_v)",
+        "Clutch parameter (gamma)",
+    }, order
+    assert order.index("Friction coefficient 2 (C2)") < 5, order

@@ -245,6 +245,23 @@ int cst_batch_run(const cst_model *tmpl, double t0, double t_end, int n_runs, in
                   char *errors, int err_stride, int n_series, const int *series_ids,
                   int n_samples, double *series, volatile long *progress);
 
+/* --- replay of plant logs (thesis Ch. 7) ----------------------------------- */
+/* Speeds of sun, carrier and ring (thesis signs) from the measured motor speed
+ * and output speed (both positive forward): Eqs. 3.2 and 6.1. */
+int cst_replay_kinematics(const cst_model *m, int n, const double *motor_speed,
+                          const double *output_speed, double *omega_sun, double *omega_carrier,
+                          double *omega_ring);
+/* From the measured input power: tau_in = P_in / omega_in - bias (Eqs. 7.4,
+ * 7.5; bias may be NULL) and the clutch and load torques of a steadily running
+ * gearbox (Eqs. 7.1-7.3); with ring_accel (dw_R/dt, may be NULL) the clutch
+ * torque also carries -J_R dw_R/dt (Eq. 3.8). */
+int cst_replay_torques(const cst_model *m, int n, const double *input_power,
+                       const double *motor_speed, const double *bias, const double *ring_accel,
+                       double *tau_in, double *tau_clutch, double *tau_load);
+/* tau_visc,max at the input (Eqs. 7.6, 7.7): the open clutch's drag at the
+ * largest ring speed, reflected to the motor; NaN if the gearbox is unset. */
+double cst_replay_viscous_input_torque(const cst_model *m);
+
 /* --- component functions, for direct use and testing -------------------- */
 /* Planetary stage, Eq. 3.9: accelerations [dw_S, dw_C, dw_R] and mesh force F
  * for inertias J[3], radii r_S and r_R and torques tau = [sun, load, clutch]. */

@@ -226,6 +226,9 @@ struct cst_model {
     char err[CST_ERR_SIZE];
 };
 
+/* a model parameter by its id, e.g. P(m, RING_RADIUS) */
+#define P(m, id) ((m)->p[CST_P_##id])
+
 int model_initialize(cst_model *m, double t0);
 int model_advance(cst_model *m, double t_target);
 void model_outputs(cst_model *m, double t, const double *y, double *out);

@@ -28,8 +28,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define P(m, id) ((m)->p[CST_P_##id])
-
 int set_error(cst_model *m, int code, const char *fmt, ...)
 {
     va_list ap;
@@ -138,7 +136,9 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
     if (m->ctrl == CST_CTRL_PRESSURE_PI) {
         const double ps = P(m, SUPPLY_PRESSURE);
         double cmd;
-        if (locked) {
+        if (m->anchor >= P(m, RELEASE_TIME)) {
+            cmd = 0.0; /* the valve has closed: the start is over */
+        } else if (locked) {
             cmd = m->lockup_pressure;
         } else if (m->anchor < P(m, FILL_TIME)) {
             cmd = 0.0;
@@ -508,6 +508,11 @@ static int on_event(void *ctx, int k, double t, double *y)
         y[m->ix_wR] = 0.0;
         y[m->ix_wC] = m->alpha * y[m->ix_wS] / (1.0 + m->alpha);
     }
+    if (k == EV_CARRIER && m->m_car == CAR_STUCK && m->m_ring != RING_LOCKED) {
+        /* likewise a belt that sticks stands exactly still */
+        y[m->ix_wC] = 0.0;
+        y[m->ix_wR] = -m->alpha * y[m->ix_wS];
+    }
     if (k != EV_TREND && k != EV_LAG)
         add_delayed_breakpoint(m, t);
     if (m->has_delay) {
@@ -874,7 +879,7 @@ static int cmp_double(const void *a, const void *b)
 
 static int build_breakpoints(cst_model *m)
 {
-    int total = 8;
+    int total = 10;
     for (int s = 0; s < CST_NUM_SIGNALS; s++)
         total += m->sig[s].n;
     total *= 2; /* and each delayed by the HTC delay */
@@ -886,8 +891,10 @@ static int build_breakpoints(cst_model *m)
     for (int s = 0; s < CST_NUM_SIGNALS; s++)
         for (int i = 0; i < m->sig[s].n; i++)
             n = add_bp(m->bp, n, m->sig[s].t[i]);
-    if (m->ctrl == CST_CTRL_PRESSURE_PI)
+    if (m->ctrl == CST_CTRL_PRESSURE_PI) {
         n = add_bp(m->bp, n, P(m, FILL_TIME));
+        n = add_bp(m->bp, n, P(m, RELEASE_TIME));
+    }
     if ((m->ctrl == CST_CTRL_PRESSURE_PI || m->ctrl == CST_CTRL_TORQUE_PI) &&
         !has_sig(m, CST_SIG_RING_SPEED_REFERENCE)) {
         n = add_bp(m->bp, n, P(m, RAMP_START));

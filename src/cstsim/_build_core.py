@@ -89,6 +89,13 @@ int cst_batch_run(const cst_model *tmpl, double t0, double t_end, int n_runs, in
                   const int *param_ids, const double *values, double *results, int *status,
                   char *errors, int err_stride, int n_series, const int *series_ids,
                   int n_samples, double *series, volatile long *progress);
+int cst_replay_kinematics(const cst_model *m, int n, const double *motor_speed,
+                          const double *output_speed, double *omega_sun, double *omega_carrier,
+                          double *omega_ring);
+int cst_replay_torques(const cst_model *m, int n, const double *input_power,
+                       const double *motor_speed, const double *bias, const double *ring_accel,
+                       double *tau_in, double *tau_clutch, double *tau_load);
+double cst_replay_viscous_input_torque(const cst_model *m);
 int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
                               const double tau[3], double out[4]);
 double cst_effective_radius(double outer_radius, double inner_radius);

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import tomllib
 
 from ._core import lib
 from .core import PARAMETERS, CoreModel

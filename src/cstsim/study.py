@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 
@@ -80,6 +80,8 @@ STUDY_KEYS = {
     "name",
     "description",
     "scenario",
+    "log",
+    "map",
     "params",
     "duration",
     "seed",
@@ -279,13 +281,25 @@ def load_study(ref: str | Path) -> Study:
             raise ParameterError(f"{label}: study.duration: {exc}") from None
     else:
         duration = None
-    spec = RunSpec.create(
-        head.get("scenario", "cst-start"),
-        head.get("params"),
-        overrides,
-        duration=duration,
-        rtol=float(head.get("rtol", 1e-6)),
-    )
+    if "log" in head and "scenario" in head:
+        raise ParameterError(f"{label}: study: give a scenario or a log, not both")
+    if "log" in head:
+        spec = log_spec(
+            head["log"],
+            head.get("map"),
+            head.get("params") or "cst-example",
+            overrides,
+            path.parent,
+            float(head.get("rtol", 1e-6)),
+        )
+    else:
+        spec = RunSpec.create(
+            head.get("scenario", "cst-start"),
+            head.get("params"),
+            overrides,
+            duration=duration,
+            rtol=float(head.get("rtol", 1e-6)),
+        )
     outputs = list(head.get("outputs", ["peak_disc_temperature", "clutch_heat", "lockup_time"]))
     for o in outputs:
         if o not in RESULT_NAMES:
@@ -312,6 +326,36 @@ def load_study(ref: str | Path) -> Study:
         str(head.get("description", "")),
         settings,
         label,
+    )
+
+
+def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -> RunSpec:
+    """A study driven by a plant log: the pressure-driven clutch model on the log's
+    measured ring speed and pressure (as the thesis's Ch. 6), via the replay."""
+    from .logs import load_map, read_log
+    from .replay import replay
+
+    log_path = Path(str(log_ref))
+    if not log_path.is_absolute() and (base_dir / log_path).is_file():
+        log_path = base_dir / log_path
+    if not log_path.is_file():
+        shipped = resources.files("cstsim") / "data" / "logs" / f"{log_ref}.csv"
+        if not shipped.is_file():
+            raise ParameterError(f"study.log: no log {log_ref!r} (a path, or site-log-synthetic)")
+        log_path = Path(str(shipped))
+    if map_ref is None:
+        map_path = log_path.with_name(log_path.stem + ".map.toml")
+    else:
+        map_path = Path(str(map_ref))
+        if not map_path.is_absolute():
+            map_path = base_dir / map_path
+    rep = replay(read_log(log_path, load_map(map_path)), params, overrides=overrides or None)
+    scn = rep.model.scenario
+    # the set's ambient temperature, not the log's oil temperature, so that it can vary
+    inputs = {k: v for k, v in scn.inputs.items() if k != "ambient_temperature"}
+    scn = replace(scn, inputs=inputs)
+    return RunSpec.create(
+        scn, rep.params, {"actuator.time_constant": 0.0}, duration=scn.duration, rtol=rtol
     )
 
 

@@ -14,6 +14,7 @@ from functools import lru_cache
 
 import pint
 
+ANGLE = re.compile(r"rad|rev|rpm|rps|deg|turn|cycle|°")
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 # words for the dimension a parameter expects, keyed by its unit string
@@ -47,7 +48,10 @@ class UnitError(ValueError):
 
 @lru_cache(maxsize=1)
 def registry() -> pint.UnitRegistry:
-    return pint.UnitRegistry()
+    ureg = pint.UnitRegistry()
+    ureg.define("rev = revolution")
+    ureg.define("rps = revolution / second")
+    return ureg
 
 
 def describe(unit: str) -> str:
@@ -70,10 +74,10 @@ def to_unit(value: object, unit: str) -> float:
     number, text = float(match.group(1)), match.group(2)
     if not text:
         return number
-    if unit == "rad/s" and re.search(r"\bHz\b|hertz", text):
+    if unit == "rad/s" and not ANGLE.search(text):
         raise UnitError(
-            f"{value!r}: give rotational speeds in rpm, rev/s or rad/s; Hz is ambiguous "
-            "(pint reads 1 Hz as 1 rad/s, an engineer means 1 rev/s)"
+            f"{value!r}: give rotational speeds in rpm, rev/s or rad/s; {text!r} names no angle "
+            "and is ambiguous (pint reads 1 Hz or 1/s as 1 rad/s, an engineer means 1 rev/s)"
         )
     try:
         scale, offset = _conversion(text, unit)

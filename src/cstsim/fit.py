@@ -1,0 +1,448 @@
+"""Identification of uncertain parameters from a plant log (thesis 7.1.2 and beyond).
+
+- :func:`fit_spring_onset`: the thesis's fit of the return spring force, which moves
+  the onset of the modelled clutch power onto the onset of the rise in measured
+  input power.
+- :func:`fit`: bounded nonlinear least squares of any chosen parameters over the
+  whole log or chosen engagements. The residuals are the modelled clutch torque
+  (pressure model, Eq. 4.4) minus the clutch torque derived from the measured input
+  power (Eqs. 7.3 and 3.8), in the slipping part of each engagement. Each estimate
+  comes with a 95 % confidence interval from the Jacobian at the optimum and the
+  residual variance, t-distributed; with the correlation matrix.
+
+A fit that did not converge, or whose parameters the data cannot tell apart
+(singular or nearly singular Jacobian, correlations beyond 0.999), is refused with
+a message saying so, not reported.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+
+from .core import PARAMETERS
+from .errors import CstError
+from .params import ParameterSet, suggest
+from .replay import ReplayResult
+from .simulation import simulate
+
+ALIASES = {
+    "F_spring": "clutch.return_spring_force",
+    "C1": "clutch.friction_slope",
+    "C2": "clutch.friction_offset",
+    "htc_scale": "thermal.htc_scale",
+    "gamma": "clutch.slip_smoothing",
+    "A_piston": "clutch.piston_area",
+    "beta_v": "clutch.viscous_drag",
+}
+
+
+class FitError(CstError, RuntimeError):
+    """A fit that cannot be reported: not converged, or not identifiable."""
+
+
+def resolve_names(names) -> list[str]:
+    out, problems = [], []
+    for n in names:
+        full = ALIASES.get(n, n)
+        if full not in PARAMETERS:
+            problems.append(
+                f"--free {n}: not a parameter or alias{suggest(n, [*ALIASES, *PARAMETERS])}"
+            )
+        elif PARAMETERS[full].check >= 100:
+            problems.append(f"--free {n}: an enumerated parameter cannot be fitted")
+        else:
+            out.append(full)
+    if problems:
+        raise CstError("\n".join(problems))
+    if len(set(out)) != len(out):
+        raise CstError("--free names a parameter twice")
+    return out
+
+
+def nominal_value(pset: ParameterSet, name: str) -> float:
+    from .study import nominal_parameter
+
+    return float(nominal_parameter(None, name, pset.resolved()))
+
+
+def model_torque(rep: ReplayResult, values: dict[str, float]) -> np.ndarray:
+    """Modelled clutch torque at the log's samples, with ``values`` in place."""
+    scn = rep.model.scenario
+    res = simulate(scn, rep.params, overrides={"actuator.time_constant": 0.0, **values}, rtol=1e-7)
+    m = res.timeseries
+    t = rep.signals["time"].to_numpy()
+    return np.interp(t - t[0], m["time"].to_numpy(), m["tau_clutch"].to_numpy())
+
+
+def slip_samples(rep: ReplayResult, engagements=None) -> np.ndarray:
+    """Boolean mask of the slipping samples of the chosen engagements (1-based)."""
+    t = rep.signals["time"].to_numpy()
+    mask = np.zeros(len(t), bool)
+    chosen = (
+        rep.engagements
+        if not engagements
+        else [e for e in rep.engagements if e["index"] in set(engagements)]
+    )
+    if engagements and len(chosen) != len(set(engagements)):
+        have = [e["index"] for e in rep.engagements]
+        raise CstError(f"--engagements {list(engagements)}: the log has engagements {have}")
+    for e in chosen:
+        end = e["lockup"] if e["lockup"] is not None else (e["release"] or t[-1])
+        mask |= (t >= e["start"]) & (t <= end)
+    return mask
+
+
+@dataclass
+class FitResult:
+    names: list[str]
+    estimates: np.ndarray
+    stderr: np.ndarray
+    ci_low: np.ndarray
+    ci_high: np.ndarray
+    start: np.ndarray
+    bounds: tuple[np.ndarray, np.ndarray]
+    correlation: pd.DataFrame
+    residuals: pd.DataFrame
+    sigma: float
+    dof: int
+    nfev: int
+    message: str
+    wall_time: float
+    notes: list[str] = field(default_factory=list)
+
+    def table(self) -> pd.DataFrame:
+        return pd.DataFrame(
+            {
+                "parameter": self.names,
+                "unit": [PARAMETERS[n].unit for n in self.names],
+                "start": self.start,
+                "estimate": self.estimates,
+                "std_error": self.stderr,
+                "ci95_low": self.ci_low,
+                "ci95_high": self.ci_high,
+            }
+        )
+
+    def values(self) -> dict[str, float]:
+        return dict(zip(self.names, (float(v) for v in self.estimates), strict=True))
+
+
+def fit(
+    rep: ReplayResult,
+    free,
+    *,
+    engagements=None,
+    bounds=None,
+    start: dict[str, float] | None = None,
+    residual: str = "dynamic",
+) -> FitResult:
+    """Least-squares estimates of the ``free`` parameters from a replayed log."""
+    t0 = time.perf_counter()
+    names = resolve_names(free)
+    x0 = np.array([float((start or {}).get(n, nominal_value(rep.params, n))) for n in names])
+    scale = np.where(np.abs(x0) > 0, np.abs(x0), 1.0)
+    lo, hi = _bounds(names, x0, bounds)
+    if np.any(x0 < lo) or np.any(x0 > hi):
+        raise CstError("the start values lie outside the bounds")
+    mask = slip_samples(rep, engagements)
+    col = "tau_clutch_dynamic" if residual == "dynamic" else "tau_clutch_static"
+    target = rep.signals[col].to_numpy()[mask]
+    ok = np.isfinite(target)
+    if ok.sum() <= len(names):
+        raise FitError(f"only {int(ok.sum())} usable samples for {len(names)} parameters")
+    tscale = float(np.max(np.abs(target[ok]))) or 1.0
+
+    def resid(u):
+        values = dict(zip(names, u * scale, strict=True))
+        tau = model_torque(rep, values)[mask][ok]
+        return (tau - target[ok]) / tscale
+
+    try:
+        sol = optimize.least_squares(
+            resid,
+            x0 / scale,
+            bounds=(lo / scale, hi / scale),
+            diff_step=1e-5,
+            x_scale=1.0,
+            xtol=1e-10,
+            ftol=1e-10,
+            gtol=1e-10,
+            max_nfev=200 * (len(names) + 1),
+        )
+    except CstError as exc:
+        raise FitError(f"the model failed during the fit: {exc}") from None
+    if not sol.success or sol.status <= 0:
+        raise FitError(f"the fit did not converge: {sol.message}")
+    m, p = len(sol.fun), len(names)
+    dof = m - p
+    s2 = float(np.sum(sol.fun**2)) / dof
+    jac = sol.jac
+    jtj = jac.T @ jac
+    sv = np.linalg.svd(jac, compute_uv=False)
+    if sv[-1] <= 1e-10 * sv[0] or not np.all(np.isfinite(jtj)):
+        raise FitError(
+            "the parameters are not identifiable from this log: the Jacobian is "
+            f"singular (condition {sv[0] / max(sv[-1], 1e-300):.2g}); free fewer "
+            "parameters or use engagements that excite them"
+        )
+    cov_u = s2 * np.linalg.inv(jtj)
+    # residual scaling cancels in s2 (J^T J)^-1; only the parameter scaling remains
+    cov = cov_u * np.outer(scale, scale)
+    se = np.sqrt(np.diag(cov))
+    corr = cov / np.outer(se, se)
+    for i in range(p):
+        for j in range(i + 1, p):
+            if abs(corr[i, j]) > 0.999:
+                raise FitError(
+                    f"{names[i]} and {names[j]} cannot be told apart by this log "
+                    f"(correlation {corr[i, j]:.4f}); fix one of them"
+                )
+    q = stats.t.ppf(0.975, dof)
+    x = sol.x * scale
+    at_bound = [
+        n
+        for n, v, a, b in zip(names, x, lo, hi, strict=True)
+        if math.isclose(v, a, rel_tol=1e-6) or math.isclose(v, b, rel_tol=1e-6)
+    ]
+    notes = []
+    if at_bound:
+        notes.append(f"at a bound: {', '.join(at_bound)}; its interval is not meaningful")
+    t = rep.signals["time"].to_numpy()[mask][ok]
+    res_df = pd.DataFrame(
+        {
+            "time": t,
+            "residual_torque": sol.fun * tscale,
+            "model_torque": sol.fun * tscale + target[ok],
+            "target_torque": target[ok],
+        }
+    )
+    return FitResult(
+        names,
+        x,
+        se,
+        x - q * se,
+        x + q * se,
+        x0,
+        (lo, hi),
+        pd.DataFrame(corr, index=names, columns=names),
+        res_df,
+        math.sqrt(s2) * tscale,
+        dof,
+        int(sol.nfev),
+        str(sol.message),
+        time.perf_counter() - t0,
+        notes,
+    )
+
+
+DEFAULT_BOUNDS = {
+    "clutch.return_spring_force": (0.0, None),
+    "clutch.friction_offset": (1e-3, 1.0),
+    "thermal.htc_scale": (0.05, 20.0),
+}
+
+
+def _bounds(names, x0, user):
+    lo, hi = [], []
+    for n, v in zip(names, x0, strict=True):
+        if user and n in user:
+            a, b = user[n]
+        elif n in DEFAULT_BOUNDS:
+            a, b = DEFAULT_BOUNDS[n]
+            a = a if a is not None else -np.inf
+            b = b if b is not None else max(10 * abs(v), 1.0)
+        else:
+            a, b = (v - 0.9 * abs(v), v + 0.9 * abs(v)) if v != 0 else (-1.0, 1.0)
+        lo.append(a)
+        hi.append(b)
+    return np.array(lo, float), np.array(hi, float)
+
+
+# ---- thesis 7.1.2: F_spring from the onset of power ---------------------------------------
+
+
+def onset_times(rep: ReplayResult, values: dict[str, float] | None = None) -> list[tuple]:
+    """Per engagement: (onset of measured-power clutch estimate, onset of model power)."""
+    s = rep.signals
+    t = s["time"].to_numpy()
+    if values:
+        scn = rep.model.scenario
+        res = simulate(scn, rep.params, overrides={"actuator.time_constant": 0.0, **values})
+        p_model = np.interp(t - t[0], res.timeseries["time"], res.timeseries["clutch_power"])
+    else:
+        p_model = s["model_clutch_power"].to_numpy()
+    p_meas = s["clutch_power_static"].to_numpy()
+    out = []
+    for e in rep.engagements:
+        end = e["lockup"] or e["release"] or t[-1]
+        sel = (t >= e["start"]) & (t <= end)
+        tt, pm, pp = t[sel], p_meas[sel], p_model[sel]
+        # one absolute threshold for both: a tenth of the way from the idle drag to the
+        # peak of the power derived from the measurements
+        thr = pm[0] + 0.1 * (np.max(pm) - pm[0])
+        out.append((_first_above(tt, pm, thr), _first_above(tt, pp, thr)))
+    return out
+
+
+def _first_above(t, p, thr) -> float:
+    """First crossing of thr, interpolated between the samples around it."""
+    i = np.flatnonzero(p > thr)
+    if not len(i):
+        return math.inf
+    k = int(i[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (thr - p[k - 1]) / (p[k] - p[k - 1]) * (t[k] - t[k - 1]))
+
+
+def fit_spring_onset(rep: ReplayResult, engagement: int = 1) -> dict:
+    """The return spring force that puts the modelled power onset on the measured one."""
+    name = "clutch.return_spring_force"
+    k = engagement - 1
+    if not 0 <= k < len(rep.engagements):
+        raise CstError(f"engagement {engagement}: the log has {len(rep.engagements)}")
+    values = rep.params.resolved()
+    p_max = float(np.max(rep.signals["measured_clutch_pressure"]))
+    upper = 0.95 * values["clutch.piston_area"] * p_max
+
+    def gap(f):
+        meas, model = onset_times(rep, {name: f})[k]
+        return model - meas
+
+    lo_gap, hi_gap = gap(0.0), gap(upper)
+    if not lo_gap < 0 < hi_gap:
+        raise FitError(
+            "no return spring force between 0 and the largest piston force moves "
+            "the modelled onset onto the measured one"
+        )
+    f = optimize.brentq(gap, 0.0, upper, xtol=0.1)
+    meas, model = onset_times(rep, {name: f})[k]
+    return {
+        "parameter": name,
+        "estimate": f,
+        "onset_measured": meas,
+        "onset_model": model,
+        "engagement": engagement,
+    }
+
+
+# ---- output -----------------------------------------------------------------------------
+
+
+def fitted_toml(
+    rep: ReplayResult, values: dict[str, float], fitted: FitResult | None, log_source: str
+) -> str:
+    """A parameter file: the replay's set with the fitted values, for cstsim run --params."""
+    base = rep.params.files[-1] if rep.params.files else rep.params.name
+    if base.endswith(".toml") and "/" not in base:
+        base = base[:-5]  # a built-in set
+    lines = [
+        f"# Parameters fitted by cstsim fit on {log_source}.",
+        "# Pass this file to cstsim run --params, or use it as a base of your own.",
+        "",
+        "[set]",
+        f'name = "{rep.params.name}-fitted"',
+        f'base = "{base}"',
+        f'description = "{rep.params.name} with values fitted to {Path(log_source).name}"',
+    ]
+    by_section: dict[str, list[str]] = {}
+    for i, (name, v) in enumerate(values.items()):
+        section, key = name.split(".", 1)
+        unit = PARAMETERS[name].unit
+        text = f'"{v:.8g} {unit}"' if unit else f"{v:.8g}"
+        comment = ""
+        if fitted is not None:
+            comment = (
+                f"  # 95 % interval {fitted.ci_low[i]:.6g} .. {fitted.ci_high[i]:.6g}"
+                f" {unit}".rstrip()
+            )
+        by_section.setdefault(section, []).append(f"{key} = {text}{comment}")
+    for section, body in by_section.items():
+        lines += ["", f"[{section}]", *body]
+    return "\n".join(lines) + "\n"
+
+
+def save(
+    rep: ReplayResult,
+    fitted: FitResult | None,
+    values: dict[str, float],
+    directory,
+    *,
+    log_source: str = "",
+) -> list[Path]:
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    p = out / "fitted.toml"
+    p.write_text(fitted_toml(rep, values, fitted, log_source or rep.log.source))
+    files.append(p)
+    summary = {
+        "log": log_source or rep.log.source,
+        "parameter_set": rep.params.name,
+        "values": values,
+    }
+    if fitted is not None:
+        table = fitted.table()
+        from .sensitivity import _markdown
+
+        p = out / "estimates.csv"
+        table.to_csv(p, index=False, float_format="%.10g")
+        files.append(p)
+        p = out / "estimates.md"
+        p.write_text(_markdown(table, False) + "\n")
+        files.append(p)
+        p = out / "correlation.csv"
+        fitted.correlation.to_csv(p, float_format="%.6g")
+        files.append(p)
+        p = out / "residuals.csv"
+        fitted.residuals.to_csv(p, index=False, float_format="%.9g")
+        files.append(p)
+        summary.update(
+            {
+                "estimates": table.to_dict(orient="records"),
+                "correlation": fitted.correlation.to_dict(),
+                "residual_std": fitted.sigma,
+                "degrees_of_freedom": fitted.dof,
+                "model_runs": fitted.nfev,
+                "wall_time": fitted.wall_time,
+                "notes": fitted.notes,
+            }
+        )
+        r = fitted.residuals
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6), constrained_layout=True)
+        a1.plot(r["time"], r["target_torque"] / 1e3, ".", ms=2, label="from input power")
+        a1.plot(r["time"], r["model_torque"] / 1e3, ".", ms=2, label="fitted model")
+        a1.set_ylabel("clutch torque [kN m]")
+        a1.legend(fontsize=8)
+        a2.plot(r["time"], r["residual_torque"] / 1e3, ".", ms=2, color="C3")
+        a2.axhline(0, color="k", lw=0.8)
+        a2.set_ylabel("residual [kN m]")
+        a2.set_xlabel("time [s] (slipping samples of the fitted engagements)")
+        for a in (a1, a2):
+            a.grid(alpha=0.3)
+        fig.suptitle(
+            "cstsim fit: " + ", ".join(f"{n.split('.')[-1]} = {v:.4g}" for n, v in values.items()),
+            fontsize=10,
+        )
+        p = out / "residuals.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(p)
+    p = out / "summary.json"
+    p.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    files.append(p)
+    return files

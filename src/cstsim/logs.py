@@ -1,0 +1,1040 @@
+"""Reading PLC logs of real conveyor starts.
+
+A log is a table with one row per sample: a time column and one column per
+measured signal.  A *log map* says which column holds which signal and in
+which unit; :func:`read_log` reads the file, converts every mapped column to
+the SI unit cstsim uses (see :data:`SIGNALS`; temperatures in degC) and checks
+the data.
+
+Files
+-----
+* CSV: the delimiter (``,``, ``;``, tab or ``|``) is found from the header and
+  the first rows.  Lines starting with ``#`` and blank lines are skipped.  The
+  first remaining line is the header.  In a file separated by ``;``, tab or
+  ``|``, decimal commas (``"1,25"``) are recognised and reported in
+  ``Log.notes``; such a file must then use them throughout (a cell like
+  ``"1.250"`` is ambiguous there and is an error).  UTF-8 is expected; a file
+  that is not valid UTF-8 is read as Windows-1252 with a note.
+* Parquet (``.parquet``/``.pq`` or a file starting with ``PAR1``), read with
+  pyarrow.
+
+Time: numbers in the unit of the time column (seconds by default; ``"min"``,
+``"ms"``... allowed), kept as they are (a log may start at any time), or ISO
+8601 timestamps (``2024-03-01T10:15:02.125``, with or without a UTC offset),
+converted to seconds from the first row.  Parquet datetime and duration
+columns are accepted too.
+
+Bad data
+--------
+Every problem is either an error (:class:`LogFormatError`, a
+:class:`~cstsim.errors.ParameterError`, so the command line prints it and exits
+with status 2; ``problems`` holds one line per problem, each starting with the
+file name) or a repair written to ``Log.repairs``.  Nothing is repaired
+silently.  Problems that do not stop the reading are collected and reported
+together.
+
+====================================  ==============================================
+case                                  policy
+====================================  ==============================================
+empty file / only comments            error
+header but no data rows               error
+missing columns                       error listing the file's columns, one line per
+                                      missing column with a did-you-mean suggestion
+unit of the wrong dimension,          error (reported together with the missing
+unknown unit, bad nominal value       columns)
+"1/min", "Hz" for a speed             error: ambiguous, write "rpm" or "rad/s"
+row with too few fields               error; on the last line only: the line is
+                                      dropped (a log cut off while being written),
+                                      repair
+row with too many non-empty fields    error (extra empty fields, as left by a
+                                      trailing delimiter, are ignored)
+line with empty fields only           skipped, with a note
+quoted field over a line end          error
+non-numeric cell                      error naming column and line (CSV) or row
+                                      (Parquet); NaN markers (see ``NAN_MARKERS``)
+                                      are missing values, not errors
+infinite value                        error, as a non-numeric cell
+missing time value                    error
+time going backwards                  error naming both rows and both times
+duplicate time                        repair: the first row of each time is kept,
+                                      the count and the places are reported
+irregular sampling                    accepted; note with min / median / max
+gap (interval > ``max_gap``)          kept (no rows are invented; users of the log
+                                      interpolate linearly between samples): repair
+                                      line "gap of ... at t = ...", and ``Log.gaps``
+NaN run inside the log                repair: linear interpolation, when the span
+                                      without data (from the last value before the
+                                      run to the first after it) is at most
+                                      ``max_nan_run``; longer: error
+NaN run at the start or the end       repair: held at the nearest value, when the
+                                      span without data is at most
+                                      ``max_nan_run``; longer: error
+signal without any value              error
+constant required signal              error ("a disconnected sensor?"); a constant
+                                      optional signal gets a note
+negative motor speed or pressure      below -5 % of the signal's maximum: error;
+                                      smaller negative values are kept, with a note
+====================================  ==============================================
+
+``max_gap`` defaults to 5 and ``max_nan_run`` to 10 median sample intervals.
+
+Map files (TOML)
+----------------
+::
+
+    [log]
+    time = { column = "t", unit = "s" }
+    input_power = { column = "P_in", unit = "kW" }
+    motor_speed = { column = "n_motor", nominal = "1490 rpm" }  # 1.0 = 1490 rpm
+    output_speed = { column = "n_out", unit = "rpm" }
+    clutch_pressure = { column = "p", unit = "bar" }
+    oil_temperature = "T_oil"        # plain column name: values in SI (degC)
+
+    [repair]                         # optional
+    max_gap = "5 s"
+    max_nan_run = "3 s"
+
+A column table takes ``column`` (required), ``unit``, ``nominal`` and
+``offset``.  ``nominal`` marks a normalised column: the SI value that 1.0 in
+the column stands for (the unit of such a column may be ``""`` or ``"%"``).
+``offset`` (a number in the signal's SI unit or a string with a unit, converted
+as a difference: ``"2 K"`` adds 2 degC) is added after scaling.  Column names are
+compared after stripping surrounding blanks.
+
+Options syntax (:func:`map_from_options`)
+-----------------------------------------
+``COLUMN[:ITEM[:ITEM...]]`` where an ITEM is a unit (``kW``), ``unit=UNIT``,
+``nominal=VALUE`` or ``offset=VALUE``; for example ``"P_in:kW"``,
+``"n:nominal=1490 rpm"``, ``"n_pct:%:nominal=1490 rpm"``,
+``"p:bar:offset=-0.2 bar"``.  Column names containing ``:`` need a map file.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import ParameterError
+from .params import suggest
+from .units import UnitError, _conversion, describe, registry, to_unit
+
+SIGNALS: dict[str, tuple[str, bool]] = {
+    "input_power": ("W", True),  # motor electrical power P_in
+    "motor_speed": ("rad/s", True),  # motor (input) speed, positive
+    "output_speed": ("rad/s", True),  # output (carrier, pulley) speed, positive forward
+    "clutch_pressure": ("Pa", True),  # clutch pressure
+    "oil_temperature": ("degC", False),  # optional
+}
+
+REQUIRED = tuple(name for name, (_, required) in SIGNALS.items() if required)
+
+# cell texts (compared in lower case, after stripping blanks) that mean "no value"
+NAN_MARKERS = frozenset({"", "nan", "-", "na", "n/a", "#n/a", "null", "none"})
+
+NONNEGATIVE = ("motor_speed", "clutch_pressure")
+NEGATIVE_TOLERANCE = 0.05  # fraction of the signal's maximum
+GAP_FACTOR = 5.0  # default max_gap, in median intervals
+NAN_RUN_FACTOR = 10.0  # default max_nan_run, in median intervals
+IRREGULAR_TOLERANCE = 0.01  # relative deviation from the median interval
+
+_SHOW = 5  # places listed per problem before "and N more"
+_CELLS_SHOWN = 3  # unreadable cells quoted per column
+_DELIMITERS = (";", "\t", ",", "|")
+_SNIFF_ROWS = 50
+_COLUMN_KEYS = ("column", "unit", "nominal", "offset")
+_REPAIR_KEYS = ("max_gap", "max_nan_run")
+_COMMA_NUMBER = r"[-+]?\d*,\d+(?:[eE][-+]?\d+)?"
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+_ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}")
+
+
+class LogFormatError(ParameterError):
+    """A log file or log map that cannot be used; ``problems`` lists each problem."""
+
+
+@dataclass(frozen=True)
+class ColumnSpec:
+    column: str  # column name in the file
+    unit: str = ""  # pint unit of the column values; "" = the signal's SI unit
+    nominal: float | None = None  # normalised column: SI value that 1.0 stands for
+    offset: float = 0.0  # SI value added after scaling
+
+
+@dataclass
+class LogMap:
+    time: ColumnSpec
+    signals: dict[str, ColumnSpec]  # keys from SIGNALS
+    source: str = ""  # where the map came from (file path or "options")
+    max_gap: float | None = None  # s; default GAP_FACTOR x median interval
+    max_nan_run: float | None = None  # s; default NAN_RUN_FACTOR x median interval
+
+
+@dataclass
+class Log:
+    data: pd.DataFrame  # "time" [s] and every mapped signal in SI (degC), float64
+    repairs: list[str]  # every repair made
+    notes: list[str]  # other observations
+    source: str
+    sample_interval: float  # median time step [s]
+    gaps: list[tuple[float, float]] = field(default_factory=list)  # (start, end) [s]
+
+
+# ---------------------------------------------------------------------------
+# units
+
+
+def _fmt(x: float) -> str:
+    """A number for messages: 6 significant digits, but whole numbers and ms kept when large."""
+    if not math.isfinite(x):
+        return str(x)
+    if abs(x) < 1000:
+        return f"{x:.6g}"
+    return f"{round(x, 3):.12g}"
+
+
+def _check_angle(text: str, target: str) -> None:
+    """Refuse 1/time units for rotational speeds: pint takes 1/min as 1 rad/min."""
+    if target != "rad/s":
+        return
+    ureg = registry()
+    try:
+        q = ureg.Quantity(1.0, text)
+        per_time = q.dimensionality == ureg.Quantity(1.0, "1/s").dimensionality
+        root = str(q.to_root_units().units)
+    except Exception:  # reported by the conversion
+        return
+    if per_time and "radian" not in root:
+        raise UnitError(
+            f"{text!r} is ambiguous for a rotational speed (pint reads it as radians, not "
+            "revolutions, per time): write 'rpm', 'revolution/s' or 'rad/s'"
+        )
+
+
+def _linear(unit: str, target: str) -> tuple[float, float]:
+    """(a, b) with value_in_target = a * value_in_unit + b."""
+    unit = unit.strip()
+    if not unit:
+        return 1.0, 0.0
+    _check_angle(unit, target)
+    return _conversion(unit, target)
+
+
+def _quantity(value: object, target: str) -> float:
+    """A number (already in ``target``) or a string with a unit, as a float in ``target``."""
+    if isinstance(value, str):
+        match = _QUANTITY.match(value)
+        if match and match.group(2):
+            _check_angle(match.group(2), target)
+    x = to_unit(value, target)
+    if not math.isfinite(x):
+        raise UnitError(f"{value!r} is not a finite value")
+    return x
+
+
+def _difference(value: object, target: str) -> float:
+    """Like ``_quantity`` but converted as a difference: "2 K" is 2 degC, not -271.15."""
+    match = _QUANTITY.match(value) if isinstance(value, str) else None
+    if not match or not match.group(2):
+        return _quantity(value, target)
+    try:
+        a, _ = _linear(match.group(2), target)
+    except UnitError as exc:
+        raise UnitError(f"{exc} in {value!r}") from None
+    return a * float(match.group(1))
+
+
+@dataclass(frozen=True)
+class _Conv:
+    """SI value = scale * column value + shift; ``show`` prints a column value."""
+
+    scale: float
+    shift: float
+    unit: str  # of the column values
+    si: str  # of the signal
+    normalised: bool  # normalised values are shown with their SI value
+
+    def show(self, raw: float) -> str:
+        text = f"{_fmt(raw)} {self.unit}".rstrip()
+        if not self.normalised:
+            return text
+        return f"{text} (= {_fmt(self.scale * raw + self.shift)} {self.si})"
+
+
+def _compile(spec: ColumnSpec, si: str, is_time: bool = False) -> _Conv:
+    """The conversion of one column; raises UnitError with a reason."""
+    if not isinstance(spec.unit, str):
+        raise UnitError(f"unit must be a string, got {spec.unit!r}")
+    if not isinstance(spec.offset, (int, float)) or not math.isfinite(spec.offset):
+        raise UnitError(f"offset must be a finite number, got {spec.offset!r}")
+    if spec.nominal is None:
+        a, b = _linear(spec.unit, si)
+        return _Conv(a, b + spec.offset, spec.unit.strip() or si, si, False)
+    if is_time:
+        raise UnitError("a time column cannot be normalised (no nominal)")
+    nominal = spec.nominal
+    if isinstance(nominal, bool) or not isinstance(nominal, (int, float)):
+        raise UnitError(f"nominal must be a number in {si}, got {nominal!r}")
+    if not math.isfinite(nominal) or nominal == 0:
+        raise UnitError(f"nominal must be finite and non-zero, got {nominal!r}")
+    try:
+        a, b = _linear(spec.unit, "")
+    except UnitError:
+        raise UnitError(
+            f"a normalised column (nominal given) takes unit '' or '%', not {spec.unit!r}"
+        ) from None
+    return _Conv(a * nominal, b * nominal + spec.offset, spec.unit.strip(), si, True)
+
+
+def _check_map(log_map: LogMap, skip=frozenset()) -> tuple[list[str], dict[str, _Conv]]:
+    """Problems of a map (each prefixed with its source) and the column conversions.
+
+    Names in ``skip`` were given but already reported as unreadable.
+    """
+    src = log_map.source or "log map"
+    problems: list[str] = []
+    convs: dict[str, _Conv] = {}
+    entries: list[tuple[str, ColumnSpec]] = []
+    if log_map.time is None:
+        if "time" not in skip:
+            problems.append(f"{src}: time: the time column is required")
+    elif not isinstance(log_map.time, ColumnSpec):
+        problems.append(f"{src}: time: expected a column spec, got {log_map.time!r}")
+    else:
+        entries.append(("time", log_map.time))
+    for name, spec in log_map.signals.items():
+        if name not in SIGNALS:
+            problems.append(
+                f"{src}: unknown signal {name!r}{suggest(name, SIGNALS)}; "
+                f"known: {', '.join(SIGNALS)}"
+            )
+        elif not isinstance(spec, ColumnSpec):
+            problems.append(f"{src}: {name}: expected a column spec, got {spec!r}")
+        else:
+            entries.append((name, spec))
+    for name in REQUIRED:
+        if name not in log_map.signals and name not in skip:
+            problems.append(
+                f"{src}: missing required signal {name!r} ({describe(SIGNALS[name][0])})"
+            )
+    used: dict[str, str] = {}
+    for name, spec in entries:
+        si = "s" if name == "time" else SIGNALS[name][0]
+        if not isinstance(spec.column, str) or not spec.column.strip():
+            problems.append(f"{src}: {name}: the column name must be a non-empty string")
+            continue
+        column = spec.column.strip()
+        if column in used:
+            problems.append(f"{src}: column {column!r} is mapped to both {used[column]} and {name}")
+        used[column] = name
+        try:
+            convs[name] = _compile(spec, si, is_time=name == "time")
+        except UnitError as exc:
+            problems.append(f"{src}: {name} (column {spec.column!r}): {exc}")
+    for key in _REPAIR_KEYS:
+        value = getattr(log_map, key)
+        if value is not None and not (
+            isinstance(value, (int, float)) and math.isfinite(value) and value > 0
+        ):
+            problems.append(f"{src}: {key} must be a positive time in s, got {value!r}")
+    return problems, convs
+
+
+# ---------------------------------------------------------------------------
+# maps
+
+
+def _spec_from_toml(value: object, where: str, si: str, problems: list[str]) -> ColumnSpec | None:
+    if isinstance(value, str):
+        return ColumnSpec(column=value)
+    if not isinstance(value, Mapping):
+        problems.append(
+            f"{where}: expected a column name or a table {{ column = ..., unit = ... }}, "
+            f"got {value!r}"
+        )
+        return None
+    ok = True
+    for key in value:
+        if key not in _COLUMN_KEYS:
+            problems.append(
+                f"{where}: unknown key {key!r}{suggest(key, _COLUMN_KEYS)}; "
+                f"known: {', '.join(_COLUMN_KEYS)}"
+            )
+            ok = False
+    column = value.get("column")
+    if not isinstance(column, str) or not column.strip():
+        problems.append(f"{where}: 'column' (the column name) is required and must be a string")
+        ok = False
+    unit = value.get("unit", "")
+    if not isinstance(unit, str):
+        problems.append(f"{where}: unit must be a string such as 'kW', got {unit!r}")
+        ok = False
+    nominal = offset = None
+    for key in ("nominal", "offset"):
+        if key not in value:
+            continue
+        try:
+            number = (_quantity if key == "nominal" else _difference)(value[key], si)
+        except UnitError as exc:
+            problems.append(f"{where}: {key}: {exc}")
+            ok = False
+            continue
+        if key == "nominal":
+            nominal = number
+        else:
+            offset = number
+    if not ok:
+        return None
+    return ColumnSpec(column=column, unit=unit, nominal=nominal, offset=offset or 0.0)
+
+
+def load_map(ref: str | Path | Mapping) -> LogMap:
+    """Read a log map from a TOML file or an already parsed mapping (see the module doc)."""
+    if isinstance(ref, Mapping):
+        doc, src = ref, "mapping"
+    else:
+        src = str(ref)
+        try:
+            with open(ref, "rb") as fh:
+                doc = tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise LogFormatError(f"{src}: not valid TOML: {exc}") from None
+        except OSError as exc:
+            raise LogFormatError(f"{src}: cannot read: {exc.strerror or exc}") from None
+    problems: list[str] = []
+    for key in doc:
+        if key not in ("log", "repair"):
+            problems.append(f"{src}: unknown table [{key}]{suggest(key, ('log', 'repair'))}")
+    table = doc.get("log")
+    if not isinstance(table, Mapping):
+        problems.append(f"{src}: a [log] table mapping columns to signals is required")
+        raise LogFormatError(problems)
+    time_spec = None
+    signals: dict[str, ColumnSpec] = {}
+    failed: set[str] = set()
+    for key, value in table.items():
+        if key != "time" and key not in SIGNALS:
+            problems.append(
+                f"{src}: [log] {key}: unknown signal{suggest(key, ['time', *SIGNALS])}; "
+                f"known: time, {', '.join(SIGNALS)}"
+            )
+            continue
+        si = "s" if key == "time" else SIGNALS[key][0]
+        spec = _spec_from_toml(value, f"{src}: [log] {key}", si, problems)
+        if spec is None:
+            failed.add(key)
+        elif key == "time":
+            time_spec = spec
+        else:
+            signals[key] = spec
+    repair = doc.get("repair", {})
+    limits: dict[str, float | None] = {"max_gap": None, "max_nan_run": None}
+    if not isinstance(repair, Mapping):
+        problems.append(f"{src}: [repair] must be a table")
+        repair = {}
+    for key, value in repair.items():
+        if key not in _REPAIR_KEYS:
+            problems.append(f"{src}: [repair] unknown key {key!r}{suggest(key, _REPAIR_KEYS)}")
+            continue
+        try:
+            limits[key] = _quantity(value, "s")
+        except UnitError as exc:
+            problems.append(f"{src}: [repair] {key}: {exc}")
+    log_map = LogMap(time=time_spec, signals=signals, source=src, **limits)
+    problems += _check_map(log_map, skip=failed)[0]
+    if problems:
+        raise LogFormatError(problems)
+    return log_map
+
+
+def _spec_from_option(text: str, where: str, si: str, problems: list[str]) -> ColumnSpec | None:
+    if not isinstance(text, str) or not text.split(":")[0].strip():
+        problems.append(f"{where}: expected 'COLUMN[:UNIT][:nominal=VALUE][:offset=VALUE]'")
+        return None
+    column, *items = (part.strip() for part in text.split(":"))
+    fields: dict[str, str] = {}
+    ok = True
+    for item in items:
+        if "=" in item:
+            key, value = (s.strip() for s in item.split("=", 1))
+        else:
+            key, value = "unit", item
+        if key not in ("unit", "nominal", "offset"):
+            problems.append(
+                f"{where}: unknown item {key!r}{suggest(key, ('unit', 'nominal', 'offset'))}"
+            )
+            ok = False
+        elif key in fields:
+            problems.append(f"{where}: {key} given twice")
+            ok = False
+        elif not value:
+            problems.append(f"{where}: empty {key}")
+            ok = False
+        else:
+            fields[key] = value
+    numbers: dict[str, float] = {}
+    for key in ("nominal", "offset"):
+        if key in fields:
+            try:
+                numbers[key] = (_quantity if key == "nominal" else _difference)(fields[key], si)
+            except UnitError as exc:
+                problems.append(f"{where}: {key}: {exc}")
+                ok = False
+    if not ok:
+        return None
+    return ColumnSpec(
+        column=column,
+        unit=fields.get("unit", ""),
+        nominal=numbers.get("nominal"),
+        offset=numbers.get("offset", 0.0),
+    )
+
+
+def map_from_options(
+    time: str | None = None,
+    input_power: str | None = None,
+    motor_speed: str | None = None,
+    output_speed: str | None = None,
+    clutch_pressure: str | None = None,
+    oil_temperature: str | None = None,
+    *,
+    max_gap: str | float | None = None,
+    max_nan_run: str | float | None = None,
+) -> LogMap:
+    """A log map from command-line style strings ``COLUMN[:UNIT][:nominal=V][:offset=V]``.
+
+    Every required signal (and ``time``) must be given; ``max_gap`` and
+    ``max_nan_run`` are numbers in s or strings with a time unit.
+    """
+    given = {
+        "time": time,
+        "input_power": input_power,
+        "motor_speed": motor_speed,
+        "output_speed": output_speed,
+        "clutch_pressure": clutch_pressure,
+        "oil_temperature": oil_temperature,
+    }
+    src = "options"
+    problems: list[str] = []
+    specs: dict[str, ColumnSpec] = {}
+    failed: set[str] = set()
+    for name, text in given.items():
+        if text is None:
+            continue
+        si = "s" if name == "time" else SIGNALS[name][0]
+        spec = _spec_from_option(text, f"{src}: {name}={text!r}", si, problems)
+        if spec is None:
+            failed.add(name)
+        else:
+            specs[name] = spec
+    limits: dict[str, float | None] = {}
+    for key, value in (("max_gap", max_gap), ("max_nan_run", max_nan_run)):
+        try:
+            limits[key] = None if value is None else _quantity(value, "s")
+        except UnitError as exc:
+            problems.append(f"{src}: {key}: {exc}")
+            limits[key] = None
+    time_spec = specs.pop("time", None)
+    log_map = LogMap(time=time_spec, signals=specs, source=src, **limits)
+    problems += _check_map(log_map, skip=failed)[0]
+    if problems:
+        raise LogFormatError(problems)
+    return log_map
+
+
+# ---------------------------------------------------------------------------
+# reading tables
+
+
+@dataclass
+class _Table:
+    """The cells of a file: ``column(name)`` gives a Series (str for CSV)."""
+
+    header: list[str]
+    frame: pd.DataFrame | None = None  # Parquet
+    rows: list[list[str]] | None = None  # CSV
+    lines: list[int] | None = None  # CSV: file line number of each row
+    sep: str = ""
+    notes: list[str] = field(default_factory=list)
+    repairs: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.rows) if self.rows is not None else len(self.frame)
+
+    def column(self, name: str) -> pd.Series:
+        if self.rows is None:
+            return self.frame[name].reset_index(drop=True)
+        j = self.header.index(name)
+        return pd.Series([row[j] for row in self.rows], dtype=object)
+
+    def where(self, i: int) -> str:
+        return f"line {self.lines[i]}" if self.lines is not None else f"row {i + 1}"
+
+
+def _split(line: str, sep: str) -> list[str]:
+    return next(csv.reader([line], delimiter=sep))
+
+
+def _pick_delimiter(lines: list[str]) -> str:
+    """The delimiter giving the most columns, preferring one consistent over the sample."""
+    best, best_score = ",", (False, 1)
+    for sep in _DELIMITERS:
+        counts = [len(_split(ln, sep)) for ln in lines[:_SNIFF_ROWS]]
+        if counts[0] < 2:
+            continue
+        score = (all(c == counts[0] for c in counts[1:]), counts[0])
+        if score > best_score:
+            best, best_score = sep, score
+    return best
+
+
+def _decode(data: bytes, name: str, notes: list[str]) -> str:
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        notes.append(f"{name} is not valid UTF-8: read as Windows-1252")
+        return data.decode("cp1252", errors="replace")
+
+
+def _read_csv(path: Path, name: str) -> _Table:
+    notes: list[str] = []
+    try:
+        text = _decode(path.read_bytes(), name, notes)
+    except OSError as exc:
+        raise LogFormatError(f"{name}: cannot read: {exc.strerror or exc}") from None
+    content = [
+        (number, line)
+        for number, line in enumerate(text.splitlines(), start=1)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    if not content:
+        raise LogFormatError(f"{name}: the file is empty (no header, no data)")
+    sep = _pick_delimiter([line for _, line in content])
+    header = [cell.strip() for cell in _split(content[0][1], sep)]
+    width = len(header)
+    rows: list[list[str]] = []
+    lines: list[int] = []
+    problems: list[str] = []
+    repairs: list[str] = []
+    blank = 0
+    split = csv.reader((line for _, line in content[1:]), delimiter=sep)
+    for k, ((number, line), cells) in enumerate(zip(content[1:], split, strict=False), start=1):
+        if split.line_num != k:
+            raise LogFormatError(f"{name}: line {number}: a quoted field runs over the line end")
+        if len(cells) == width and cells[0].strip():  # the common case
+            rows.append(cells)
+            lines.append(number)
+            continue
+        if not line.replace(sep, "").replace('"', "").strip():
+            blank += 1
+            continue
+        if len(cells) > width:
+            if any(cell.strip() for cell in cells[width:]):
+                problems.append(
+                    f"{name}: line {number} has {len(cells)} fields, the header has {width}"
+                )
+                continue
+            cells = cells[:width]
+        elif len(cells) < width:
+            if k == len(content) - 1:
+                repairs.append(
+                    f"dropped the incomplete last line {number} ({len(cells)} of {width} "
+                    "fields): the log was probably cut off while being written"
+                )
+                continue
+            problems.append(
+                f"{name}: line {number} has {len(cells)} fields, the header has {width}"
+            )
+            continue
+        rows.append(cells)
+        lines.append(number)
+    if problems:
+        shown = problems[:_SHOW]
+        if len(problems) > _SHOW:
+            shown.append(f"{name}: and {len(problems) - _SHOW} more lines with a wrong field count")
+        raise LogFormatError(shown)
+    if blank:
+        notes.append(f"skipped {blank} line(s) with empty fields only")
+    if not rows:
+        raise LogFormatError(f"{name}: the file has a header (line {content[0][0]}) but no data")
+    return _Table(header, rows=rows, lines=lines, sep=sep, notes=notes, repairs=repairs)
+
+
+def _read_parquet(path: Path, name: str) -> _Table:
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise LogFormatError(
+            f"{name}: reading Parquet files needs pyarrow (pip install pyarrow)"
+        ) from None
+    try:
+        frame = pq.read_table(path).to_pandas()
+    except Exception as exc:  # pyarrow raises many kinds
+        raise LogFormatError(f"{name}: cannot read as Parquet: {exc}") from None
+    frame.columns = [str(c) for c in frame.columns]
+    if frame.shape[1] == 0:
+        raise LogFormatError(f"{name}: the file is empty (no columns)")
+    if len(frame) == 0:
+        raise LogFormatError(f"{name}: the file has columns but no data rows")
+    return _Table(list(frame.columns), frame=frame)
+
+
+def _read_table(path: Path, name: str) -> _Table:
+    if not path.is_file():
+        raise LogFormatError(f"{name}: no such file")
+    with open(path, "rb") as fh:
+        magic = fh.read(4)
+    if path.suffix.lower() in (".parquet", ".pq") or magic == b"PAR1":
+        return _read_parquet(path, name)
+    return _read_csv(path, name)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _missing_columns(table: _Table, log_map: LogMap, name: str) -> list[str]:
+    names = [c for c in table.header if c]
+    problems = []
+    entries = [("time", log_map.time), *log_map.signals.items()]
+    for signal, spec in entries:
+        if not isinstance(spec, ColumnSpec) or not isinstance(spec.column, str):
+            continue
+        column = spec.column.strip()
+        if column not in names:
+            problems.append(
+                f"{name}: no column {spec.column!r} for {signal}{suggest(column, names)}"
+            )
+        elif table.header.count(column) > 1:
+            problems.append(
+                f"{name}: column {spec.column!r} ({signal}) appears twice in the header"
+            )
+    if problems:
+        problems.append(f"{name}: the file's columns are: {', '.join(map(repr, names))}")
+        if names and all(_is_number(c) for c in names):
+            problems.append(f"{name}: the first line looks like data: the file needs a header row")
+    return problems
+
+
+# ---------------------------------------------------------------------------
+# cells to numbers
+
+
+def _numbers(cells: pd.Series, decimal_comma: bool) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Column values as floats, the mask of unreadable cells and a hint per bad cell."""
+    if pd.api.types.is_numeric_dtype(cells) and not pd.api.types.is_bool_dtype(cells):
+        values = cells.to_numpy(dtype=float, na_value=np.nan)
+        bad = np.isinf(values)
+        return values, bad, [""] * _CELLS_SHOWN
+    text = cells.astype(str).str.strip()
+    marker = text.str.lower().isin(NAN_MARKERS) | cells.isna()
+    dotted = np.zeros(len(text), dtype=bool)
+    if decimal_comma:
+        dotted = (text.str.contains(".", regex=False) & ~marker).to_numpy()
+        text = text.str.replace(",", ".", regex=False)
+    values = pd.to_numeric(text.where(~marker), errors="coerce").to_numpy(dtype=float, copy=True)
+    bad = (np.isnan(values) & ~marker.to_numpy()) | np.isinf(values) | dotted
+    hints = []
+    for i in np.flatnonzero(bad)[:_CELLS_SHOWN]:
+        if dotted[i]:
+            hints.append(" (a decimal point in a file with decimal commas: a thousands separator?)")
+        elif re.fullmatch(_COMMA_NUMBER, str(cells.iloc[i]).strip()):
+            hints.append(" (decimal commas are read only in files separated by ';' or tabs)")
+        else:
+            hints.append("")
+    values[bad] = np.nan
+    return values, bad, hints
+
+
+def _timestamps(cells: pd.Series) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """Seconds from the first row, mask of unreadable cells, first time; None if not dates."""
+    if pd.api.types.is_datetime64_any_dtype(cells):
+        stamps = cells if cells.dt.tz is not None else cells.dt.tz_localize("UTC")
+        bad = np.zeros(len(cells), dtype=bool)
+    elif pd.api.types.is_timedelta64_dtype(cells):
+        seconds = cells.dt.total_seconds().to_numpy(dtype=float)
+        return seconds, np.zeros(len(cells), dtype=bool), ""
+    elif pd.api.types.is_numeric_dtype(cells):
+        return None
+    else:
+        text = cells.astype(str).str.strip()
+        marker = text.str.lower().isin(NAN_MARKERS) | cells.isna()
+        first = text[~marker]
+        if first.empty or not _ISO_DATE.match(first.iloc[0]):
+            return None
+        text = text.str.replace(r"(\d{2}:\d{2}:\d{2}),(\d)", r"\1.\2", regex=True)
+        stamps = pd.to_datetime(text.where(~marker), format="ISO8601", utc=True, errors="coerce")
+        bad = (stamps.isna() & ~marker).to_numpy()
+    valid = stamps.dropna()
+    if valid.empty:
+        return None
+    zero = valid.iloc[0]
+    seconds = (stamps - zero).dt.total_seconds().to_numpy(dtype=float)
+    return seconds, bad, zero.isoformat()
+
+
+# ---------------------------------------------------------------------------
+# checks and repairs
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in ``mask``."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+def _span(t: np.ndarray, i: int, j: int) -> str:
+    return f"t = {_fmt(t[i])} s" if j - i == 1 else f"t = {_fmt(t[i])}-{_fmt(t[j - 1])} s"
+
+
+def _more(items: list[str], what: str = "") -> str:
+    text = ", ".join(items[:_SHOW])
+    if len(items) > _SHOW:
+        text += f" and {len(items) - _SHOW} more{what}"
+    return text
+
+
+def _fill_nan(
+    label: str,
+    name: str,
+    t: np.ndarray,
+    v: np.ndarray,
+    max_run: float,
+    repairs: list[str],
+    problems: list[str],
+) -> None:
+    """Interpolate (inside) or hold (at the ends) short NaN runs of ``v`` in place."""
+    nan = np.isnan(v)
+    if not nan.any():
+        return
+    n = len(v)
+    inside: list[str] = []
+    inside_count = 0
+    for i, j in _runs(nan):
+        lead, trail = i == 0, j == n
+        if lead:
+            hole = t[j] - t[0]
+        elif trail:
+            hole = t[-1] - t[i - 1]
+        else:
+            hole = t[j] - t[i - 1]
+        if hole > max_run:
+            where = (
+                " at the start of the log" if lead else " at the end of the log" if trail else ""
+            )
+            problems.append(
+                f"{name}: {label}: {j - i} missing value(s){where} ({_span(t, i, j)}) "
+                f"leave {_fmt(hole)} s without data, more than max_nan_run = {_fmt(max_run)} s"
+                + (": cannot extrapolate" if lead or trail else "")
+            )
+        elif lead or trail:
+            held = v[j] if lead else v[i - 1]
+            repairs.append(
+                f"{label}: {j - i} missing value(s) at the {'start' if lead else 'end'} of the "
+                f"log ({_span(t, i, j)}) held at the {'first' if lead else 'last'} value "
+                f"{_fmt(held)}"
+            )
+        else:
+            inside.append(_span(t, i, j))
+            inside_count += j - i
+    if inside:
+        repairs.append(
+            f"{label}: {inside_count} missing value(s) in {len(inside)} run(s) interpolated "
+            f"linearly: {_more(inside)}"
+        )
+    good = ~nan
+    v[nan] = np.interp(t[nan], t[good], v[good])
+
+
+def read_log(path: str | Path, log_map: LogMap) -> Log:
+    """Read a CSV or Parquet log, convert it to SI and check it (see the module doc)."""
+    path = Path(path)
+    name = str(path)
+    problems, convs = _check_map(log_map)
+    try:
+        table = _read_table(path, name)
+    except LogFormatError as exc:
+        raise LogFormatError(problems + exc.problems) from None
+    problems += _missing_columns(table, log_map, name)
+    if problems:
+        raise LogFormatError(problems)
+    notes, repairs = list(table.notes), list(table.repairs)
+
+    entries = [("time", log_map.time)] + [
+        (s, log_map.signals[s]) for s in SIGNALS if s in log_map.signals
+    ]
+    cells = {s: table.column(spec.column.strip()) for s, spec in entries}
+    decimal_comma = False
+    if table.rows is not None and table.sep != ",":
+        decimal_comma = any(
+            c.astype(str).str.strip().str.fullmatch(_COMMA_NUMBER).any() for c in cells.values()
+        )
+        if decimal_comma:
+            notes.append(f"{name} uses decimal commas: read as decimal points")
+
+    raw: dict[str, np.ndarray] = {}
+    bad_any = np.zeros(len(table), dtype=bool)
+    time_spec = log_map.time
+    stamps = _timestamps(cells["time"])
+    for signal, spec in entries:
+        if signal == "time" and stamps is not None:
+            values, bad, zero = stamps
+            hints = [" (not an ISO 8601 timestamp)"] * _CELLS_SHOWN
+            if spec.unit.strip() not in ("", "s"):
+                problems.append(
+                    f"{name}: time (column {spec.column!r}) holds timestamps: "
+                    f"its unit {spec.unit!r} does not apply, leave it out"
+                )
+            if zero:
+                notes.append(
+                    f"time (column {spec.column!r}) holds timestamps: converted to seconds "
+                    f"from the first row ({zero})"
+                )
+            raw[signal] = values
+        else:
+            raw[signal], bad, hints = _numbers(cells[signal], decimal_comma)
+        bad_rows = np.flatnonzero(bad)
+        bad_any |= bad
+        for i, hint in zip(bad_rows[:_CELLS_SHOWN], hints, strict=False):
+            problems.append(
+                f"{name}: column {spec.column!r} ({signal}), {table.where(i)}: cannot read "
+                f"{str(cells[signal].iloc[i]).strip()!r} as a number{hint}"
+            )
+        if len(bad_rows) > _CELLS_SHOWN:
+            problems.append(
+                f"{name}: column {spec.column!r} ({signal}): {len(bad_rows) - _CELLS_SHOWN} more "
+                "unreadable cells"
+            )
+    if problems:
+        first_unreadable = all(np.isnan(raw[s][0]) for s, _ in entries)
+        if bad_any[0] and first_unreadable:
+            problems.append(
+                f"{name}: {table.where(0)} holds no numbers: a unit row below the header? "
+                "Mark it as a comment with '#'"
+            )
+        raise LogFormatError(problems)
+
+    # time: SI, present, increasing
+    t = raw["time"] if stamps is not None else raw["time"] * convs["time"].scale
+    t = t + (time_spec.offset if stamps is not None else convs["time"].shift)
+    missing = np.flatnonzero(np.isnan(t))
+    if missing.size:
+        places = [table.where(i) for i in missing]
+        raise LogFormatError(
+            f"{name}: time (column {time_spec.column!r}) is missing at {_more(places)}"
+        )
+    step = np.diff(t)
+    back = np.flatnonzero(step < 0)
+    if back.size:
+        messages = [
+            f"{name}: time goes backwards: t = {_fmt(t[i + 1])} s at {table.where(i + 1)} "
+            f"follows t = {_fmt(t[i])} s at {table.where(i)}"
+            for i in back[:_SHOW]
+        ]
+        if back.size > _SHOW:
+            messages.append(f"{name}: time goes backwards at {back.size - _SHOW} more rows")
+        raise LogFormatError(messages)
+    keep = np.concatenate(([True], step > 0))
+    if not keep.all():
+        dropped = np.flatnonzero(~keep)
+        kept_for = np.maximum.accumulate(np.where(keep, np.arange(len(t)), 0))[dropped]
+        differ = np.zeros(dropped.size, dtype=bool)
+        for s, _ in entries[1:]:
+            a, b = raw[s][dropped], raw[s][kept_for]
+            differ |= ~((a == b) | (np.isnan(a) & np.isnan(b)))
+        places = [f"t = {_fmt(t[i])} s ({table.where(i)})" for i in dropped]
+        text = (
+            f"dropped {dropped.size} row(s) repeating the time of the row before "
+            f"(the first row of each time is kept): {_more(places)}"
+        )
+        if differ.any():
+            text += f"; {int(differ.sum())} of them had other values than the kept row"
+        repairs.append(text)
+    rows = np.flatnonzero(keep)
+    t = t[rows]
+    if len(t) < 2:
+        raise LogFormatError(f"{name}: only one time sample; a log needs at least two")
+
+    # sampling
+    step = np.diff(t)
+    median = float(np.median(step))
+    lo, hi = float(step.min()), float(step.max())
+    if hi - lo > IRREGULAR_TOLERANCE * median:
+        off = int(np.sum(np.abs(step - median) > IRREGULAR_TOLERANCE * median))
+        notes.append(
+            f"irregular sampling: interval min {_fmt(lo)} s, median {_fmt(median)} s, "
+            f"max {_fmt(hi)} s ({off} of {step.size} intervals differ from the median by "
+            f"more than {IRREGULAR_TOLERANCE:.0%})"
+        )
+    max_gap = log_map.max_gap if log_map.max_gap is not None else GAP_FACTOR * median
+    gaps = [(float(t[i]), float(t[i + 1])) for i in np.flatnonzero(step > max_gap)]
+    limit = 20
+    for a, b in gaps[:limit]:
+        repairs.append(
+            f"gap of {_fmt(b - a)} s at t = {_fmt(a)} s (next sample at t = {_fmt(b)} s, "
+            f"max_gap {_fmt(max_gap)} s): values are interpolated linearly across it"
+        )
+    if len(gaps) > limit:
+        repairs.append(f"and {len(gaps) - limit} more gaps above {_fmt(max_gap)} s (see gaps)")
+
+    # signals: SI, NaN runs, plausibility
+    max_run = log_map.max_nan_run
+    if max_run is None:
+        max_run = NAN_RUN_FACTOR * median
+    data = {"time": t}
+    for signal, spec in entries[1:]:
+        si = SIGNALS[signal][0]
+        conv = convs[signal]
+        col = raw[signal][rows]
+        v = col * conv.scale + conv.shift
+        label = f"signal {signal} (column {spec.column!r})"
+        valid = ~np.isnan(v)
+        if not valid.any():
+            problems.append(f"{name}: {label} has no values")
+            continue
+        if SIGNALS[signal][1] and np.nanmin(col) == np.nanmax(col):
+            problems.append(
+                f"{name}: {label} is constant at {conv.show(col[valid][0])} for the whole log: "
+                "a disconnected sensor?"
+            )
+        elif np.nanmin(col) == np.nanmax(col):
+            notes.append(f"{label} is constant at {conv.show(col[valid][0])}")
+        if signal in NONNEGATIVE:
+            lowest = int(np.nanargmin(v))
+            top = float(np.nanmax(v))
+            floor = -NEGATIVE_TOLERANCE * max(top, 0.0)
+            if v[lowest] < floor:
+                problems.append(
+                    f"{name}: {label} goes down to {conv.show(col[lowest])} at "
+                    f"t = {_fmt(t[lowest])} s, below -{NEGATIVE_TOLERANCE:.0%} of its maximum "
+                    f"({_fmt(top)} {si}): a sign error or a wrong offset?"
+                )
+            elif v[lowest] < 0:
+                notes.append(
+                    f"{label} has small negative values down to {conv.show(col[lowest])} "
+                    "(sensor offset or noise): kept as they are"
+                )
+        _fill_nan(label, name, t, v, max_run, repairs, problems)
+        data[signal] = v
+    if problems:
+        raise LogFormatError(problems)
+    frame = pd.DataFrame({k: np.asarray(v, dtype=np.float64) for k, v in data.items()})
+    return Log(
+        data=frame,
+        repairs=repairs,
+        notes=notes,
+        source=name,
+        sample_interval=median,
+        gaps=gaps,
+    )

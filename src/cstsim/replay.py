@@ -1,0 +1,471 @@
+"""Replay of plant logs (thesis Ch. 7).
+
+From a log of input power P_in, motor speed, output speed and clutch pressure:
+
+1. the speeds of sun, carrier and ring from the kinematics (Eqs. 3.2, 6.1);
+2. the ring acceleration, by the forward difference of Eq. 7.8 or a smoothing
+   (Savitzky-Golay) differentiator;
+3. the engagements, each from the start of its pressure rise to lockup;
+4. the input torque tau_in,0 = P_in / omega_in (Eq. 7.4), less the idle bias
+   tau_comp - tau_visc,max (Eqs. 7.5-7.7), tau_comp measured in the idle window
+   before each engagement (or given);
+5. the clutch and load torques of a steadily running gearbox (Eqs. 7.1-7.3),
+   and the clutch torque with the ring's acceleration term (Eq. 3.8);
+6. the pressure-driven clutch model (Eq. 4.4) with the disc temperature model,
+   run by the C core on the measured ring speed and pressure: modelled clutch
+   torque, clutch power and disc temperature.
+
+All relations of the model are evaluated in the C core; this module moves the
+arrays and finds the engagements.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ._core import ffi, lib
+from .core import CoreModel
+from .errors import CstError
+from .logs import Log, LogFormatError
+from .params import ParameterSet, load_parameter_set
+from .scenario import Scenario, Signal
+from .simulation import Result, simulate
+
+_trapezoid = getattr(np, "trapezoid", None) or np.trapz
+
+
+@dataclass
+class ReplayOptions:
+    idle_window: float = 30.0  # s of idle running before each engagement for tau_comp
+    tau_comp: float | None = None  # N m at the motor: the idle torque, instead of measuring it
+    derivative: str = "difference"  # Eq. 7.8, or "smooth" (Savitzky-Golay)
+    smooth_window: float = 9.0  # s, window of the smoothing differentiator
+    pressure_threshold: float = 0.05  # of the pressure range above the idle level
+    lock_fraction: float = 0.02  # ring speed below this fraction of its free speed: locked
+    lock_samples: int = 3  # ... for this many samples in a row
+
+
+@dataclass
+class ReplayResult:
+    log: Log
+    params: ParameterSet
+    options: ReplayOptions
+    signals: pd.DataFrame
+    engagements: list[dict]
+    model: Result
+    warnings: list[str] = field(default_factory=list)
+    tau_visc_max: float = 0.0
+
+    def summary(self) -> dict:
+        return {
+            "log": self.log.source,
+            "parameter_set": self.params.name,
+            "samples": len(self.signals),
+            "sample_interval": self.log.sample_interval,
+            "tau_visc_max": self.tau_visc_max,
+            "engagements": self.engagements,
+            "repairs": self.log.repairs,
+            "notes": self.log.notes,
+            "warnings": self.warnings,
+            "units": {
+                "heat": "J",
+                "torque": "N m",
+                "power": "W",
+                "time": "s",
+                "temperature": "degC",
+            },
+        }
+
+
+def _arr(a) -> tuple[np.ndarray, object]:
+    x = np.ascontiguousarray(a, dtype=np.float64)
+    return x, ffi.from_buffer("double[]", x)
+
+
+def gear_model(pset: ParameterSet) -> CoreModel:
+    model = CoreModel()
+    pset.apply_to(model)
+    return model
+
+
+def kinematics(pset: ParameterSet, motor_speed, output_speed):
+    """(omega_sun, omega_carrier, omega_ring) from the measured speeds (Eqs. 3.2, 6.1)."""
+    model = gear_model(pset)
+    wm, pm = _arr(motor_speed)
+    wo, po = _arr(output_speed)
+    outs = [np.empty_like(wm) for _ in range(3)]
+    ptrs = [ffi.from_buffer("double[]", o) for o in outs]
+    if lib.cst_replay_kinematics(model._m, len(wm), pm, po, *ptrs) != 0:
+        raise CstError("replay needs the gearbox parameters (teeth, ring radius) in the set")
+    return tuple(outs)
+
+
+def static_torques(pset: ParameterSet, input_power, motor_speed, bias=None, ring_accel=None):
+    """(tau_in, tau_clutch, tau_load) from the input power (Eqs. 7.1-7.5, 3.8)."""
+    model = gear_model(pset)
+    p, pp = _arr(input_power)
+    w, pw = _arr(motor_speed)
+    pb = _arr(bias)[1] if bias is not None else ffi.NULL
+    pa = _arr(ring_accel)[1] if ring_accel is not None else ffi.NULL
+    outs = [np.empty_like(p) for _ in range(3)]
+    ptrs = [ffi.from_buffer("double[]", o) for o in outs]
+    if lib.cst_replay_torques(model._m, len(p), pp, pw, pb, pa, *ptrs) != 0:
+        raise CstError("replay needs the gearbox parameters (teeth, ring radius) in the set")
+    return tuple(outs)
+
+
+def viscous_input_torque(pset: ParameterSet) -> float:
+    """tau_visc,max at the motor (Eqs. 7.6, 7.7)."""
+    return float(lib.cst_replay_viscous_input_torque(gear_model(pset)._m))
+
+
+def derivative(t: np.ndarray, y: np.ndarray, how: str, window: float) -> np.ndarray:
+    """dy/dt: the forward difference of Eq. 7.8, or a Savitzky-Golay derivative."""
+    if how == "difference":
+        d = np.empty_like(y)
+        d[:-1] = np.diff(y) / np.diff(t)
+        d[-1] = d[-2] if len(y) > 1 else 0.0
+        return d
+    if how == "smooth":
+        from scipy.signal import savgol_filter
+
+        dt = float(np.median(np.diff(t)))
+        n = max(5, int(round(window / dt)) | 1)
+        n = min(n, len(y) - (1 - len(y) % 2))
+        if n < 5:
+            return derivative(t, y, "difference", window)
+        if np.allclose(np.diff(t), dt, rtol=1e-6, atol=0):
+            return savgol_filter(y, n, 2, deriv=1, delta=dt)
+        grid = np.arange(t[0], t[-1] + 0.5 * dt, dt)
+        d = savgol_filter(np.interp(grid, t, y), n, 2, deriv=1, delta=dt)
+        return np.interp(t, grid, d)
+    raise CstError(f"derivative must be 'difference' or 'smooth' (got {how!r})")
+
+
+def find_engagements(
+    t, pressure, ring, ring_free, opts: ReplayOptions, min_rise: float = 0.0
+) -> list[dict]:
+    """Each engagement from the start of its pressure rise to lockup.
+
+    A rise counts if it exceeds ``pressure_threshold`` of the log's pressure range
+    and ``min_rise`` [Pa] above the idle level (so that sensor noise is not one)."""
+    p = np.asarray(pressure)
+    base = float(np.percentile(p, 5))
+    top = float(np.max(p))
+    thr = base + max(opts.pressure_threshold * (top - base), min_rise)
+    if not top > thr:
+        return []
+    on = p > thr
+    rises = np.flatnonzero(on & ~np.r_[False, on[:-1]])
+    falls = np.flatnonzero(~on & np.r_[False, on[:-1]])
+    out = []
+    locked = np.abs(ring) < opts.lock_fraction * abs(ring_free)
+    half = base + 0.5 * (thr - base)
+    for k, i0 in enumerate(rises):
+        i_end = falls[falls > i0][0] if np.any(falls > i0) else len(p)
+        i = i0  # walk back to where the rise began
+        while i > 0 and p[i - 1] > half:
+            i -= 1
+        j, run, i_lock = i0, 0, None
+        while j < i_end:
+            run = run + 1 if locked[j] else 0
+            if run >= opts.lock_samples:
+                i_lock = j - opts.lock_samples + 1
+                break
+            j += 1
+        out.append(
+            {
+                "index": k + 1,
+                "start": float(t[i]),
+                "lockup": float(t[i_lock]) if i_lock is not None else None,
+                "release": float(t[i_end]) if i_end < len(p) else None,
+                "i_start": int(i),
+                "i_lock": i_lock,
+                "i_end": int(i_end),
+            }
+        )
+    return out
+
+
+def replay(
+    log: Log,
+    params: str | Path | ParameterSet = "cst-example",
+    options: ReplayOptions | None = None,
+    *,
+    overrides=None,
+    rtol: float = 1e-6,
+) -> ReplayResult:
+    """Process a plant log and run the clutch model on it (thesis Ch. 7)."""
+    opts = options or ReplayOptions()
+    pset = load_parameter_set(params)
+    if overrides:
+        pset = pset.with_overrides(overrides, "override")
+    d = log.data
+    t = d["time"].to_numpy(dtype=float)
+    t_rel = t - t[0]
+    w_motor = d["motor_speed"].to_numpy(dtype=float)
+    w_out = d["output_speed"].to_numpy(dtype=float)
+    power = d["input_power"].to_numpy(dtype=float)
+    pressure = d["clutch_pressure"].to_numpy(dtype=float)
+    warnings: list[str] = []
+
+    w_sun, w_car, w_ring = kinematics(pset, w_motor, w_out)
+    values = pset.resolved()
+    alpha = values["gearbox.sun_teeth"] / values["gearbox.ring_teeth"]
+    n12 = values["gearbox.secondary_gear_teeth"] / values["gearbox.input_gear_teeth"]
+    ring_free = alpha * values["motor.speed"] / n12
+    min_rise = 0.02 * values["actuator.supply_pressure"]
+    engagements = find_engagements(t, pressure, w_ring, ring_free, opts, min_rise)
+    if not engagements:
+        raise LogFormatError(
+            f"{log.source}: no engagement found: the clutch pressure never rises clearly above "
+            f"its idle level (by {min_rise / 1e5:.2g} bar and {opts.pressure_threshold:.0%} of "
+            "its range; see --pressure-threshold)"
+        )
+
+    # idle bias, measured before each engagement (Eqs. 7.5-7.7)
+    tau0 = np.where(w_motor > 0, power / np.where(w_motor > 0, w_motor, 1.0), np.nan)
+    tau_visc = viscous_input_torque(pset)
+    bias = np.zeros_like(t)
+    prev_end = t[0]
+    for k, e in enumerate(engagements):
+        if opts.tau_comp is not None:
+            tau_comp = float(opts.tau_comp)
+            e["idle_window"] = None
+        else:
+            w1 = e["start"] - 2.0
+            w0 = max(w1 - opts.idle_window, prev_end)
+            sel = (t >= w0) & (t <= w1)
+            if sel.sum() < 3:
+                raise LogFormatError(
+                    f"{log.source}: engagement {e['index']} at t = {e['start']:.1f} s has no idle "
+                    f"running before it to measure the idle torque (needs {opts.idle_window:g} s);"
+                    " give it with --tau-comp"
+                )
+            tau_comp = float(np.median(tau0[sel]))
+            e["idle_window"] = [float(w0), float(w1)]
+        e["tau_comp"] = tau_comp
+        e["idle_bias"] = tau_comp - tau_visc
+        first = (
+            0
+            if k == 0
+            else np.searchsorted(t, e["idle_window"][0] if e["idle_window"] else e["start"])
+        )
+        bias[first:] = e["idle_bias"]
+        if e["release"] is not None:
+            prev_end = e["release"] + 10.0
+        if e["lockup"] is None:
+            warnings.append(f"engagement {e['index']} (t = {e['start']:.1f} s) never locks up")
+        for g0, g1 in getattr(log, "gaps", []):
+            if g1 > e["start"] and g0 < (e["lockup"] or t[-1]):
+                warnings.append(
+                    f"engagement {e['index']} has a gap in the log from {g0:.1f} to "
+                    f"{g1:.1f} s: its values there are interpolated"
+                )
+
+    accel = derivative(t, w_ring, opts.derivative, opts.smooth_window)
+    tau_in, tau_cl_static, tau_load = static_torques(pset, power, w_motor, bias)
+    _, tau_cl_dyn, _ = static_torques(pset, power, w_motor, bias, accel)
+
+    # the ring stands still while locked; measured ring speed there is sensor noise
+    slip = w_ring.copy()
+    locked = np.zeros(len(t), bool)
+    for e in engagements:
+        if e["i_lock"] is not None:
+            locked[e["i_lock"] : e["i_end"]] = True
+    slip[locked] = 0.0
+    negative = slip < 0
+    if negative.any():
+        warnings.append(
+            f"{int(negative.sum())} samples of negative ring speed (noise or "
+            "offsets) were taken as zero slip"
+        )
+        slip[negative] = 0.0
+    p_model = np.clip(pressure, 0.0, None)
+
+    dt = float(np.median(np.diff(t_rel)))
+    inputs = {"slip_speed": Signal(t_rel, slip), "pressure_command": Signal(t_rel, p_model)}
+    if "oil_temperature" in d:
+        inputs["ambient_temperature"] = Signal(t_rel, d["oil_temperature"].to_numpy(float))
+    scn = Scenario(
+        name="replay",
+        description=f"replay of {log.source}",
+        params=pset.name,
+        duration=float(t_rel[-1]),
+        output_interval=dt,
+        kinematics="prescribed-slip",
+        clutch_control="pressure-command",
+        inputs=inputs,
+        path=log.source,
+    )
+    model = simulate(scn, pset, overrides={"actuator.time_constant": 0.0}, rtol=rtol)
+    m = model.timeseries
+    mt = m["time"].to_numpy()
+
+    def at_log(col):
+        return np.interp(t_rel, mt, m[col].to_numpy())
+
+    sig = pd.DataFrame({"time": t})
+    for name in d.columns:
+        if name != "time":
+            sig[f"measured_{name}"] = d[name].to_numpy()
+    sig["omega_sun"], sig["omega_carrier"], sig["omega_ring"] = w_sun, w_car, w_ring
+    sig["ring_acceleration"] = accel
+    sig["tau_in_raw"] = tau0
+    sig["idle_bias"] = bias
+    sig["tau_in"] = tau_in
+    sig["tau_clutch_static"] = tau_cl_static
+    sig["tau_clutch_dynamic"] = tau_cl_dyn
+    sig["tau_load_static"] = tau_load
+    sig["clutch_power_static"] = tau_cl_static * slip
+    sig["locked"] = locked.astype(int)
+    for col in (
+        "tau_clutch",
+        "clutch_power",
+        "applied_force",
+        "friction_coefficient",
+        "disc_temperature",
+        "htc",
+        "clutch_heat",
+    ):
+        sig[f"model_{col}"] = at_log(col)
+
+    for e in engagements:
+        e.update(engagement_metrics(t, sig, e))
+        for key in ("i_start", "i_lock", "i_end"):
+            e.pop(key)
+    return ReplayResult(log, pset, opts, sig, engagements, model, warnings, tau_visc)
+
+
+def _onset(t, p, p_idle, frac=0.1):
+    top = np.max(p)
+    if not top > p_idle:
+        return math.nan
+    above = np.flatnonzero(p > p_idle + frac * (top - p_idle))
+    return float(t[above[0]]) if len(above) else math.nan
+
+
+def engagement_metrics(t, sig: pd.DataFrame, e: dict) -> dict:
+    i0 = e["i_start"]
+    i1 = e["i_lock"] if e["i_lock"] is not None else e["i_end"] - 1
+    sl = slice(i0, i1 + 1)
+    tt = t[sl]
+    p_static = sig["clutch_power_static"].to_numpy()[sl]
+    p_model = sig["model_clutch_power"].to_numpy()[sl]
+    q = sig["model_clutch_heat"].to_numpy()
+    heat_static = float(_trapezoid(p_static, tt)) if len(tt) > 1 else 0.0
+    heat_model = float(q[i1] - q[i0])
+    after = slice(i0, min(len(t), e["i_end"] + 1))
+    temp = sig["model_disc_temperature"].to_numpy()[after]
+    k = int(np.argmax(temp))
+    peak_static = float(np.max(p_static)) if len(p_static) else math.nan
+    onset_static = _onset(tt, p_static, p_static[0])
+    onset_model = _onset(tt, p_model, p_model[0])
+    return {
+        "duration": float(t[i1] - t[i0]),
+        "heat_static": heat_static,
+        "heat_model": heat_model,
+        "heat_ratio": heat_model / heat_static if heat_static else math.nan,
+        "peak_disc_temperature": float(temp[k]),
+        "time_of_peak": float(t[after][k]),
+        "peak_power_static": peak_static,
+        "peak_power_model": float(np.max(p_model)) if len(p_model) else math.nan,
+        "power_overshoot": (float(np.max(p_model)) - peak_static) / peak_static
+        if peak_static
+        else math.nan,
+        "onset_static": onset_static,
+        "onset_model": onset_model,
+        "onset_difference": onset_model - onset_static,
+    }
+
+
+# ---- figures and files -------------------------------------------------------------------
+
+
+def figures(res: ReplayResult) -> dict[str, object]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = res.signals
+    t = s["time"]
+    figs = {}
+    fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True, constrained_layout=True)
+    axes[0].plot(t, s["measured_input_power"] / 1e3, lw=0.8)
+    axes[0].set_ylabel("input power [kW]")
+    axes[1].plot(t, s["measured_motor_speed"] * 30 / math.pi, lw=0.8, label="motor")
+    axes[1].set_ylabel("motor speed [rpm]")
+    ax = axes[1].twinx()
+    ax.plot(t, s["measured_output_speed"] * 30 / math.pi, lw=0.8, color="C1")
+    ax.set_ylabel("output speed [rpm]", color="C1")
+    axes[2].plot(t, s["measured_clutch_pressure"] / 1e5, lw=0.8)
+    axes[2].set_ylabel("clutch pressure [bar]")
+    axes[3].plot(t, s["model_disc_temperature"], color="C3", lw=1.0)
+    axes[3].set_ylabel("disc temperature [°C]\n(model)")
+    axes[3].set_xlabel("time [s]")
+    for a in axes:
+        a.grid(alpha=0.3)
+        for e in res.engagements:
+            a.axvspan(
+                e["start"], e["lockup"] or e["release"] or t.iloc[-1], color="0.85", alpha=0.5, lw=0
+            )
+    fig.suptitle(
+        f"{Path(res.log.source).name}: measurements, engagements shaded (thesis Fig. 7.4)",
+        fontsize=10,
+    )
+    figs["overview"] = fig
+    for e in res.engagements:
+        end = (e["lockup"] or e["release"] or float(t.iloc[-1])) + 30.0
+        sel = (t >= e["start"] - 20.0) & (t <= end)
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
+        a1.plot(t[sel], s["model_clutch_power"][sel] / 1e3, label="model (pressure, Eq. 4.4)")
+        a1.plot(t[sel], s["clutch_power_static"][sel] / 1e3, label="from input power (Eq. 7.3)")
+        a1.set_ylabel("clutch power [kW]")
+        a1.legend(fontsize=8)
+        a2.plot(t[sel], s["model_tau_clutch"][sel] / 1e3, label="model")
+        a2.plot(t[sel], s["tau_clutch_static"][sel] / 1e3, label="static, Eq. 7.3")
+        a2.plot(
+            t[sel], s["tau_clutch_dynamic"][sel] / 1e3, "--", label="with -J_R dw_R/dt (Eq. 7.8)"
+        )
+        a2.set_ylabel("clutch torque [kN m]")
+        a2.set_xlabel("time [s]")
+        a2.legend(fontsize=8)
+        for a in (a1, a2):
+            a.grid(alpha=0.3)
+        fig.suptitle(
+            f"engagement {e['index']}: heat {e['heat_model'] / 1e6:.2f} MJ (model), "
+            f"{e['heat_static'] / 1e6:.2f} MJ (input power); peak "
+            f"{e['peak_disc_temperature']:.1f} °C (thesis Figs. 7.5-7.8)",
+            fontsize=10,
+        )
+        figs[f"engagement{e['index']}"] = fig
+    return figs
+
+
+def save(res: ReplayResult, directory: str | Path) -> list[Path]:
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [out / "derived.csv", out / "summary.json"]
+    res.signals.to_csv(files[0], index=False, float_format="%.9g")
+    files[1].write_text(json.dumps(res.summary(), indent=2, default=_json) + "\n")
+    import matplotlib.pyplot as plt
+
+    for name, fig in figures(res).items():
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(p)
+    return files
+
+
+def _json(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    raise TypeError(type(x))
