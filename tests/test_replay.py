@@ -249,3 +249,34 @@ def test_bad_units_and_nan_bursts(cli, tmp_path):
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "clutch_pressure" in res.stderr
     assert not (tmp_path / "o1").exists() and not (tmp_path / "o2").exists()
+
+
+def test_cli_column_options_instead_of_a_map(cli, tmp_path):
+    res = cli(
+        "replay",
+        str(SHIPPED / "site-log-synthetic.csv"),
+        "--time",
+        "time_s:s",
+        "--input-power",
+        "P_in:nominal=800 kW",
+        "--motor-speed",
+        "n_motor:nominal=1490 rpm",
+        "--output-speed",
+        "n_out:nominal=9.875470578 rad/s",
+        "--clutch-pressure",
+        "p_clutch:nominal=69 bar",
+        "--out",
+        str(tmp_path / "r"),
+    )
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert len(summary["engagements"]) == 2
+    res = cli(
+        "replay",
+        str(SHIPPED / "site-log-synthetic.csv"),
+        "--time",
+        "time_s:s",
+        "--out",
+        str(tmp_path / "r2"),
+    )
+    assert res.returncode == 2 and "Traceback" not in res.stderr

@@ -21,8 +21,10 @@
 #ifndef CSTSIM_H
 #define CSTSIM_H
 
+#ifndef CST_DECLARATIONS_ONLY /* set when the Python binding reads this header */
 #include <math.h>
 #include <stddef.h>
+#endif
 
 #ifdef __cplusplus
 extern "C" {
@@ -195,7 +197,7 @@ int cst_features(const cst_model *m);
  * "dotted.name<TAB>reason", into buf (truncated to size) and returns the
  * number of problems.  With CST_VALIDATE_VALUES_ONLY, only the values that
  * are set are checked (not whether the configuration has all it needs). */
-#define CST_VALIDATE_VALUES_ONLY 1
+enum { CST_VALIDATE_VALUES_ONLY = 1 };
 int cst_validate(const cst_model *m, int flags, char *buf, int size);
 
 /* Validate, lay out the state vector, set the initial state at time t0. */

@@ -13,6 +13,7 @@ from .errors import CstError
 from .params import (
     ENUMS,
     SPECIAL_WORDS,
+    builtin_path,
     builtin_sets,
     describe_parameter,
     load_parameter_set,
@@ -24,6 +25,14 @@ from .simulation import DEFAULT_RTOL, simulate
 
 def _fmt_time(t):
     return "none" if t is None else f"{t:.3f} s"
+
+
+def _write(out: Path, save):
+    """Run ``save()``; a file system error becomes a one-line error naming ``out``."""
+    try:
+        return save()
+    except OSError as exc:
+        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
 
 
 def print_summary(result, files) -> None:
@@ -77,10 +86,7 @@ def cmd_run(args) -> int:
         if args.params:
             name += f"-{result.params.name}"
         out = Path("out") / name
-    try:
-        files = result.save(out, plot=not args.no_plot)
-    except OSError as exc:
-        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
+    files = _write(out, lambda: result.save(out, plot=not args.no_plot))
     print_summary(result, files)
     return 0
 
@@ -156,10 +162,7 @@ def cmd_sensitivity(args) -> int:
     else:
         result = sensitivity.ANALYSES[args.method](study, workers=args.workers)
     out = Path(args.out) if args.out else Path("out") / f"{study.name}-{args.method}"
-    try:
-        files = sensitivity.save(result, out)
-    except OSError as exc:
-        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
+    files = _write(out, lambda: sensitivity.save(result, out))
     print(
         f"cstsim sensitivity {args.method}: {study.name}, {result.n_runs} runs "
         f"({result.n_failed} failed) in {result.wall_time:.2f} s"
@@ -178,17 +181,30 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
+COLUMN_OPTIONS = (
+    "time",
+    "input_power",
+    "motor_speed",
+    "output_speed",
+    "clutch_pressure",
+    "oil_temperature",
+)
+
+
 def _read_log(args):
-    from .logs import load_map, read_log
+    from .logs import load_map, map_from_options, read_log
 
     log_path = Path(args.log)
+    columns = {k: getattr(args, k) for k in COLUMN_OPTIONS if getattr(args, k, None)}
     if not log_path.exists():
-        from importlib import resources
-
-        shipped = resources.files("cstsim") / "data" / "logs" / f"{args.log}.csv"
-        if shipped.is_file():
-            log_path = Path(str(shipped))
+        shipped = builtin_path("logs", args.log, ".csv")
+        if shipped is not None:
+            log_path = shipped
     map_ref = args.map
+    if columns:
+        if map_ref is not None:
+            raise CstError("give the columns either with --map or with column options, not both")
+        return read_log(log_path, map_from_options(**columns))
     if map_ref is None:
         guess = log_path.with_name(log_path.stem + ".map.toml")
         if not guess.is_file():
@@ -219,10 +235,7 @@ def cmd_replay(args) -> int:
     log = _read_log(args)
     res = rp.replay(log, args.params, _replay_options(args), overrides=parse_assignments(args.set))
     out = Path(args.out)
-    try:
-        files = rp.save(res, out)
-    except OSError as exc:
-        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
+    files = _write(out, lambda: rp.save(res, out))
     print(
         f"cstsim replay: {log.source}, {len(res.signals)} samples, "
         f"{len(res.engagements)} engagement(s), parameter set {res.params.name}"
@@ -271,10 +284,7 @@ def cmd_fit(args) -> int:
     else:
         fitted = ft.fit(res, free, engagements=engagements)
         values = fitted.values()
-    try:
-        files = ft.save(res, fitted, values, out, log_source=log.source)
-    except OSError as exc:
-        raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
+    files = _write(out, lambda: ft.save(res, fitted, values, out, log_source=log.source))
     if fitted is not None:
         print(
             f"cstsim fit: {len(fitted.names)} parameter(s) from {log.source}, "
@@ -409,6 +419,21 @@ def build_parser() -> argparse.ArgumentParser:
             help="plant log, CSV or Parquet (or site-log-synthetic, the shipped synthetic example)",
         )
         p.add_argument("--map", help="column map TOML (default: LOG's name with .map.toml)")
+        for name in COLUMN_OPTIONS:
+            p.add_argument(
+                f"--{name.replace('_', '-')}",
+                dest=name,
+                metavar="COLUMN[:UNIT]",
+                help=f"instead of --map: the {name.replace('_', ' ')} column, e.g. "
+                + {
+                    "time": "t:s",
+                    "input_power": "P:kW",
+                    "motor_speed": "n:nominal=1490 rpm",
+                    "output_speed": "v:rpm",
+                    "clutch_pressure": "p:bar",
+                    "oil_temperature": "T:degC",
+                }[name],
+            )
         p.add_argument(
             "--params",
             default="cst-example",

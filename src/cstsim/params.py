@@ -156,19 +156,26 @@ class ParameterSet:
         return out
 
 
+def builtin_names(kind: str, suffix: str = ".toml") -> list[str]:
+    """Names of the files shipped in ``cstsim/data/<kind>``."""
+    folder = resources.files("cstsim") / "data" / kind
+    return sorted(p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix))
+
+
+def builtin_path(kind: str, name: str, suffix: str = ".toml") -> Path | None:
+    """The shipped file ``cstsim/data/<kind>/<name><suffix>``, or None."""
+    if str(name).endswith(suffix):
+        return None  # a file name, not a built-in name
+    path = resources.files("cstsim") / "data" / kind / f"{name}{suffix}"
+    return Path(str(path)) if path.is_file() else None
+
+
 def builtin_sets() -> list[str]:
-    folder = resources.files("cstsim") / "data" / "params"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("params")
 
 
 def builtin_htc_tables() -> list[str]:
-    folder = resources.files("cstsim") / "data" / "htc"
-    return sorted(p.name[:-4] for p in folder.iterdir() if p.name.endswith(".csv"))
-
-
-def _builtin_path(kind: str, name: str, suffix: str) -> Path | None:
-    path = resources.files("cstsim") / "data" / kind / f"{name}{suffix}"
-    return Path(str(path)) if path.is_file() else None
+    return builtin_names("htc", ".csv")
 
 
 def suggest(word: str, choices) -> str:
@@ -184,7 +191,7 @@ def load_htc_table(ref: str, base_dir: Path) -> HtcTable:
     the force followed by the HTC values in W/m^2K.  Lines starting with '#'
     are comments.
     """
-    path = _builtin_path("htc", ref, ".csv")
+    path = builtin_path("htc", ref, ".csv")
     if path is None:
         path = Path(ref)
         if not path.is_absolute():
@@ -300,7 +307,7 @@ def read_toml(path: Path) -> dict:
 def resolve_set_path(ref: str | Path) -> Path:
     """Path of a parameter set given by built-in name or file path."""
     ref_s = str(ref)
-    builtin = _builtin_path("params", ref_s, ".toml")
+    builtin = builtin_path("params", ref_s, ".toml")
     if builtin is not None and not ref_s.endswith(".toml"):
         return builtin
     path = Path(ref_s)
@@ -325,7 +332,7 @@ def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> Param
         raise ParameterError(f"{ref}: 'base' sets nest too deeply (a loop?)")
     path = resolve_set_path(ref)
     data = read_toml(path)
-    label = path.name if _builtin_path("params", path.stem, ".toml") == path else str(path)
+    label = path.name if builtin_path("params", path.stem, ".toml") == path else str(path)
     meta = data.pop("set", {})
     problems: list[str] = []
     if not isinstance(meta, Mapping):

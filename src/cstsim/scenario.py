@@ -17,14 +17,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from .core import SIGNALS
 from .errors import ScenarioError
-from .params import ENUMS, _flatten, read_toml, suggest
+from .params import ENUMS, _flatten, builtin_names, builtin_path, read_toml, suggest
 from .units import UnitError, to_unit
 
 SCENARIO_KEYS = {
@@ -87,8 +86,7 @@ class Scenario:
 
 
 def builtin_scenarios() -> list[str]:
-    folder = resources.files("cstsim") / "data" / "scenarios"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("scenarios")
 
 
 def _set_key(scn: Scenario, key: str, value: object, origin: str, problems: list[str]) -> None:
@@ -166,9 +164,8 @@ def load_scenario(ref: str | Path | Scenario = DEFAULT_SCENARIO) -> Scenario:
     if isinstance(ref, Scenario):
         return ref
     ref_s = str(ref)
-    path = resources.files("cstsim") / "data" / "scenarios" / f"{ref_s}.toml"
-    if path.is_file() and not ref_s.endswith(".toml"):
-        path = Path(str(path))
+    path = builtin_path("scenarios", ref_s)
+    if path is not None:
         label = path.name
     else:
         path = Path(ref_s)

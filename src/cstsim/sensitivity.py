@@ -35,6 +35,7 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -61,7 +62,7 @@ class Analysis:
     kind: str
     study: Study
     tables: dict[str, pd.DataFrame] = field(default_factory=dict)
-    figures: dict[str, object] = field(default_factory=dict)
+    figures: dict[str, object] = field(default_factory=dict)  # name -> figure or its builder
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     runs: pd.DataFrame | None = None
@@ -170,9 +171,14 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
         )
     nominal_table = pd.DataFrame({o: [res.table[o].iloc[0]] for o in study.outputs})
     out.tables["nominal"] = nominal_table
-    out.figures["curves"] = _oat_curves(study, labels, t, temp, steps)
+    out.figures["curves"] = partial(_oat_curves, study, labels, t, temp, steps)
+    for f in study.factors:  # one figure per factor as well, like the thesis's Appendix B
+        if any(lab[0] == f.name for lab in labels):
+            out.figures[f"curves_{f.name}"] = partial(
+                _oat_curves, study, labels, t, temp, steps, only=f.name
+            )
     if not m.empty:
-        out.figures["tornado"] = _tornado(study, m, steps)
+        out.figures["tornado"] = partial(_tornado, study, m, steps)
     out.notes.append(
         "R_comp = (1/t_end) ∫ (T_SD,perturbed − T_SD,nominal)² dt [K²]; R_norm = sqrt(R_comp) "
         f"/ (nominal peak − ambient), with the nominal rise {rise:.2f} K; dT_max = max over t of "
@@ -183,8 +189,10 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
     return out
 
 
-def _oat_curves(study, labels, t, temp, steps):
+def _oat_curves(study, labels, t, temp, steps, only=None):
     names = [f.name for f in study.factors if any(lab[0] == f.name for lab in labels)]
+    if only is not None:
+        names = [only]
     n = max(1, len(names))
     cols = 3 if n > 4 else min(n, 2)
     nrows = math.ceil(n / cols)
@@ -220,7 +228,8 @@ def _oat_curves(study, labels, t, temp, steps):
         axes[k // cols][k % cols].axis("off")
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.suptitle(f"{study.name}: disc temperature, nominal and perturbed", fontsize=10)
+    title = "disc temperature, nominal and perturbed"
+    fig.suptitle(f"{study.name}: {title}" if only is None else title, fontsize=10)
     return fig
 
 
@@ -358,7 +367,7 @@ def run_sobol(study: Study, **options) -> Analysis:
         t.insert(1, "label", [labels[k] for k in t["factor"]])
         out.tables[f"sobol_{o}"] = t
     if tables:
-        out.figures["sobol"] = _index_bars(study, tables)
+        out.figures["sobol"] = partial(_index_bars, study, tables)
     out.notes.append(
         f"Saltelli/Sobol sequence, n = {n} ({len(runs)} runs), "
         f"{'with' if so else 'without'} second order; 95 % bootstrap intervals."
@@ -566,6 +575,8 @@ def save(result: Analysis, directory: str | Path) -> list[Path]:
         files.append(p)
     images = {}
     for name, fig in result.figures.items():
+        if callable(fig):
+            fig = fig()  # figures are drawn when saved
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)
         buf = io.BytesIO()
@@ -630,6 +641,8 @@ def _html(result: Analysis, images: dict[str, str]) -> str:
     for n in result.notes:
         parts.append(f"<p>{e(n)}</p>")
     for name, img in images.items():
+        if name.startswith("curves_"):
+            continue  # the per-factor files repeat the panels of "curves"
         parts.append(f"<h2>{e(name)}</h2><img src='data:image/png;base64,{img}'>")
     for name, table in result.tables.items():
         if name == "temperature_bands":

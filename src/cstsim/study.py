@@ -48,7 +48,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +56,7 @@ from scipy import stats
 from .batch import RESULT_NAMES, RunSpec
 from .core import PARAMETERS, viscous_drag_from_oil
 from .errors import ParameterError
-from .params import read_toml, suggest
+from .params import builtin_names, builtin_path, read_toml, suggest
 from .units import UnitError, to_unit
 
 DERIVED = {
@@ -233,16 +232,15 @@ def factor_to_parameters(
 
 
 def builtin_studies() -> list[str]:
-    folder = resources.files("cstsim") / "data" / "studies"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return builtin_names("studies")
 
 
 def load_study(ref: str | Path) -> Study:
     """Load a study by built-in name or path; every problem is reported at once."""
     ref_s = str(ref)
-    builtin = resources.files("cstsim") / "data" / "studies" / f"{ref_s}.toml"
-    if builtin.is_file() and not ref_s.endswith(".toml"):
-        path, label = Path(str(builtin)), f"{ref_s}.toml"
+    builtin = builtin_path("studies", ref_s)
+    if builtin is not None:
+        path, label = builtin, f"{ref_s}.toml"
     else:
         path, label = Path(ref_s), ref_s
         if not path.is_file():
@@ -339,10 +337,10 @@ def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -
     if not log_path.is_absolute() and (base_dir / log_path).is_file():
         log_path = base_dir / log_path
     if not log_path.is_file():
-        shipped = resources.files("cstsim") / "data" / "logs" / f"{log_ref}.csv"
-        if not shipped.is_file():
+        shipped = builtin_path("logs", str(log_ref), ".csv")
+        if shipped is None:
             raise ParameterError(f"study.log: no log {log_ref!r} (a path, or site-log-synthetic)")
-        log_path = Path(str(shipped))
+        log_path = shipped
     if map_ref is None:
         map_path = log_path.with_name(log_path.stem + ".map.toml")
     else:
