@@ -92,7 +92,7 @@ enum {
     CST_CTRL_PRESSURE_PI = 3,
     CST_CTRL_PRESSURE_COMMAND = 4
 };
-enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1 };
+enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2 };
 enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1 };
 enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
 enum { CST_INTERP_LINEAR = 0, CST_INTERP_PREVIOUS = 1 };
@@ -216,6 +216,39 @@ int cst_advance(cst_model *m, double t_target);
 int cst_state_count(const cst_model *m);
 int cst_get_state(const cst_model *m, double *y);
 int cst_eval_derivatives(cst_model *m, double t, const double *y, double *dydt);
+/* --- Model Exchange, co-simulation inputs, tunable parameters -------------- */
+/* Event functions, >= 0 while each discrete mode is consistent; a sign change
+ * to < 0 is an event (lockup, breakaway, controller limits, ...). */
+int cst_event_indicator_count(void);
+int cst_get_event_indicators(cst_model *m, double *g);
+/* dy/dt at the current time and state, in the current modes. */
+int cst_get_derivatives(cst_model *m, double *dydt);
+int cst_set_time(cst_model *m, double t);
+/* Name of state i, and the nominal magnitude of every state. */
+const char *cst_state_name(const cst_model *m, int i);
+int cst_get_state_nominals(const cst_model *m, double *nominal);
+int cst_set_state(cst_model *m, const double *y);
+/* Next time breakpoint after the current time (INFINITY if none). */
+double cst_next_time_event(cst_model *m);
+/* An integrator step ended at the current time and state (HTC history, peak). */
+int cst_completed_step(cst_model *m);
+/* Event mode: switch the modes whose events occurred, pass a reached time
+ * breakpoint; *state_changed tells whether the state was reset. */
+int cst_update_discrete(cst_model *m, int *state_changed);
+/* A constant input value, written in place (no allocation after the first
+ * call); during a run the change is a discontinuity at the current time. */
+int cst_set_input(cst_model *m, int signal, double value);
+/* Whether a parameter may change during a run, and changing it. */
+int cst_param_tunable(int id);
+int cst_tune_param(cst_model *m, int id, double value);
+
+/* --- whole-model state (FMU get/set/serialise state) ------------------------ */
+/* Bytes needed to save the model (setup and run state). */
+size_t cst_state_size(const cst_model *m);
+int cst_state_save(const cst_model *m, void *buf, size_t size);
+/* Replace the model's setup and run state with a saved one. */
+int cst_state_restore(cst_model *m, const void *buf, size_t size);
+
 /* Outputs at the current time. */
 int cst_get_outputs(const cst_model *m, double *out);
 double cst_get_time(const cst_model *m);

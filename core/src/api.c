@@ -133,11 +133,20 @@ cst_model *cst_clone_setup(const cst_model *src)
         return NULL;
     }
     for (int s = 0; s < CST_NUM_SIGNALS; s++) {
-        if (src->sig[s].n > 0 && cst_set_signal(m, s, src->sig[s].n, src->sig[s].t,
-                                                src->sig[s].v, src->sig[s].interp) != 0) {
+        const cst_signal *from = &src->sig[s];
+        if (from->n == 0)
+            continue;
+        /* copied as is: an input (cst_set_input) has a time of -inf that
+         * cst_set_signal would refuse */
+        cst_signal *to = &m->sig[s];
+        to->t = dup(from->t, from->n);
+        to->v = dup(from->v, from->n);
+        if (!to->t || !to->v) {
             cst_free(m);
             return NULL;
         }
+        to->n = from->n;
+        to->interp = from->interp;
     }
     return m;
 }
@@ -379,4 +388,244 @@ const char *cst_last_error(const cst_model *m)
 int cst_features(const cst_model *m)
 {
     return model_features(m);
+}
+
+/* ---- whole-model state ------------------------------------------------------- */
+/* Layout: magic, version, the setup (parameters, solver settings, HTC table,
+ * signals) and, for an initialised model, the run state (time, step size,
+ * state vector, discrete modes, delayed breakpoints, HTC history, bookkeeping).
+ * Restoring re-initialises from the setup, which rebuilds every derived value
+ * and buffer identically, then overwrites the run state. */
+
+#define STATE_MAGIC 0x53545343u /* "CSTS" */
+#define STATE_VERSION 1u
+
+typedef struct writer {
+    unsigned char *p;
+    size_t size, used;
+} writer;
+
+static void put(writer *w, const void *src, size_t n)
+{
+    if (w->p && w->used + n <= w->size)
+        memcpy(w->p + w->used, src, n);
+    w->used += n;
+}
+
+typedef struct reader {
+    const unsigned char *p;
+    size_t size, used;
+    int bad;
+} reader;
+
+static void get(reader *r, void *dst, size_t n)
+{
+    if (r->bad || r->used + n > r->size) {
+        r->bad = 1;
+        memset(dst, 0, n);
+        return;
+    }
+    memcpy(dst, r->p + r->used, n);
+    r->used += n;
+}
+
+static void write_state(const cst_model *m, writer *w)
+{
+    const unsigned magic = STATE_MAGIC, version = STATE_VERSION;
+    const int counts[3] = {CST_NUM_PARAMS, CST_NUM_SIGNALS, N_EV};
+    put(w, &magic, sizeof magic);
+    put(w, &version, sizeof version);
+    put(w, counts, sizeof counts);
+    put(w, m->p, sizeof m->p);
+    const double solver[3] = {m->rtol, m->max_step, m->fixed_step};
+    put(w, solver, sizeof solver);
+    put(w, &m->htc.nf, sizeof(int));
+    put(w, &m->htc.nn, sizeof(int));
+    put(w, m->htc.force, (size_t)m->htc.nf * sizeof(double));
+    put(w, m->htc.speed, (size_t)m->htc.nn * sizeof(double));
+    put(w, m->htc.values, (size_t)m->htc.nf * (size_t)m->htc.nn * sizeof(double));
+    for (int s = 0; s < CST_NUM_SIGNALS; s++) {
+        put(w, &m->sig[s].n, sizeof(int));
+        put(w, &m->sig[s].interp, sizeof(int));
+        put(w, m->sig[s].t, (size_t)m->sig[s].n * sizeof(double));
+        put(w, m->sig[s].v, (size_t)m->sig[s].n * sizeof(double));
+    }
+    put(w, &m->initialized, sizeof(int));
+    if (!m->initialized)
+        return;
+    const ros_work *r = m->w;
+    put(w, &m->t0, sizeof(double));
+    put(w, &r->t, sizeof(double));
+    put(w, &r->h, sizeof(double));
+    put(w, &m->n, sizeof(int));
+    put(w, r->y, (size_t)m->n * sizeof(double));
+    put(w, &r->stats, sizeof r->stats);
+    put(w, &r->zeno_t0, sizeof(double));
+    put(w, &r->zeno_count, sizeof(int));
+    const int modes[9] = {m->m_ring, m->m_car, m->m_rpi, m->m_mpi, m->m_eng,
+                          m->m_lag, m->m_trend, m->m_cell_f, m->m_cell_n};
+    put(w, modes, sizeof modes);
+    put(w, &m->anchor, sizeof(double));
+    put(w, &m->ndbp, sizeof(int));
+    put(w, m->dbp, (size_t)m->ndbp * sizeof(double));
+    put(w, &m->hist.count, sizeof(int));
+    put(w, &m->hist.min_spacing, sizeof(double));
+    for (int i = 0; i < m->hist.count; i++) {
+        const int k = (m->hist.start + i) % m->hist.cap;
+        put(w, &m->hist.t[k], sizeof(double));
+        put(w, &m->hist.v[k], sizeof(double));
+    }
+    const double book[7] = {m->T0, m->ke0, m->peak_T, m->peak_t, m->lockup_t, m->breakaway_t,
+                            0.0};
+    put(w, book, sizeof book);
+    put(w, &m->nev, sizeof(int));
+    put(w, m->ev_t, (size_t)m->nev * sizeof(double));
+    put(w, m->ev_k, (size_t)m->nev * sizeof(int));
+}
+
+size_t cst_state_size(const cst_model *m)
+{
+    writer w = {NULL, 0, 0};
+    write_state(m, &w);
+    return w.used;
+}
+
+int cst_state_save(const cst_model *m, void *buf, size_t size)
+{
+    writer w = {buf, size, 0};
+    write_state(m, &w);
+    if (w.used > size)
+        return CST_E_RANGE;
+    return 0;
+}
+
+static double *read_array(reader *r, int n)
+{
+    if (n < 0 || (size_t)n > r->size) {
+        r->bad = 1;
+        return NULL;
+    }
+    double *a = malloc((size_t)(n > 0 ? n : 1) * sizeof(double));
+    if (!a) {
+        r->bad = 1;
+        return NULL;
+    }
+    get(r, a, (size_t)n * sizeof(double));
+    return a;
+}
+
+int cst_state_restore(cst_model *m, const void *buf, size_t size)
+{
+    reader r = {buf, size, 0, 0};
+    unsigned magic, version;
+    int counts[3];
+    get(&r, &magic, sizeof magic);
+    get(&r, &version, sizeof version);
+    get(&r, counts, sizeof counts);
+    if (r.bad || magic != STATE_MAGIC || version != STATE_VERSION ||
+        counts[0] != CST_NUM_PARAMS || counts[1] != CST_NUM_SIGNALS || counts[2] != N_EV)
+        return set_error(m, CST_E_PARAM, "not a saved state of this cstsim version");
+    double p[CST_NUM_PARAMS], solver[3];
+    get(&r, p, sizeof p);
+    get(&r, solver, sizeof solver);
+    int nf, nn;
+    get(&r, &nf, sizeof nf);
+    get(&r, &nn, sizeof nn);
+    if (nf < 0 || nn < 0 || (size_t)nf * (size_t)nn > size)
+        return set_error(m, CST_E_PARAM, "saved state is damaged (HTC table)");
+    double *force = read_array(&r, nf), *speed = read_array(&r, nn);
+    double *values = read_array(&r, nf * nn);
+    cst_signal sig[CST_NUM_SIGNALS];
+    memset(sig, 0, sizeof sig);
+    for (int s = 0; s < CST_NUM_SIGNALS && !r.bad; s++) {
+        get(&r, &sig[s].n, sizeof(int));
+        get(&r, &sig[s].interp, sizeof(int));
+        sig[s].t = read_array(&r, sig[s].n);
+        sig[s].v = read_array(&r, sig[s].n);
+    }
+    int initialized = 0;
+    get(&r, &initialized, sizeof(int));
+    int rc = 0;
+    if (r.bad) {
+        rc = set_error(m, CST_E_PARAM, "saved state is truncated or damaged");
+    } else {
+        free_setup(m);
+        memcpy(m->p, p, sizeof p);
+        m->rtol = solver[0];
+        m->max_step = solver[1];
+        m->fixed_step = solver[2];
+        m->htc = (htc_table){nf, nn, force, speed, values};
+        force = speed = values = NULL;
+        memcpy(m->sig, sig, sizeof sig);
+        memset(sig, 0, sizeof sig);
+        m->initialized = 0;
+    }
+    free(force);
+    free(speed);
+    free(values);
+    for (int s = 0; s < CST_NUM_SIGNALS; s++) {
+        free(sig[s].t);
+        free(sig[s].v);
+    }
+    if (rc || !initialized)
+        return rc;
+
+    double t0;
+    get(&r, &t0, sizeof t0);
+    if ((rc = model_initialize(m, t0)))
+        return rc;
+    ros_work *w = m->w;
+    int n;
+    get(&r, &w->t, sizeof(double));
+    get(&r, &w->h, sizeof(double));
+    get(&r, &n, sizeof n);
+    if (r.bad || n != m->n)
+        return set_error(m, CST_E_PARAM, "saved state does not fit this model");
+    get(&r, w->y, (size_t)n * sizeof(double));
+    get(&r, &w->stats, sizeof w->stats);
+    get(&r, &w->zeno_t0, sizeof(double));
+    get(&r, &w->zeno_count, sizeof(int));
+    int modes[9];
+    get(&r, modes, sizeof modes);
+    m->m_ring = modes[0];
+    m->m_car = modes[1];
+    m->m_rpi = modes[2];
+    m->m_mpi = modes[3];
+    m->m_eng = modes[4];
+    m->m_lag = modes[5];
+    m->m_trend = modes[6];
+    m->m_cell_f = modes[7];
+    m->m_cell_n = modes[8];
+    get(&r, &m->anchor, sizeof(double));
+    get(&r, &m->ndbp, sizeof(int));
+    if (m->ndbp < 0 || m->ndbp > CST_DELAYED_BP_CAP)
+        return set_error(m, CST_E_PARAM, "saved state is damaged (breakpoints)");
+    get(&r, m->dbp, (size_t)m->ndbp * sizeof(double));
+    int count;
+    get(&r, &count, sizeof count);
+    get(&r, &m->hist.min_spacing, sizeof(double));
+    if (count < 0 || count > CST_HISTORY_CAP || (count > 0 && !m->hist.t))
+        return set_error(m, CST_E_PARAM, "saved state is damaged (HTC history)");
+    m->hist.start = 0;
+    m->hist.count = count;
+    for (int i = 0; i < count; i++) {
+        get(&r, &m->hist.t[i], sizeof(double));
+        get(&r, &m->hist.v[i], sizeof(double));
+    }
+    double book[7];
+    get(&r, book, sizeof book);
+    m->T0 = book[0];
+    m->ke0 = book[1];
+    m->peak_T = book[2];
+    m->peak_t = book[3];
+    m->lockup_t = book[4];
+    m->breakaway_t = book[5];
+    get(&r, &m->nev, sizeof(int));
+    if (m->nev < 0 || m->nev > CST_EVENT_LOG_CAP)
+        return set_error(m, CST_E_PARAM, "saved state is damaged (event log)");
+    get(&r, m->ev_t, (size_t)m->nev * sizeof(double));
+    get(&r, m->ev_k, (size_t)m->nev * sizeof(int));
+    if (r.bad)
+        return set_error(m, CST_E_PARAM, "saved state is truncated");
+    return 0;
 }

@@ -167,9 +167,15 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
     if (gear) {
         if (m->motor == CST_MOTOR_SPEED_SOURCE) {
             fixed[0] = 1;
+        } else if (m->motor == CST_MOTOR_TORQUE) {
+            a->tau_m = sig(m, CST_SIG_MOTOR_TORQUE, t);
+            a->tau[0] = m->n12 * a->tau_m; /* Eq. 3.5 */
         } else {
             a->motor_pi_active = 1;
-            a->e_mot = m->w_motor - a->wm;
+            const double w_ref = has_sig(m, CST_SIG_MOTOR_SPEED_REFERENCE)
+                                     ? sig(m, CST_SIG_MOTOR_SPEED_REFERENCE, t)
+                                     : m->w_motor;
+            a->e_mot = w_ref - a->wm;
             a->u_mot = P(m, MOTOR_KP) * a->e_mot + y[m->ix_Imot];
             const double lim = P(m, MOTOR_TORQUE_LIMIT);
             a->tau_m = pi_output(a->u_mot, -lim, lim, m->m_mpi);
@@ -847,6 +853,10 @@ int cst_validate(const cst_model *m, int flags, char *buf, int size)
     const int kin = (int)P(m, KINEMATICS), ctrl = (int)P(m, CLUTCH_CONTROL);
     if (kin == CST_KIN_PRESCRIBED_SLIP && (ctrl == CST_CTRL_TORQUE_PI || ctrl == CST_CTRL_PRESSURE_PI))
         problem(&pr, "scenario.clutch_control", "a ring-speed controller needs gearbox kinematics");
+    if (kin == CST_KIN_GEARBOX && (int)P(m, MOTOR_MODEL) == CST_MOTOR_TORQUE &&
+        m->sig[CST_SIG_MOTOR_TORQUE].n == 0)
+        problem(&pr, cst_signal_name(CST_SIG_MOTOR_TORQUE),
+                "input signal is needed here (motor.model = torque) but not given");
     static const struct {
         int when_kin, when_ctrl, sig;
     } needs[] = {
@@ -914,6 +924,54 @@ static int build_breakpoints(cst_model *m)
     return 0;
 }
 
+/* Constants derived from the parameters (not the state layout): recomputed when
+ * a tunable parameter changes during a run. */
+static void derive(cst_model *m)
+{
+    const int features = model_features(m);
+    /* derived values live beside the parameters, never in them, so that a
+     * model initialised again after a parameter change starts afresh */
+    if (features & CST_NEED_OIL)
+        m->beta_v = cst_viscous_drag_from_oil(P(m, FRICTION_SURFACES), P(m, OIL_VISCOSITY),
+                                              P(m, OIL_DENSITY), P(m, OUTER_RADIUS),
+                                              P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
+    else
+        m->beta_v = isfinite(P(m, VISCOUS_DRAG)) ? P(m, VISCOUS_DRAG) : 0.0;
+    m->has_friction = isfinite(P(m, FRICTION_SLOPE)) && isfinite(P(m, FRICTION_OFFSET));
+    m->use_table = isnan(P(m, HTC));
+    m->has_lag = P(m, HTC_RISE_TIME) > 0.0;
+    m->delay = P(m, HTC_DELAY);
+    m->has_delay = m->delay > 0.0;
+    m->R_e = cst_effective_radius(P(m, OUTER_RADIUS), P(m, INNER_RADIUS));
+    m->area = CST_PI * (P(m, OUTER_RADIUS) * P(m, OUTER_RADIUS) -
+                        P(m, INNER_RADIUS) * P(m, INNER_RADIUS));
+    m->m_cp = P(m, SEPARATOR_DENSITY) * m->area * P(m, SEPARATOR_THICKNESS) *
+              P(m, SEPARATOR_HEAT_CAPACITY); /* Eq. 4.14 */
+    m->fric_arm = (features & CST_NEED_FRICTION) ? m->R_e * P(m, FRICTION_SURFACES) : 0.0;
+    m->lockup_pressure =
+        isnan(P(m, LOCKUP_PRESSURE)) ? P(m, SUPPLY_PRESSURE) : P(m, LOCKUP_PRESSURE);
+    if (m->kin == CST_KIN_GEARBOX) {
+        m->n12 = P(m, SECONDARY_GEAR_TEETH) / P(m, INPUT_GEAR_TEETH);
+        m->r_R = P(m, RING_RADIUS);
+        m->r_S = m->r_R * P(m, SUN_TEETH) / P(m, RING_TEETH);
+        m->alpha = m->r_S / m->r_R; /* Eq. 3.3 */
+        m->K[0] = -m->r_S;
+        m->K[1] = m->r_S + m->r_R;
+        m->K[2] = -m->r_R;
+        m->J[0] = P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12;
+        m->J[1] = P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA);
+        m->J[2] = P(m, RING_INERTIA);
+        gearbox_setup(&m->gear, m->J, m->r_S, m->r_R);
+        m->w_motor = P(m, MOTOR_SPEED);
+        m->w_ring_free = m->alpha * m->w_motor / m->n12; /* Eq. 3.1 with omega_C = 0 */
+    } else {
+        m->n12 = 1.0;
+        m->w_motor = 0.0;
+        m->w_ring_free = 0.0;
+    }
+
+}
+
 /* The table value at t0 seeds the delay history and starts the lag. */
 static int seed_htc(cst_model *m, double t0, double *y)
 {
@@ -972,49 +1030,9 @@ int model_initialize(cst_model *m, double t0)
             *tab = ' ';
         return set_error(m, CST_E_PARAM, "%s", first);
     }
-    const int features = model_features(m);
-    int rc;
-    /* derived values live beside the parameters, never in them, so that a
-     * model initialised again after a parameter change starts afresh */
-    if (features & CST_NEED_OIL)
-        m->beta_v = cst_viscous_drag_from_oil(P(m, FRICTION_SURFACES), P(m, OIL_VISCOSITY),
-                                              P(m, OIL_DENSITY), P(m, OUTER_RADIUS),
-                                              P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
-    else
-        m->beta_v = isfinite(P(m, VISCOUS_DRAG)) ? P(m, VISCOUS_DRAG) : 0.0;
-    m->has_friction = isfinite(P(m, FRICTION_SLOPE)) && isfinite(P(m, FRICTION_OFFSET));
-    m->use_table = isnan(P(m, HTC));
-    m->has_lag = P(m, HTC_RISE_TIME) > 0.0;
-    m->delay = P(m, HTC_DELAY);
-    m->has_delay = m->delay > 0.0;
-    m->R_e = cst_effective_radius(P(m, OUTER_RADIUS), P(m, INNER_RADIUS));
-    m->area = CST_PI * (P(m, OUTER_RADIUS) * P(m, OUTER_RADIUS) -
-                        P(m, INNER_RADIUS) * P(m, INNER_RADIUS));
-    m->m_cp = P(m, SEPARATOR_DENSITY) * m->area * P(m, SEPARATOR_THICKNESS) *
-              P(m, SEPARATOR_HEAT_CAPACITY); /* Eq. 4.14 */
-    m->fric_arm = (features & CST_NEED_FRICTION) ? m->R_e * P(m, FRICTION_SURFACES) : 0.0;
-    m->lockup_pressure =
-        isnan(P(m, LOCKUP_PRESSURE)) ? P(m, SUPPLY_PRESSURE) : P(m, LOCKUP_PRESSURE);
+    derive(m);
     const int gear = m->kin == CST_KIN_GEARBOX;
-    if (gear) {
-        m->n12 = P(m, SECONDARY_GEAR_TEETH) / P(m, INPUT_GEAR_TEETH);
-        m->r_R = P(m, RING_RADIUS);
-        m->r_S = m->r_R * P(m, SUN_TEETH) / P(m, RING_TEETH);
-        m->alpha = m->r_S / m->r_R; /* Eq. 3.3 */
-        m->K[0] = -m->r_S;
-        m->K[1] = m->r_S + m->r_R;
-        m->K[2] = -m->r_R;
-        m->J[0] = P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12;
-        m->J[1] = P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA);
-        m->J[2] = P(m, RING_INERTIA);
-        gearbox_setup(&m->gear, m->J, m->r_S, m->r_R);
-        m->w_motor = P(m, MOTOR_SPEED);
-        m->w_ring_free = m->alpha * m->w_motor / m->n12; /* Eq. 3.1 with omega_C = 0 */
-    } else {
-        m->n12 = 1.0;
-        m->w_motor = 0.0;
-        m->w_ring_free = 0.0;
-    }
+    int rc;
 
     /* state layout */
     int n = 0;
@@ -1201,4 +1219,217 @@ int model_advance(cst_model *m, double t_target)
     if (rc && m->err[0] == '\0')
         set_error(m, rc, "integration failed at t = %.9g s", m->w->t);
     return rc;
+}
+
+/* ---- entry points for Model Exchange, co-simulation inputs and FMU state ------------ */
+
+int cst_event_indicator_count(void)
+{
+    return N_EV;
+}
+
+int cst_get_event_indicators(cst_model *m, double *g)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "event indicators asked before cst_initialize");
+    alg a;
+    const int rc = eval(m, m->w->t, m->w->y, &a);
+    if (rc)
+        return rc;
+    events_from(m, &a, g);
+    return 0;
+}
+
+int cst_get_derivatives(cst_model *m, double *dydt)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "derivatives asked before cst_initialize");
+    return rhs(m, m->w->t, m->w->y, dydt);
+}
+
+int cst_set_time(cst_model *m, double t)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_set_time called before cst_initialize");
+    if (!isfinite(t))
+        return set_error(m, CST_E_PARAM, "time must be finite (got %g)", t);
+    m->w->t = t;
+    return 0;
+}
+
+int cst_set_state(cst_model *m, const double *y)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_set_state called before cst_initialize");
+    for (int i = 0; i < m->n; i++)
+        if (!isfinite(y[i]))
+            return set_error(m, CST_E_NONFINITE, "state %s = %g is not finite",
+                             state_name(m, i), y[i]);
+    memcpy(m->w->y, y, (size_t)m->n * sizeof(double));
+    return 0;
+}
+
+double cst_next_time_event(cst_model *m)
+{
+    return m->initialized ? next_breakpoint(m, m->w->t) : NAN;
+}
+
+int cst_completed_step(cst_model *m)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_completed_step called before cst_initialize");
+    const double t = m->w->t;
+    const double *y = m->w->y;
+    if (m->has_delay) {
+        alg a;
+        const int rc = eval(m, t, y, &a);
+        if (rc)
+            return rc;
+        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 0))
+            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+    }
+    if (y[m->ix_T] > m->peak_T) {
+        m->peak_T = y[m->ix_T];
+        m->peak_t = t;
+    }
+    return 0;
+}
+
+/* Event mode: switch every mode whose event function has crossed zero, and
+ * pass a time breakpoint that has been reached. */
+int cst_update_discrete(cst_model *m, int *state_changed)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_update_discrete called before cst_initialize");
+    const double t = m->w->t;
+    double *y = m->w->y;
+    double *before = m->scratch;
+    memcpy(before, y, (size_t)m->n * sizeof(double));
+    int rc;
+    const double tol = 1e-10 * (1.0 + fabs(t));
+    const double tb = next_breakpoint(m, t - 2.0 * tol);
+    m->anchor = t;
+    if (fabs(tb - t) <= 2.0 * tol && (rc = on_breakpoint(m, t, y)))
+        return rc;
+    for (int pass = 0; pass < 4; pass++) {
+        alg a;
+        double g[N_EV];
+        if ((rc = eval(m, t, y, &a)))
+            return rc;
+        events_from(m, &a, g);
+        int any = 0;
+        for (int k = 0; k < N_EV; k++) {
+            if (g[k] < 0.0) {
+                if ((rc = on_event(m, k, t, y)))
+                    return rc;
+                any = 1;
+            }
+        }
+        if (!any)
+            break;
+    }
+    *state_changed = memcmp(before, y, (size_t)m->n * sizeof(double)) != 0;
+    return cst_completed_step(m);
+}
+
+int cst_set_input(cst_model *m, int signal, double value)
+{
+    if (signal < 0 || signal >= CST_NUM_SIGNALS)
+        return set_error(m, CST_E_RANGE, "unknown signal id %d", signal);
+    if (!isfinite(value))
+        return set_error(m, CST_E_PARAM, "input %s = %g is not finite", cst_signal_name(signal),
+                         value);
+    cst_signal *s = &m->sig[signal];
+    if (!s->t) { /* the first time only: afterwards the value is written in place */
+        s->t = malloc(sizeof(double));
+        s->v = malloc(sizeof(double));
+        if (!s->t || !s->v)
+            return set_error(m, CST_E_MEMORY, "out of memory");
+    }
+    const int was_set = s->n > 0;
+    s->n = 1;
+    s->t[0] = -INFINITY; /* a constant: no breakpoint */
+    s->v[0] = value;
+    s->interp = CST_INTERP_PREVIOUS;
+    if (!m->initialized)
+        return 0;
+    if (!was_set)
+        return set_error(m, CST_E_STATE, "input %s must be set before cst_initialize",
+                         cst_signal_name(signal));
+    /* a new input value is a discontinuity at the current time */
+    const double t = m->w->t;
+    m->anchor = t;
+    int rc = settle_modes(m, t, m->w->y);
+    if (rc)
+        return rc;
+    if (m->has_delay) {
+        alg a;
+        if ((rc = eval(m, t, m->w->y, &a)))
+            return rc;
+        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
+            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+        add_delayed_breakpoint(m, t);
+    }
+    return 0;
+}
+
+int cst_param_tunable(int id)
+{
+    if (id < 0 || id >= CST_NUM_PARAMS || cst_param_check(id) >= CST_CHECK_ENUM(0))
+        return 0;
+    switch (id) {
+    case CST_P_INITIAL_CARRIER_SPEED:
+    case CST_P_INITIAL_TEMPERATURE:
+    case CST_P_INITIAL_PRESSURE:
+    case CST_P_HTC_DELAY:
+    case CST_P_HTC_RISE_TIME:
+    case CST_P_HTC_FALL_TIME:
+    case CST_P_ACTUATOR_TIME_CONSTANT:
+    case CST_P_HTC:
+    case CST_P_VISCOUS_DRAG:
+        return 0; /* they fix the state layout, or a choice made at the start */
+    default:
+        return 1;
+    }
+}
+
+int cst_tune_param(cst_model *m, int id, double value)
+{
+    if (!m->initialized)
+        return cst_set_param(m, id, value);
+    if (!cst_param_tunable(id))
+        return set_error(m, CST_E_STATE, "%s is fixed once the run has started",
+                         cst_param_name(id));
+    const double old = m->p[id];
+    m->p[id] = value;
+    char msg[CST_ERR_SIZE];
+    if (cst_validate(m, 0, msg, (int)sizeof msg) > 0) {
+        m->p[id] = old;
+        char *nl = strchr(msg, '\n'), *tab = strchr(msg, '\t');
+        if (nl)
+            *nl = '\0';
+        if (tab)
+            *tab = ' ';
+        return set_error(m, CST_E_PARAM, "%s", msg);
+    }
+    derive(m);
+    int rc = build_breakpoints(m);
+    if (rc)
+        return rc;
+    m->anchor = m->w->t;
+    return settle_modes(m, m->w->t, m->w->y);
+}
+
+const char *cst_state_name(const cst_model *m, int i)
+{
+    return m->initialized && i >= 0 && i < m->n ? state_name((void *)m, i) : NULL;
+}
+
+int cst_get_state_nominals(const cst_model *m, double *nominal)
+{
+    if (!m->initialized)
+        return CST_E_STATE;
+    for (int i = 0; i < m->n; i++)
+        nominal[i] = m->w->scale[i];
+    return 0;
 }

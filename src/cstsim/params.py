@@ -39,7 +39,11 @@ ENUMS: dict[str, dict[str, int]] = {
         "raw": lib.CST_HTC_MAP_RAW,
         "equivalent": lib.CST_HTC_MAP_EQUIVALENT,
     },
-    "motor.model": {"speed-source": lib.CST_MOTOR_SPEED_SOURCE, "pi": lib.CST_MOTOR_PI},
+    "motor.model": {
+        "speed-source": lib.CST_MOTOR_SPEED_SOURCE,
+        "pi": lib.CST_MOTOR_PI,
+        "torque": lib.CST_MOTOR_TORQUE,
+    },
     "load.model": {"torque": lib.CST_LOAD_TORQUE, "conveyor": lib.CST_LOAD_CONVEYOR},
     "scenario.kinematics": {
         "gearbox": lib.CST_KIN_GEARBOX,
