@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test lint bench validate clean
 
-$(STAMP): pyproject.toml setup.py src/cstsim/_build_core.py $(wildcard core/src/*.c core/src/*.h core/include/*)
+$(STAMP): pyproject.toml setup.py src/cstsim/_build_core.py $(wildcard core/src/*.c core/src/*.h core/include/* core/fmi/*)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e ".[test]"
@@ -16,13 +16,13 @@ run: $(STAMP)
 	$(BIN)/cstsim run
 
 test: $(STAMP)
-	$(BIN)/ruff check src tests bench
-	$(BIN)/ruff format --check src tests bench
+	$(BIN)/ruff check src tests bench examples
+	$(BIN)/ruff format --check src tests bench examples
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests bench
-	$(BIN)/ruff format --check src tests bench
+	$(BIN)/ruff check src tests bench examples
+	$(BIN)/ruff format --check src tests bench examples
 
 validate: $(STAMP)
 	$(BIN)/cstsim validate
@@ -30,6 +30,8 @@ validate: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/bench_solver.py
 	$(BIN)/python bench/bench_batch.py
+	$(BIN)/python bench/bench_replay.py
+	$(BIN)/python bench/bench_fmu.py
 
 clean:
 	rm -rf $(VENV) build out src/cstsim/_core*.so src/cstsim/_core.c core/tests/build

@@ -236,8 +236,12 @@ int cst_completed_step(cst_model *m);
  * breakpoint; *state_changed tells whether the state was reset. */
 int cst_update_discrete(cst_model *m, int *state_changed);
 /* A constant input value, written in place (no allocation after the first
- * call); during a run the change is a discontinuity at the current time. */
-int cst_set_input(cst_model *m, int signal, double value);
+ * call).  During a run a change is a discontinuity at the current time (the
+ * modes follow it), unless flags has CST_INPUT_SMOOTH: the value is then a
+ * point of a continuous input trajectory, as an importer sets it in Model
+ * Exchange's continuous-time mode. */
+enum { CST_INPUT_SMOOTH = 1 };
+int cst_set_input(cst_model *m, int signal, double value, int flags);
 /* Whether a parameter may change during a run, and changing it. */
 int cst_param_tunable(int id);
 int cst_tune_param(cst_model *m, int id, double value);

@@ -407,6 +407,8 @@ typedef struct writer {
 
 static void put(writer *w, const void *src, size_t n)
 {
+    if (n == 0) /* src may then be NULL (an empty table), which memcpy must not see */
+        return;
     if (w->p && w->used + n <= w->size)
         memcpy(w->p + w->used, src, n);
     w->used += n;
@@ -420,6 +422,8 @@ typedef struct reader {
 
 static void get(reader *r, void *dst, size_t n)
 {
+    if (n == 0)
+        return;
     if (r->bad || r->used + n > r->size) {
         r->bad = 1;
         memset(dst, 0, n);

@@ -23,6 +23,7 @@
  */
 #include "internal.h"
 
+#include <float.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -1237,6 +1238,19 @@ int cst_get_event_indicators(cst_model *m, double *g)
     if (rc)
         return rc;
     events_from(m, &a, g);
+    /* An importer's root finder takes an indicator that sits at zero for a
+     * root at every step.  The HTC lag settles on a constant input to within
+     * rounding, where rise and fall give the same (zero) rate: it switches
+     * only beyond a band of 1e-10 of the HTC.  The temperature trend serves
+     * the summary's peak only and is not reported.  And an indicator at
+     * exactly zero is reported as the smallest positive number, the sign of
+     * a mode that holds. */
+    g[EV_TREND] = 1.0;
+    if (m->has_lag)
+        g[EV_LAG] += 1e-10 * dmax(fabs(a.h), 1.0);
+    for (int k = 0; k < N_EV; k++)
+        if (g[k] == 0.0)
+            g[k] = DBL_MIN;
     return 0;
 }
 
@@ -1308,8 +1322,11 @@ int cst_update_discrete(cst_model *m, int *state_changed)
     int rc;
     const double tol = 1e-10 * (1.0 + fabs(t));
     const double tb = next_breakpoint(m, t - 2.0 * tol);
-    m->anchor = t;
-    if (fabs(tb - t) <= 2.0 * tol && (rc = on_breakpoint(m, t, y)))
+    const int at_breakpoint = fabs(tb - t) <= 2.0 * tol;
+    /* reached a breakpoint (to within the importer's rounding): what follows
+     * it holds from here on, as if the time were exactly tb */
+    m->anchor = at_breakpoint ? dmax(t, tb) : t;
+    if (at_breakpoint && (rc = on_breakpoint(m, t, y)))
         return rc;
     for (int pass = 0; pass < 4; pass++) {
         alg a;
@@ -1332,7 +1349,7 @@ int cst_update_discrete(cst_model *m, int *state_changed)
     return cst_completed_step(m);
 }
 
-int cst_set_input(cst_model *m, int signal, double value)
+int cst_set_input(cst_model *m, int signal, double value, int flags)
 {
     if (signal < 0 || signal >= CST_NUM_SIGNALS)
         return set_error(m, CST_E_RANGE, "unknown signal id %d", signal);
@@ -1340,35 +1357,47 @@ int cst_set_input(cst_model *m, int signal, double value)
         return set_error(m, CST_E_PARAM, "input %s = %g is not finite", cst_signal_name(signal),
                          value);
     cst_signal *s = &m->sig[signal];
+    const int was_set = s->n > 0;
+    if (m->initialized && !was_set)
+        return set_error(m, CST_E_STATE, "input %s must be set before cst_initialize",
+                         cst_signal_name(signal));
+    if (was_set && s->n == 1 && s->t[0] == -INFINITY && s->v[0] == value)
+        return 0; /* unchanged: importers set every input at every step */
     if (!s->t) { /* the first time only: afterwards the value is written in place */
         s->t = malloc(sizeof(double));
         s->v = malloc(sizeof(double));
         if (!s->t || !s->v)
             return set_error(m, CST_E_MEMORY, "out of memory");
     }
-    const int was_set = s->n > 0;
+    double h_before = NAN;
+    alg a;
+    int rc;
+    const int discontinuity = m->initialized && !(flags & CST_INPUT_SMOOTH);
+    if (discontinuity && m->has_delay) {
+        if ((rc = eval(m, m->w->t, m->w->y, &a)))
+            return rc;
+        h_before = a.h_now;
+    }
     s->n = 1;
     s->t[0] = -INFINITY; /* a constant: no breakpoint */
     s->v[0] = value;
     s->interp = CST_INTERP_PREVIOUS;
-    if (!m->initialized)
+    if (!discontinuity)
         return 0;
-    if (!was_set)
-        return set_error(m, CST_E_STATE, "input %s must be set before cst_initialize",
-                         cst_signal_name(signal));
-    /* a new input value is a discontinuity at the current time */
+    /* a new value is a discontinuity at the current time: the modes follow it,
+     * and a jump of the table HTC is remembered for the delay */
     const double t = m->w->t;
     m->anchor = t;
-    int rc = settle_modes(m, t, m->w->y);
-    if (rc)
+    if ((rc = settle_modes(m, t, m->w->y)))
         return rc;
     if (m->has_delay) {
-        alg a;
         if ((rc = eval(m, t, m->w->y, &a)))
             return rc;
-        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
-            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
-        add_delayed_breakpoint(m, t);
+        if (a.h_now != h_before) {
+            if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
+                return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+            add_delayed_breakpoint(m, t);
+        }
     }
     return 0;
 }

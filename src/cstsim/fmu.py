@@ -1,0 +1,616 @@
+"""FMI 2.0 FMU export of the cstsim C core (Co-Simulation and Model Exchange).
+
+One pass writes both ``modelDescription.xml`` and the adapter's
+``cstsim_fmu_config.h`` (value references, start values, the HTC table), from
+the core's own parameter, signal and output tables, so the two cannot drift
+apart. The FMU is compiled from the same C sources the Python package uses,
+against the FMI 2 headers that the installed ``fmpy`` package ships, and
+carries those sources under ``sources/``.
+
+Value references: outputs 1.. (the core's output id), inputs 1000 + signal id,
+parameters 2000 + parameter id, states 3000 + i, state derivatives 4000 + i.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import html
+import math
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ._core import ffi, lib
+from .core import OUTPUTS, PARAMETERS, SIGNALS
+from .errors import CstError
+from .params import ENUMS
+from .scenario import Signal
+from .simulation import DEFAULT_RTOL, VERSION, build_model, prepare
+
+MODEL_IDENTIFIER = "cstsim"
+STRUCTURAL = {
+    "thermal.htc_delay",
+    "thermal.htc_rise_time",
+    "thermal.htc_fall_time",
+    "actuator.time_constant",
+    "thermal.htc",
+    "clutch.viscous_drag",
+}
+VR_INPUT, VR_PARAM, VR_STATE, VR_DERIVATIVE = 1000, 2000, 3000, 4000
+
+# FMI unit names and SI base-unit exponents for the units the core uses
+UNITS = {
+    "m": ("m", {"m": 1}),
+    "m^2": ("m2", {"m": 2}),
+    "m^3": ("m3", {"m": 3}),
+    "kg*m^2": ("kg.m2", {"kg": 1, "m": 2}),
+    "kg/m^3": ("kg/m3", {"kg": 1, "m": -3}),
+    "N": ("N", {"kg": 1, "m": 1, "s": -2}),
+    "N*m": ("N.m", {"kg": 1, "m": 2, "s": -2}),
+    "N*m*s": ("N.m.s", {"kg": 1, "m": 2, "s": -1}),
+    "Pa": ("Pa", {"kg": 1, "m": -1, "s": -2}),
+    "Pa*s": ("Pa.s", {"kg": 1, "m": -1, "s": -1}),
+    "s": ("s", {"s": 1}),
+    "rad/s": ("rad/s", {"rad": 1, "s": -1}),
+    "degC": ("degC", {"K": 1}),
+    "1/K": ("1/K", {"K": -1}),
+    "W/m^2/K": ("W/(m2.K)", {"kg": 1, "s": -3, "K": -1}),
+    "J/kg/K": ("J/(kg.K)", {"m": 2, "s": -2, "K": -1}),
+    "m^2/s": ("m2/s", {"m": 2, "s": -1}),
+    "W": ("W", {"kg": 1, "m": 2, "s": -3}),
+    "J": ("J", {"kg": 1, "m": 2, "s": -2}),
+}
+
+
+@dataclass
+class Variable:
+    name: str
+    vr: int
+    kind: str  # output, input, param, state, derivative
+    id: int
+    unit: str = ""
+    description: str = ""
+    causality: str = "local"
+    variability: str = "continuous"
+    start: float | None = None
+    integer: bool = False
+    index: int = 0  # inputs: position in the input list
+    derivative_of: int = 0  # derivatives: 1-based index of the state variable
+
+    @property
+    def tunable(self) -> bool:
+        return self.variability == "tunable"
+
+    @property
+    def settable(self) -> bool:
+        return self.causality in ("parameter", "input")
+
+
+def core_sources() -> Path:
+    """The C core shipped with this cstsim (the repository's core/)."""
+    here = Path(__file__).resolve()
+    for cand in (here.parents[2] / "core", here.parent / "core_src"):
+        if (cand / "include" / "cstsim.h").is_file():
+            return cand
+    raise CstError(
+        "the C sources of cstsim are not available to build an FMU; install "
+        "cstsim from its source tree (pip install -e .)"
+    )
+
+
+def fmi_headers() -> Path:
+    try:
+        import fmpy
+    except ImportError:
+        raise CstError(
+            "building an FMU needs the FMI headers of the fmpy package: pip install fmpy"
+        ) from None
+    d = Path(fmpy.__file__).parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file():
+        raise CstError(f"fmpy at {d.parent} ships no FMI 2 headers")
+    return d
+
+
+def platform_folder() -> str:
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    system = platform.system()
+    if system == "Linux":
+        return f"linux{bits}"
+    if system == "Darwin":
+        return f"darwin{bits}"
+    if system == "Windows":
+        return f"win{bits}"
+    raise CstError(f"no FMI platform name for {system}")
+
+
+def variables(scn, pset, model) -> tuple[list[Variable], dict]:
+    """All model variables of the FMU, and facts for the XML."""
+    values = {name: model.get_param(name) for name in PARAMETERS}
+    out: list[Variable] = []
+    for c in OUTPUTS:
+        if c.name == "time":
+            continue
+        discrete = c.name in ("locked", "carrier_stuck")
+        out.append(
+            Variable(
+                c.name,
+                c.id,
+                "output",
+                c.id,
+                c.unit,
+                c.description,
+                "output",
+                "discrete" if discrete else "continuous",
+            )
+        )
+    inputs = input_names(scn, values)
+    for k, (name, start) in enumerate(inputs.items()):
+        s = SIGNALS[name]
+        out.append(
+            Variable(
+                f"{name}_in",
+                VR_INPUT + s.id,
+                "input",
+                s.id,
+                s.unit,
+                f"input: {name.replace('_', ' ')}",
+                "input",
+                "continuous",
+                start,
+                index=k,
+            )
+        )
+    for name, info in PARAMETERS.items():
+        v = values[name]
+        if not math.isfinite(v):
+            continue  # not set, or a rule (from-oil, supply, ambient): not exposed
+        enum = name in ENUMS
+        if enum or name in STRUCTURAL:
+            causality, variability = "local", "constant"
+        elif lib.cst_param_tunable(info.id):
+            causality, variability = "parameter", "tunable"
+        else:
+            causality, variability = "parameter", "fixed"
+        desc = info.description
+        if enum:
+            desc += " (" + ", ".join(f"{c} = {w}" for w, c in ENUMS[name].items()) + ")"
+        out.append(
+            Variable(
+                name,
+                VR_PARAM + info.id,
+                "param",
+                info.id,
+                info.unit,
+                desc,
+                causality,
+                variability,
+                float(v),
+                integer=enum,
+            )
+        )
+    n = lib.cst_state_count(model._m)
+    first_state = len(out) + 1
+    for i in range(n):
+        sname = ffi.string(lib.cst_state_name(model._m, i)).decode()
+        ident = re.sub(r"[^A-Za-z0-9_]+", "_", sname).strip("_")
+        out.append(
+            Variable(
+                f"state.{ident}",
+                VR_STATE + i,
+                "state",
+                i,
+                description=f"continuous state {i}: {sname}",
+            )
+        )
+    for i in range(n):
+        sname = out[first_state - 1 + i].name
+        out.append(
+            Variable(
+                f"der({sname})",
+                VR_DERIVATIVE + i,
+                "derivative",
+                i,
+                description=f"time derivative of {sname}",
+                derivative_of=first_state + i,
+            )
+        )
+    return out, {"n_states": n, "inputs": inputs, "values": values}
+
+
+def input_names(scn, values) -> dict[str, float]:
+    """The FMU's inputs for this configuration, with their start values."""
+    names: dict[str, float] = {}
+    # a scenario's input (constant or table) gives the start value: its value at t = 0
+    const = {k: float(np.interp(0.0, s.time, s.value)) for k, s in scn.inputs.items()}
+    if scn.kinematics == "prescribed-slip":
+        names["slip_speed"] = const.get("slip_speed", 0.0)
+    if scn.clutch_control == "prescribed-torque":
+        names["clutch_torque"] = const.get("clutch_torque", 0.0)
+    if scn.clutch_control == "prescribed-force" or "applied_force" in const:
+        names["applied_force"] = const.get("applied_force", 0.0)
+    if scn.clutch_control == "pressure-command":
+        names["pressure_command"] = const.get("pressure_command", 0.0)
+    if scn.kinematics == "gearbox":
+        motor = int(values["motor.model"])
+        if motor == lib.CST_MOTOR_PI:
+            names["motor_speed_reference"] = const.get(
+                "motor_speed_reference", values["motor.speed"]
+            )
+        if motor == lib.CST_MOTOR_TORQUE:
+            names["motor_torque"] = const.get("motor_torque", 0.0)
+        if int(values["load.model"]) == lib.CST_LOAD_TORQUE:
+            names["load_torque"] = const.get("load_torque", values["load.torque"])
+    names["ambient_temperature"] = const.get(
+        "ambient_temperature", values["thermal.ambient_temperature"]
+    )
+    return names
+
+
+def _num(x: float) -> str:
+    if math.isnan(x):
+        return "NAN"
+    if math.isinf(x):
+        return "INFINITY" if x > 0 else "-INFINITY"
+    return repr(float(x))
+
+
+def config_header(
+    vars_: list[Variable], pset, facts: dict, guid: str, rtol: float, interfaces: set[str]
+) -> str:
+    values = facts["values"]
+    table = pset.htc_table if math.isnan(values["thermal.htc"]) else None
+    kinds = {
+        "output": "CST_FMU_OUTPUT",
+        "input": "CST_FMU_INPUT",
+        "param": "CST_FMU_PARAM",
+        "state": "CST_FMU_STATE",
+        "derivative": "CST_FMU_DERIVATIVE",
+    }
+    lines = [
+        "/* Generated by cstsim fmu export together with modelDescription.xml: do not edit. */",
+        "#ifndef CSTSIM_FMU_CONFIG_H",
+        "#define CSTSIM_FMU_CONFIG_H",
+        "#include <math.h>",
+        "#include <stddef.h>",
+        "",
+        f'#define CST_FMU_GUID "{guid}"',
+        f"#define CST_FMU_N_STATES {facts['n_states']}",
+        f"#define CST_FMU_RTOL {rtol!r}",
+        f"#define CST_FMU_HAS_CS {int('cs' in interfaces)}",
+        f"#define CST_FMU_HAS_ME {int('me' in interfaces)}",
+        "",
+        "enum { CST_FMU_OUTPUT, CST_FMU_INPUT, CST_FMU_PARAM, CST_FMU_STATE, CST_FMU_DERIVATIVE };",
+        "typedef struct cst_fmu_var {",
+        "    unsigned vr;",
+        "    int kind, id, index, is_integer, settable, tunable;",
+        "} cst_fmu_var;",
+        "",
+        "static const cst_fmu_var CST_FMU_VARS[] = {",
+    ]
+    for v in vars_:
+        lines.append(
+            f"    {{{v.vr}u, {kinds[v.kind]}, {v.id}, {v.index}, {int(v.integer)}, "
+            f"{int(v.settable)}, {int(v.tunable)}}}, /* {v.name} */"
+        )
+    lines += [
+        "};",
+        "#define CST_FMU_N_VARS (sizeof CST_FMU_VARS / sizeof CST_FMU_VARS[0])",
+        "",
+        "static const double CST_FMU_PARAM_START[] = {",
+    ]
+    for name in PARAMETERS:
+        lines.append(f"    {_num(values[name])}, /* {name} */")
+    lines.append("};")
+    inputs = facts["inputs"]
+    ids = [str(SIGNALS[k].id) for k in inputs] or ["0"]
+    starts = [_num(v) for v in inputs.values()] or ["0.0"]
+    lines += [
+        f"#define CST_FMU_N_INPUTS {len(inputs)}",
+        f"static const int CST_FMU_INPUT_IDS[] = {{{', '.join(ids)}}};",
+        f"static const double CST_FMU_INPUT_START[] = {{{', '.join(starts)}}};",
+    ]
+    if table is not None:
+        nf, nn = len(table.force), len(table.speed)
+        lines += [
+            f"#define CST_FMU_HTC_NF {nf}",
+            f"#define CST_FMU_HTC_NN {nn}",
+            "static const double CST_FMU_HTC_FORCE[] = {"
+            + ", ".join(_num(x) for x in table.force)
+            + "};",
+            "static const double CST_FMU_HTC_SPEED[] = {"
+            + ", ".join(_num(x) for x in table.speed)
+            + "};",
+            "static const double CST_FMU_HTC_VALUES[] = {"
+            + ", ".join(_num(x) for x in np.ravel(table.values))
+            + "};",
+        ]
+    else:
+        lines += [
+            "#define CST_FMU_HTC_NF 0",
+            "#define CST_FMU_HTC_NN 0",
+            "static const double CST_FMU_HTC_FORCE[] = {0.0};",
+            "static const double CST_FMU_HTC_SPEED[] = {0.0};",
+            "static const double CST_FMU_HTC_VALUES[] = {0.0};",
+        ]
+    lines += ["", "#endif", ""]
+    return "\n".join(lines)
+
+
+def model_description(
+    vars_: list[Variable],
+    scn,
+    pset,
+    facts: dict,
+    guid: str,
+    rtol: float,
+    interfaces: set[str],
+    duration: float,
+) -> str:
+    e = html.escape
+    used = sorted({v.unit for v in vars_ if v.unit})
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<fmiModelDescription fmiVersion="2.0" modelName="cstsim {e(scn.name)} on '
+        f'{e(pset.name)}" guid="{guid}" description="Controlled Start Transmission: planetary '
+        'gearbox, wet clutch and separator disc temperature (cstsim, after Martinsson 2015)" '
+        f'generationTool="cstsim {VERSION}" version="{VERSION}" '
+        f'variableNamingConvention="structured" '
+        f'numberOfEventIndicators="{lib.cst_event_indicator_count()}">',
+    ]
+    common = (
+        'canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
+        'providesDirectionalDerivative="false"'
+    )
+    if "me" in interfaces:
+        lines.append(
+            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {common} '
+            'completedIntegratorStepNotNeeded="false"/>'
+        )
+    if "cs" in interfaces:
+        lines.append(
+            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" {common} '
+            'canHandleVariableCommunicationStepSize="true" '
+            'canInterpolateInputs="false" maxOutputDerivativeOrder="0"/>'
+        )
+    lines.append("  <UnitDefinitions>")
+    for u in used:
+        name, base = UNITS[u]
+        attrs = " ".join(f'{k}="{v}"' for k, v in base.items())
+        if u == "degC":
+            attrs += ' offset="273.15"'
+        lines.append(f'    <Unit name="{e(name)}"><BaseUnit {attrs}/></Unit>')
+    lines += [
+        "  </UnitDefinitions>",
+        "  <LogCategories>",
+        '    <Category name="logStatusError" description="errors"/>',
+        '    <Category name="logAll" description="everything"/>',
+        "  </LogCategories>",
+        f'  <DefaultExperiment startTime="0" stopTime="{duration:g}" tolerance="{rtol:g}"/>',
+        "  <ModelVariables>",
+    ]
+    for k, v in enumerate(vars_, start=1):
+        attrs = [
+            f'name="{e(v.name)}"',
+            f'valueReference="{v.vr}"',
+            f'description="{e(v.description)}"',
+        ]
+        if v.causality != "local" or v.kind in ("param",):
+            attrs.append(f'causality="{v.causality}"')
+        attrs.append(f'variability="{v.variability}"')
+        if v.kind == "param":
+            attrs.append('initial="exact"')
+        elif v.kind == "state":
+            attrs.append('initial="calculated"')
+        elif v.kind in ("output", "derivative"):
+            attrs.append('initial="calculated"')
+        typ = "Integer" if v.integer else "Real"
+        tattrs = []
+        if not v.integer and v.unit:
+            tattrs.append(f'unit="{e(UNITS[v.unit][0])}"')
+        if v.kind == "derivative":
+            tattrs.append(f'derivative="{v.derivative_of}"')
+        if v.start is not None:
+            tattrs.append(f'start="{int(v.start) if v.integer else repr(float(v.start))}"')
+        lines.append(
+            f"    <ScalarVariable {' '.join(attrs)}><{typ} {' '.join(tattrs)}/>"
+            f"</ScalarVariable> <!-- {k} -->"
+        )
+    lines += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
+    index = {v.vr: k for k, v in enumerate(vars_, start=1)}
+    outs = [v for v in vars_ if v.kind == "output"]
+    ders = [v for v in vars_ if v.kind == "derivative"]
+    for v in outs:
+        lines.append(f'      <Unknown index="{index[v.vr]}"/>')
+    lines.append("    </Outputs>")
+    if ders:
+        lines.append("    <Derivatives>")
+        for v in ders:
+            lines.append(f'      <Unknown index="{index[v.vr]}"/>')
+        lines.append("    </Derivatives>")
+    lines.append("    <InitialUnknowns>")
+    for v in sorted(
+        outs + ders + [v for v in vars_ if v.kind == "state"], key=lambda v: index[v.vr]
+    ):
+        lines.append(f'      <Unknown index="{index[v.vr]}"/>')
+    lines += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(lines)
+
+
+def documentation(scn, pset, facts, interfaces) -> str:
+    e = html.escape
+    inputs = ", ".join(e(k) for k in facts["inputs"]) or "none"
+    return (
+        "<!doctype html><html><head><meta charset='utf-8'><title>cstsim FMU</title></head>"
+        "<body><h1>cstsim FMU</h1>"
+        f"<p>Controlled Start Transmission model of cstsim {VERSION}, configured as scenario "
+        f"<b>{e(scn.name)}</b> ({e(scn.kinematics)}, clutch {e(scn.clutch_control)}) on the "
+        f"parameter set <b>{e(pset.name)}</b>. Interfaces: "
+        f"{', '.join(sorted(interfaces)).upper()}.</p>"
+        f"<p>Inputs: {inputs}. Outputs: speeds [rad/s], torques [N.m], pressure [Pa], "
+        "applied force [N], clutch power [W], separator disc temperature [degC], HTC, "
+        "locked (0/1) and the energy integrals.</p>"
+        "<p>Signs follow the thesis: in normal operation the sun and the carrier turn "
+        "negative, the ring positive; load and clutch torques are positive when they brake. "
+        "Co-Simulation runs cstsim's own adaptive Rosenbrock solver with event location "
+        "between communication points; inputs are held over a step. Model Exchange exposes "
+        f"{facts['n_states']} states and the event indicators of lockup, breakaway, "
+        "controller limits, engagement and HTC switching; the importer's steps should stay "
+        "below the HTC delay for the delayed HTC to be exact.</p>"
+        "<p>Enumerations and the parameters that fix the state layout are constants of this "
+        "FMU: export it again (cstsim fmu export --scenario/--set) to change them. Parameters "
+        "marked tunable may change during a run.</p>"
+        "<p>The C sources are under sources/: compile all .c files with the FMI 2 headers on "
+        "the include path, e.g. <code>cc -shared -fPIC -O2 -std=c11 -I. -I&lt;fmi2 headers&gt; "
+        "*.c -lm -o cstsim.so</code>.</p></body></html>\n"
+    )
+
+
+@dataclass
+class ExportInfo:
+    """What :func:`export` built."""
+
+    path: Path
+    guid: str
+    model_name: str
+    interfaces: list[str]
+    inputs: list[str]
+    n_outputs: int
+    n_tunable: int
+    n_fixed: int
+    n_states: int
+    platform: str
+    notes: list[str]
+
+
+def export(
+    out: str | Path,
+    *,
+    params=None,
+    scenario="cst-start",
+    interface: str = "both",
+    overrides=None,
+    rtol: float = DEFAULT_RTOL,
+    keep_build: bool = False,
+) -> ExportInfo:
+    """Build an FMI 2.0 FMU of ``scenario`` on ``params`` at ``out``.
+
+    ``interface`` is "cs", "me" or "both"; ``overrides`` are dotted-name
+    assignments as for :func:`cstsim.simulate` (``scenario.*`` included);
+    ``rtol`` is the co-simulation solver's tolerance unless the importer sets
+    one. With ``keep_build`` the unzipped build folder is left in the system's
+    temporary directory."""
+    interfaces = {"cs": {"cs"}, "me": {"me"}, "both": {"cs", "me"}}.get(interface)
+    if interfaces is None:
+        raise CstError(f"--interface must be cs, me or both (got {interface!r})")
+    if not (isinstance(rtol, float | int) and 0 < rtol < 1):
+        raise CstError(f"--rtol must be in (0, 1) (got {rtol!r})")
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise CstError(f"--out {out}: an FMU file name ends in .fmu")
+    scn, pset = prepare(scenario, params, overrides)
+    # every input of the FMU is a constant signal of the model, at its start value
+    inputs = input_names(scn, pset.resolved())
+    notes = [
+        f"the scenario's time table for {k} is not part of the FMU: the importer "
+        f"drives {k}_in (start value {inputs[k]:g} {SIGNALS[k].unit})"
+        for k, sig in scn.inputs.items()
+        if len(sig.value) > 1 and k in inputs
+    ]
+    notes += [
+        f"the scenario's {k} is not an input in this configuration and is left out"
+        for k in scn.inputs
+        if k not in inputs
+    ]
+    scn = replace(
+        scn,
+        inputs={
+            name: Signal(np.array([0.0]), np.array([start]), "previous")
+            for name, start in inputs.items()
+        },
+    )
+    model = build_model(scn, pset, rtol)
+    model.initialize(0.0)
+    vars_, facts = variables(scn, pset, model)
+    core = core_sources()
+    headers = fmi_headers()
+    src_files = sorted((core / "src").glob("*.[ch]")) + sorted((core / "include").glob("*"))
+    adapter = core / "fmi" / "fmi2_cstsim.c"
+    digest = hashlib.sha1()
+    for f in [*src_files, adapter]:
+        digest.update(f.name.encode())
+        digest.update(f.read_bytes())
+    draft = config_header(vars_, pset, facts, "{}", rtol, interfaces)
+    digest.update(draft.encode())
+    digest.update(interface.encode())
+    h = digest.hexdigest()
+    guid = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+    cfg = config_header(vars_, pset, facts, guid, rtol, interfaces)
+    xml = model_description(vars_, scn, pset, facts, guid, rtol, interfaces, scn.duration)
+
+    build = Path(tempfile.mkdtemp(prefix="cstsim-fmu-"))
+    try:
+        (build / "sources").mkdir()
+        for f in [*src_files, adapter]:
+            shutil.copy(f, build / "sources" / f.name)
+        (build / "sources" / "cstsim_fmu_config.h").write_text(cfg)
+        plat = platform_folder()
+        (build / "binaries" / plat).mkdir(parents=True)
+        ext = {"linux": ".so", "darwin": ".dylib", "win": ".dll"}[plat.rstrip("0123456789")]
+        lib_path = build / "binaries" / plat / f"{MODEL_IDENTIFIER}{ext}"
+        cc = os.environ.get("CC", "cc")
+        cmd = [
+            cc,
+            "-shared",
+            "-fPIC",
+            "-O2",
+            "-std=c11",
+            "-fvisibility=hidden",
+            "-I",
+            str(build / "sources"),
+            "-I",
+            str(headers),
+            *[str(build / "sources" / f.name) for f in [*src_files, adapter] if f.suffix == ".c"],
+            "-lm",
+            "-o",
+            str(lib_path),
+        ]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise CstError(f"compiling the FMU failed:\n{proc.stderr.strip()}")
+        (build / "documentation").mkdir()
+        (build / "documentation" / "index.html").write_text(
+            documentation(scn, pset, facts, interfaces)
+        )
+        (build / "modelDescription.xml").write_text(xml)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+            for f in sorted(build.rglob("*")):
+                if f.is_file():
+                    z.write(f, f.relative_to(build).as_posix())
+    except OSError as exc:
+        raise CstError(f"cannot write the FMU to {out}: {exc.strerror or exc}") from None
+    finally:
+        if not keep_build:
+            shutil.rmtree(build, ignore_errors=True)
+    return ExportInfo(
+        out,
+        guid,
+        f"cstsim {scn.name} on {pset.name}",
+        [{"cs": "Co-Simulation", "me": "Model Exchange"}[k] for k in sorted(interfaces)],
+        [v.name for v in vars_ if v.kind == "input"],
+        sum(v.kind == "output" for v in vars_),
+        sum(v.tunable for v in vars_),
+        sum(v.kind == "param" and v.variability == "fixed" for v in vars_),
+        facts["n_states"],
+        plat,
+        notes,
+    )

@@ -1,0 +1,522 @@
+"""The FMI 2.0 FMU: validation, agreement with cstsim run, instances, state, errors.
+
+The FMUs are built once per module by ``cstsim fmu export`` and driven through
+FMPy, the way an importer would use them.
+"""
+
+import ctypes
+import os
+import re
+import subprocess
+import sys
+import textwrap
+import zipfile
+from dataclasses import replace
+from xml.etree import ElementTree
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi2 import defaultCallbacks as fmpy_callbacks
+from fmpy.validation import validate_fmu
+from test_c_core import ROOT, SANITIZE, SANITIZER_REPORT, WARNINGS, asan_options, gcc  # noqa: F401
+
+import cstsim
+from cstsim import fmu as fmu_export
+from cstsim.cli import main
+from cstsim.core import OUTPUT_NAMES
+from cstsim.errors import CstError
+from cstsim.scenario import Signal, load_scenario
+
+OUTPUTS = [n for n in OUTPUT_NAMES if n != "time"]
+TIGHT = 1e-9  # tolerance of both solvers where the FMU is compared with cstsim run
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fmu")
+    out = {}
+    for scn in ("gear-ramp", "cst-start"):
+        out[scn] = fmu_export.export(d / f"{scn}.fmu", scenario=scn)
+    return out
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {scn: cstsim.simulate(scn, rtol=TIGHT) for scn in ("gear-ramp", "cst-start")}
+
+
+class Logger:
+    """FMI logger callbacks that keep the messages (FMPy formats the varargs)."""
+
+    def __init__(self):
+        self.messages = []
+        self.callbacks = fmi2CallbackFunctions()
+        self.callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self.callbacks.allocateMemory = fmpy_callbacks.allocateMemory
+        self.callbacks.freeMemory = fmpy_callbacks.freeMemory
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(self.callbacks))
+
+    def _log(self, env, name, status, category, message):
+        self.messages.append((status, message.decode()))
+
+    def text(self):
+        return "\n".join(m for _, m in self.messages)
+
+
+def open_fmu(info, kind=FMU2Slave, name="a", logger=None, unzipped=None):
+    md = read_model_description(str(info.path))
+    unzipped = unzipped or extract(str(info.path))
+    iface = md.coSimulation if kind is FMU2Slave else md.modelExchange
+    f = kind(
+        guid=md.guid,
+        unzipDirectory=unzipped,
+        modelIdentifier=iface.modelIdentifier,
+        instanceName=name,
+    )
+    f.instantiate(callbacks=logger.callbacks if logger else None)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    return f, vr, md
+
+
+def start_cs(f, tol=TIGHT, sets=None, vr=None):
+    f.setupExperiment(tolerance=tol, startTime=0.0)
+    f.enterInitializationMode()
+    for name, value in (sets or {}).items():
+        f.setReal([vr[name]], [value])
+    f.exitInitializationMode()
+
+
+def step_to(f, vr, t0, t1, dt, record=True):
+    """Communication steps t0 -> t1; the outputs at each point after the first."""
+    refs = [vr[n] for n in OUTPUTS]
+    rows = []
+    n = int(round((t1 - t0) / dt))
+    for k in range(n):
+        f.doStep(t0 + k * dt, dt)
+        if record:
+            rows.append(f.getReal(refs))
+    return np.array(rows)
+
+
+def at_events(run, times):
+    """Rows that fall on one of the run's events (to 1e-6 s).
+
+    gear-ramp locks up at the very end of its ramp, at 40 s, which is also a
+    row: there, a difference of 1e-9 s in the located event decides whether the
+    row shows the state before or after the switch. Both are right, so such
+    rows are not compared."""
+    t = np.asarray(times, float)
+    near = np.zeros(len(t), bool)
+    for te, _ in run.events:
+        near |= np.abs(t - te) < 1e-6
+    return near
+
+
+def deviation(reference, other, columns, skip=None):
+    """Largest |difference| per column, relative to the column's largest |value|.
+
+    Relative to the column's magnitude rather than point by point: speeds and
+    torques pass through zero, where a pointwise ratio means nothing."""
+    worst = {}
+    for c in columns:
+        a = np.asarray(reference[c], float)
+        b = np.asarray(other[c], float)
+        keep = np.ones(len(a), bool) if skip is None else ~skip
+        scale = max(np.max(np.abs(a)), 1e-300)
+        worst[c] = float(np.max(np.abs(a[keep] - b[keep])) / scale) if keep.any() else 0.0
+    return worst
+
+
+# ---- the package ------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("scn", ["gear-ramp", "cst-start"])
+def test_fmpy_validate_finds_no_problem(built, scn):
+    assert validate_fmu(str(built[scn].path)) == []
+
+
+def test_one_table_gives_xml_and_adapter(built):
+    # the value references, kinds and units of modelDescription.xml are the
+    # ones the compiled adapter serves: both come from one list in the exporter
+    with zipfile.ZipFile(built["cst-start"].path) as z:
+        names = set(z.namelist())
+        xml = ElementTree.fromstring(z.read("modelDescription.xml"))
+        cfg = z.read("sources/cstsim_fmu_config.h").decode()
+    assert "binaries/linux64/cstsim.so" in names
+    assert {"sources/fmi2_cstsim.c", "sources/model.c", "sources/cstsim.h"} <= names
+    assert "documentation/index.html" in names
+    header = {int(m[1]): m[2] for m in re.finditer(r"\{(\d+)u, (CST_FMU_\w+),", cfg)}
+    declared = {}
+    for sv in xml.iter("ScalarVariable"):
+        declared[int(sv.get("valueReference"))] = sv
+    assert set(header) == set(declared)
+    kinds = {
+        "output": "CST_FMU_OUTPUT",
+        "input": "CST_FMU_INPUT",
+        "parameter": "CST_FMU_PARAM",
+    }
+    for vr, sv in declared.items():
+        if sv.get("causality") in kinds:
+            assert header[vr] == kinds[sv.get("causality")], sv.get("name")
+    units = {u.get("name") for u in xml.iter("Unit")}
+    used = {t.get("unit") for sv in declared.values() for t in sv if t.get("unit")}
+    assert used <= units
+    assert {"rad/s", "N.m", "Pa", "degC", "W"} <= used
+    inputs = sorted(sv.get("name") for sv in declared.values() if sv.get("causality") == "input")
+    assert inputs == ["ambient_temperature_in", "motor_speed_reference_in"]
+    # the parameters of the set are tunable, with the set's values as start
+    md = read_model_description(str(built["cst-start"].path))
+    var = {v.name: v for v in md.modelVariables}
+    assert var["clutch.friction_slope"].variability == "tunable"
+    p = cstsim.params.load_parameter_set("cst-example").resolved()
+    assert float(var["clutch.friction_slope"].start) == p["clutch.friction_slope"]
+    assert var["clutch.lockup_model"].variability == "constant"
+
+
+def test_the_shipped_sources_build_the_fmu_elsewhere(built, tmp_path):
+    # what documentation/index.html tells a user on another platform to run
+    with zipfile.ZipFile(built["cst-start"].path) as z:
+        z.extractall(tmp_path, [n for n in z.namelist() if n.startswith("sources/")])
+        doc = z.read("documentation/index.html").decode()
+    assert "cc -shared -fPIC -O2 -std=c11 -I. -I&lt;fmi2 headers&gt; *.c -lm" in doc
+    src = tmp_path / "sources"
+    cmd = ["cc", "-shared", "-fPIC", "-O2", "-std=c11", "-Wall", "-Wextra", "-Wvla", "-Werror"]
+    cmd += ["-I.", f"-I{fmu_export.fmi_headers()}", *sorted(p.name for p in src.glob("*.c"))]
+    subprocess.run([*cmd, "-lm", "-o", "cstsim.so"], cwd=src, check=True)
+    dll = ctypes.CDLL(str(src / "cstsim.so"))
+    dll.fmi2GetVersion.restype = ctypes.c_char_p
+    assert dll.fmi2GetVersion() == b"2.0"
+
+
+def test_the_adapter_under_address_and_undefined_sanitizers(built, tmp_path, asan_options):  # noqa: F811
+    # core/tests/test_fmu_adapter.c drives both interfaces, FMU state and refused
+    # calls from C, built with the exported sources and the sanitizers
+    with zipfile.ZipFile(built["cst-start"].path) as z:
+        z.extractall(tmp_path, [n for n in z.namelist() if n.startswith("sources/")])
+    src = tmp_path / "sources"
+    driver = ROOT / "core" / "tests" / "test_fmu_adapter.c"
+    cmd = [gcc(), *WARNINGS, *SANITIZE, "-I", str(src), "-I", str(fmu_export.fmi_headers())]
+    cmd += [str(driver), *map(str, sorted(src.glob("*.c"))), "-lm", "-o", str(tmp_path / "drv")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and not proc.stderr.strip(), proc.stderr
+    env = {"ASAN_OPTIONS": asan_options, "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1"}
+    proc = subprocess.run(
+        [str(tmp_path / "drv")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, **env},
+    )
+    report = f"{proc.stdout}\n{proc.stderr}"
+    assert not SANITIZER_REPORT.search(proc.stderr), report
+    assert proc.returncode == 0, report
+    assert not [line for line in proc.stdout.splitlines() if line.startswith("not ok")], report
+    assert re.search(r"^# (\d+) checks, 0 failed$", proc.stdout, re.M), report
+
+
+def test_guid_follows_content(built, tmp_path):
+    again = fmu_export.export(tmp_path / "again.fmu", scenario="cst-start")
+    assert again.guid == built["cst-start"].guid  # a rebuild of the same content
+    other = fmu_export.export(
+        tmp_path / "other.fmu", scenario="cst-start", overrides={"thermal.htc_scale": 0.9}
+    )
+    cs_only = fmu_export.export(tmp_path / "cs.fmu", scenario="cst-start", interface="cs")
+    guids = {built["cst-start"].guid, built["gear-ramp"].guid, other.guid, cs_only.guid}
+    assert len(guids) == 4
+
+
+# ---- agreement with cstsim run ---------------------------------------------------
+
+
+@pytest.mark.parametrize("scn", ["gear-ramp", "cst-start"])
+def test_co_simulation_reproduces_cstsim_run(built, runs, scn):
+    run = runs[scn]
+    df = run.timeseries
+    dt = run.summary["scenario_settings"]["output_interval"]
+    res = simulate_fmu(
+        str(built[scn].path),
+        fmi_type="CoSimulation",
+        stop_time=run.summary["duration"],
+        output_interval=dt,
+        relative_tolerance=TIGHT,
+        output=OUTPUTS,
+    )
+    assert len(res) == len(df)
+    np.testing.assert_allclose(res["time"], df["time"], rtol=0, atol=1e-9)
+    worst = deviation(df, res, OUTPUTS, skip=at_events(run, df["time"]))
+    # the required bound; measured here: 3e-8 (gear-ramp), 2e-8 (cst-start)
+    assert max(worst.values()) < 1e-6, {k: v for k, v in worst.items() if v >= 1e-6}
+
+
+@pytest.mark.parametrize("scn", ["gear-ramp", "cst-start"])
+def test_model_exchange_with_cvode_reproduces_cstsim_run(built, runs, scn):
+    run = runs[scn]
+    df = run.timeseries
+    dt = run.summary["scenario_settings"]["output_interval"]
+    err = {}
+    for tol in (1e-6, 1e-8):
+        res = simulate_fmu(
+            str(built[scn].path),
+            fmi_type="ModelExchange",
+            stop_time=run.summary["duration"],
+            output_interval=dt,
+            relative_tolerance=tol,
+            record_events=False,
+            output=OUTPUTS,
+        )
+        np.testing.assert_allclose(res["time"], df["time"], rtol=0, atol=1e-9)
+        err[tol] = deviation(df, res, OUTPUTS, skip=at_events(run, df["time"]))
+    # At rtol 1e-8 CVode's global error, measured: <= 1.1e-6 of each output's
+    # range; the delayed HTC adds up to 6e-6, because its history is sampled
+    # only where the importer completes steps (here every output interval).
+    assert max(err[1e-8].values()) < 2e-5, err[1e-8]
+    # and it is the solver's error: it shrinks with CVode's tolerance
+    for c in ("omega_carrier", "disc_temperature", "clutch_heat"):
+        assert err[1e-8][c] < err[1e-6][c], c
+    assert err[1e-6]["disc_temperature"] < 1e-3
+
+
+def test_an_input_step_matches_a_scenario_table(built):
+    # the load steps from 400 to 300 N m at 20 s: as an FMU input set at the
+    # communication point, and as a time table of the scenario
+    scn = load_scenario("gear-ramp")
+    step = Signal(np.array([0.0, 20.0, 20.0, 60.0]), np.array([400.0, 400.0, 300.0, 300.0]))
+    run = cstsim.simulate(replace(scn, inputs={"load_torque": step}), rtol=TIGHT)
+    f, vr, _ = open_fmu(built["gear-ramp"])
+    start_cs(f)
+    first = step_to(f, vr, 0.0, 20.0, 0.05)
+    f.setReal([vr["load_torque_in"]], [300.0])
+    # at 20 s the run's row shows the state after the step, as the FMU does
+    # once the new input is set
+    first[-1] = f.getReal([vr[n] for n in OUTPUTS])
+    second = step_to(f, vr, 20.0, 60.0, 0.05)
+    rows = np.vstack([first, second])
+    f.terminate()
+    f.freeInstance()
+    df = run.timeseries.iloc[1:]
+    fmu_rows = {c: rows[:, i] for i, c in enumerate(OUTPUTS)}
+    worst = deviation(df, fmu_rows, OUTPUTS, skip=at_events(run, df["time"]))
+    assert max(worst.values()) < 1e-6, worst
+    assert abs(df["tau_load"].iloc[-1] - 300.0) < 1e-9
+
+
+# ---- instances and state -----------------------------------------------------------
+
+
+def test_two_instances_in_one_process_are_independent(built):
+    info = built["gear-ramp"]
+    unzipped = extract(str(info.path))
+    a, vr, _ = open_fmu(info, name="a", unzipped=unzipped)
+    b, _, _ = open_fmu(info, name="b", unzipped=unzipped)
+    start_cs(a)
+    start_cs(b, sets={"load_torque_in": 250.0, "thermal.htc_scale": 0.7}, vr=vr)
+    ra, rb = [], []
+    refs = [vr[n] for n in OUTPUTS]
+    for k in range(600):  # interleaved steps
+        a.doStep(k * 0.1, 0.1)
+        b.doStep(k * 0.1, 0.1)
+        ra.append(a.getReal(refs))
+        rb.append(b.getReal(refs))
+    for f in (a, b):
+        f.terminate()
+        f.freeInstance()
+    alone, vr, _ = open_fmu(info, name="alone", unzipped=unzipped)
+    start_cs(alone)
+    solo = step_to(alone, vr, 0.0, 60.0, 0.1)
+    alone.terminate()
+    alone.freeInstance()
+    assert np.array_equal(np.array(ra), solo)  # bit for bit: b left no trace in a
+    rb = np.array(rb)
+    assert np.all(rb[:, OUTPUTS.index("tau_load")] == 250.0)  # b runs its own input
+    i = OUTPUTS.index("disc_temperature")  # gear-ramp heats the discs by 0.3 K only
+    assert np.max(np.abs(rb[:, i] - solo[:, i])) > 0.1
+
+
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_state_restore_continues_bit_identically(built, kind):
+    info = built["cst-start"]
+    refs_of = lambda vr: [vr[n] for n in OUTPUTS]  # noqa: E731
+    if kind == "cs":
+        f, vr, _ = open_fmu(info)
+        start_cs(f)
+        step_to(f, vr, 0.0, 30.0, 0.5, record=False)
+        state = f.getFMUstate()
+        first = step_to(f, vr, 30.0, 120.0, 0.5)
+        step_to(f, vr, 120.0, 130.0, 0.5, record=False)  # wander off, then come back
+        f.setFMUstate(state)
+        second = step_to(f, vr, 30.0, 120.0, 0.5)
+        f.freeFMUstate(state)
+        assert np.array_equal(first, second)
+    else:
+        f, vr, _ = open_fmu(info, kind=FMU2Model)
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        f.newDiscreteStates()
+        f.enterContinuousTimeMode()
+        n = info.n_states
+        x = np.empty(n)
+        dx = np.empty(n)
+        px = x.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        pdx = dx.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+        def euler(t0, steps, h=1e-3):
+            out = []
+            for k in range(steps):  # explicit Euler: enough to exercise the state
+                f.getContinuousStates(px, n)
+                f.getDerivatives(pdx, n)
+                f.setTime(t0 + (k + 1) * h)
+                x_new = x + h * dx
+                f.setContinuousStates(x_new.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), n)
+                f.completedIntegratorStep()
+                out.append(f.getReal(refs_of(vr)))
+            return np.array(out)
+
+        euler(0.0, 2000)
+        state = f.getFMUstate()
+        first = euler(2.0, 1000)
+        f.setFMUstate(state)
+        second = euler(2.0, 1000)
+        f.freeFMUstate(state)
+        assert np.array_equal(first, second)
+    f.terminate()
+    f.freeInstance()
+
+
+def test_serialised_state_continues_in_a_new_process(built, tmp_path):
+    info = built["cst-start"]
+    f, vr, _ = open_fmu(info)
+    start_cs(f)
+    step_to(f, vr, 0.0, 40.0, 0.5, record=False)  # mid-start: slipping, hot, ramping
+    state = f.getFMUstate()
+    blob = f.serializeFMUstate(state)
+    f.freeFMUstate(state)
+    here = step_to(f, vr, 40.0, 100.0, 0.5)
+    f.terminate()
+    f.freeInstance()
+    (tmp_path / "state.bin").write_bytes(blob)
+    script = textwrap.dedent(
+        f"""
+        import numpy as np
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        md = read_model_description({str(info.path)!r})
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract({str(info.path)!r}),
+                      modelIdentifier="cstsim", instanceName="later")
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        s = f.deSerializeFMUstate(open({str(tmp_path / "state.bin")!r}, "rb").read())
+        f.setFMUstate(s)
+        vr = {{v.name: v.valueReference for v in md.modelVariables}}
+        refs = [vr[n] for n in {OUTPUTS!r}]
+        rows = []
+        for k in range(120):
+            f.doStep(40.0 + k * 0.5, 0.5)
+            rows.append(f.getReal(refs))
+        np.save({str(tmp_path / "later.npy")!r}, np.array(rows))
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, timeout=120)
+    later = np.load(tmp_path / "later.npy")
+    assert np.array_equal(here, later)
+
+
+# ---- errors ------------------------------------------------------------------------
+
+
+def test_bad_calls_fail_loudly_with_a_message(built):
+    info = built["gear-ramp"]
+    log = Logger()
+    f, vr, _ = open_fmu(info, logger=log)
+    with pytest.raises(FMICallException):
+        f.getReal([vr["omega_ring"]])  # an output before initialisation
+    assert "known only after fmi2ExitInitializationMode" in log.text()
+    start_cs(f)
+    with pytest.raises(FMICallException):
+        f.getReal([999999])
+    assert "no Real variable with value reference 999999" in log.text()
+    with pytest.raises(FMICallException):
+        f.setReal([999999], [1.0])
+    with pytest.raises(FMICallException):
+        f.doStep(5.0, 0.1)  # the FMU is at 0
+    assert "fmi2DoStep from 5" in log.text()
+    with pytest.raises(FMICallException):
+        f.setReal([vr["thermal.htc_delay"]], [2.0])  # fixes the state layout
+    with pytest.raises(FMICallException):
+        f.setReal([vr["omega_ring"]], [1.0])  # an output
+    assert "cannot be set" in log.text()
+    with pytest.raises(FMICallException):
+        f.setReal([vr["load_torque_in"]], [float("nan")])
+    assert "not finite" in log.text()
+    # none of these spoiled the instance: it steps on
+    f.setReal([vr["thermal.htc_scale"]], [0.8])  # tunable during the run
+    f.doStep(0.0, 1.0)
+    assert f.getReal([vr["thermal.htc_scale"]]) == [0.8]
+    with pytest.raises(FMICallException):
+        f.enterInitializationMode()  # wrong time
+    assert "may not be called in this state" in log.text()
+    f.terminate()
+    f.freeInstance()
+
+
+def test_a_wrong_guid_is_refused(built):
+    md = read_model_description(str(built["gear-ramp"].path))
+    f = FMU2Slave(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=extract(str(built["gear-ramp"].path)),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="x",
+    )
+    log = Logger()
+    with pytest.raises(Exception, match="instantiate"):
+        f.instantiate(callbacks=log.callbacks)
+    assert "does not match this FMU" in log.text()
+
+
+def test_a_state_of_another_fmu_is_refused(built, tmp_path):
+    a, vr, _ = open_fmu(built["gear-ramp"])
+    start_cs(a)
+    blob = a.serializeFMUstate(a.getFMUstate())
+    log = Logger()
+    b, _, _ = open_fmu(built["cst-start"], logger=log)
+    start_cs(b)
+    with pytest.raises(FMICallException):
+        b.deSerializeFMUstate(blob)
+    assert "not a state of this FMU" in log.text()
+
+
+# ---- the command --------------------------------------------------------------------
+
+
+def test_cli_export_and_its_errors(tmp_path, capsys):
+    out = tmp_path / "start.fmu"
+    assert main(["fmu", "export", "--out", str(out), "--interface", "cs"]) == 0
+    text = capsys.readouterr().out
+    assert "Co-Simulation" in text and "Model Exchange" not in text
+    assert "motor_speed_reference_in" in text
+    assert validate_fmu(str(out)) == []
+    md = read_model_description(str(out))
+    assert md.coSimulation is not None and md.modelExchange is None
+
+    assert main(["fmu", "export", "--out", str(tmp_path / "x.zip")]) == 2
+    assert "ends in .fmu" in capsys.readouterr().err
+    assert main(["fmu", "export", "--out", str(out), "--set", "clutch.area=-1"]) == 2
+    assert "clutch.area" in capsys.readouterr().err
+    # a pressure-command export takes the valve command as an input
+    out2 = tmp_path / "valve.fmu"
+    args = ["--set", "scenario.clutch_control=pressure-command"]
+    assert main(["fmu", "export", "--out", str(out2), *args]) == 0
+    names = {v.name for v in read_model_description(str(out2)).modelVariables}
+    assert "pressure_command_in" in names
+
+
+def test_export_names_what_it_needs():
+    with pytest.raises(CstError, match="must be cs, me or both"):
+        fmu_export.export("x.fmu", interface="fmi3")
