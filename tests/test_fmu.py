@@ -5,6 +5,7 @@ FMPy, the way an importer would use them.
 """
 
 import ctypes
+import importlib.util
 import os
 import re
 import subprocess
@@ -31,6 +32,7 @@ from cstsim.errors import CstError
 from cstsim.scenario import Signal, load_scenario
 
 OUTPUTS = [n for n in OUTPUT_NAMES if n != "time"]
+EXAMPLE = ROOT / "examples" / "fmpy_example.py"
 TIGHT = 1e-9  # tolerance of both solvers where the FMU is compared with cstsim run
 
 
@@ -437,11 +439,11 @@ def test_bad_calls_fail_loudly_with_a_message(built):
     f, vr, _ = open_fmu(info, logger=log)
     with pytest.raises(FMICallException):
         f.getReal([vr["omega_ring"]])  # an output before initialisation
-    assert "known only after fmi2ExitInitializationMode" in log.text()
+    assert "omega_ring is known only from fmi2EnterInitializationMode on" in log.text()
     start_cs(f)
     with pytest.raises(FMICallException):
         f.getReal([999999])
-    assert "no Real variable with value reference 999999" in log.text()
+    assert "no variable has value reference 999999" in log.text()
     with pytest.raises(FMICallException):
         f.setReal([999999], [1.0])
     with pytest.raises(FMICallException):
@@ -451,7 +453,7 @@ def test_bad_calls_fail_loudly_with_a_message(built):
         f.setReal([vr["thermal.htc_delay"]], [2.0])  # fixes the state layout
     with pytest.raises(FMICallException):
         f.setReal([vr["omega_ring"]], [1.0])  # an output
-    assert "cannot be set" in log.text()
+    assert "omega_ring (value reference 3) is an output and cannot be set" in log.text()
     with pytest.raises(FMICallException):
         f.setReal([vr["load_torque_in"]], [float("nan")])
     assert "not finite" in log.text()
@@ -461,7 +463,7 @@ def test_bad_calls_fail_loudly_with_a_message(built):
     assert f.getReal([vr["thermal.htc_scale"]]) == [0.8]
     with pytest.raises(FMICallException):
         f.enterInitializationMode()  # wrong time
-    assert "may not be called in this state" in log.text()
+    assert "fmi2EnterInitializationMode may not be called while stepping" in log.text()
     f.terminate()
     f.freeInstance()
 
@@ -520,3 +522,49 @@ def test_cli_export_and_its_errors(tmp_path, capsys):
 def test_export_names_what_it_needs():
     with pytest.raises(CstError, match="must be cs, me or both"):
         fmu_export.export("x.fmu", interface="fmi3")
+
+
+def test_the_worked_example_runs(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("fmpy_example", EXAMPLE)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    assert example.main(["--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert (tmp_path / "fmu-example.png").stat().st_size > 10_000
+    fmu_peak, run_peak = map(float, re.search(r"([\d.]+) degC \(FMU\) vs ([\d.]+)", text).groups())
+    # inputs held over 0.1 s steps vs interpolated: the peaks agree to the print
+    assert abs(fmu_peak - run_peak) <= 0.01
+    # the branch with the table's own HTC is the default start, continued from 10 s
+    branch = float(re.search(r"HTC x 1\.0: peak ([\d.]+)", text).group(1))
+    default = cstsim.simulate("cst-start").summary["peak_disc_temperature"]
+    assert abs(branch - default) < 0.01
+
+
+def test_fixed_parameters_set_before_initialisation_match_cstsim_run(built):
+    # the HTC delay is fixed (it sizes the history), the HTC multiplier tunable:
+    # both set in initialisation mode, as an importer's block parameters are
+    sets = {"thermal.htc_delay": 3.0, "thermal.htc_scale": 0.85}
+    run = cstsim.simulate("gear-ramp", rtol=TIGHT, overrides=sets)
+    f, vr, md = open_fmu(built["gear-ramp"])
+    assert {v.name: v.variability for v in md.modelVariables}["thermal.htc_delay"] == "fixed"
+    start_cs(f, sets=sets, vr=vr)
+    rows = step_to(f, vr, 0.0, 60.0, 0.05)
+    f.terminate()
+    f.freeInstance()
+    df = run.timeseries.iloc[1:]
+    fmu_rows = {c: rows[:, i] for i, c in enumerate(OUTPUTS)}
+    worst = deviation(df, fmu_rows, OUTPUTS, skip=at_events(run, df["time"]))
+    assert max(worst.values()) < 1e-6, worst
+    default = cstsim.simulate("gear-ramp", rtol=TIGHT).timeseries.iloc[1:]
+    assert np.max(np.abs(default["htc"] - df["htc"])) > 1.0  # the settings did matter
+
+
+def test_model_exchange_refuses_a_parameter_that_removes_a_state(built):
+    log = Logger()
+    f, vr, _ = open_fmu(built["cst-start"], kind=FMU2Model, logger=log)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setReal([vr["thermal.htc_rise_time"], vr["thermal.htc_fall_time"]], [0.0, 0.0])
+    with pytest.raises(FMICallException):
+        f.exitInitializationMode()
+    assert "states, the FMU declares" in log.text()

@@ -66,15 +66,39 @@ static fmi2Status core_error(component *c, const char *what)
     return fmi2Error;
 }
 
+static const char *const PHASE_NAMES[] = {
+    "after fmi2Instantiate", "in initialisation mode", "while stepping", "in event mode",
+    "in continuous-time mode", "after fmi2Terminate", "after an error"};
+
 static int allowed(component *c, const char *fn, unsigned phases)
 {
     if (!c)
         return 0;
     if (phases & (1u << c->phase))
         return 1;
-    fmu_log(c, fmi2Error, "logStatusError", "%s may not be called in this state (phase %d)", fn,
-         (int)c->phase);
+    fmu_log(c, fmi2Error, "logStatusError", "%s may not be called %s", fn,
+            PHASE_NAMES[c->phase]);
     return 0;
+}
+
+static const cst_fmu_var *lookup(fmi2ValueReference vr);
+
+/* The variable of value reference vr, if it has the type asked for; logs why not. */
+static const cst_fmu_var *variable(component *c, const char *fn, fmi2ValueReference vr,
+                                   int integer)
+{
+    const cst_fmu_var *v = lookup(vr);
+    if (!v) {
+        fmu_log(c, fmi2Error, "logStatusError", "%s: no variable has value reference %u", fn,
+                (unsigned)vr);
+        return NULL;
+    }
+    if (v->is_integer != integer) {
+        fmu_log(c, fmi2Error, "logStatusError", "%s: %s (value reference %u) is %s", fn,
+                v->name, (unsigned)vr, v->is_integer ? "an Integer" : "a Real");
+        return NULL;
+    }
+    return v;
 }
 
 #define ANY_PHASE 0x7fu
@@ -300,16 +324,13 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     if (running)
         cst_get_outputs(c->m, out);
     for (size_t i = 0; i < nvr; i++) {
-        const cst_fmu_var *v = lookup(vr[i]);
-        if (!v || v->is_integer) {
-            fmu_log(c, fmi2Error, "logStatusError", "fmi2GetReal: no Real variable with value "
-                 "reference %u", (unsigned)vr[i]);
+        const cst_fmu_var *v = variable(c, "fmi2GetReal", vr[i], 0);
+        if (!v)
             return fmi2Error;
-        }
         if (!running && (v->kind == CST_FMU_OUTPUT || v->kind == CST_FMU_STATE ||
                          v->kind == CST_FMU_DERIVATIVE)) {
-            fmu_log(c, fmi2Error, "logStatusError", "fmi2GetReal: value reference %u (an output or "
-                 "state) is known only after fmi2ExitInitializationMode", (unsigned)vr[i]);
+            fmu_log(c, fmi2Error, "logStatusError", "fmi2GetReal: %s is known only from "
+                    "fmi2EnterInitializationMode on", v->name);
             return fmi2Error;
         }
         if (get_one(c, v, &value[i], out) != fmi2OK)
@@ -325,12 +346,9 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     if (!allowed(c, "fmi2GetInteger", ANY_PHASE))
         return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
-        const cst_fmu_var *v = lookup(vr[i]);
-        if (!v || !v->is_integer) {
-            fmu_log(c, fmi2Error, "logStatusError", "fmi2GetInteger: no Integer variable with value "
-                 "reference %u", (unsigned)vr[i]);
+        const cst_fmu_var *v = variable(c, "fmi2GetInteger", vr[i], 1);
+        if (!v)
             return fmi2Error;
-        }
         value[i] = (fmi2Integer)cst_get_param(c->m, v->id);
     }
     return fmi2OK;
@@ -390,7 +408,8 @@ static fmi2Status set_one(component *c, const cst_fmu_var *v, double value)
         }
         return fmi2OK;
     default:
-        fmu_log(c, fmi2Error, "logStatusError", "value reference %u cannot be set", v->vr);
+        fmu_log(c, fmi2Error, "logStatusError", "%s (value reference %u) is %s and cannot be set",
+                v->name, v->vr, v->kind == CST_FMU_OUTPUT ? "an output" : "computed by the model");
         return fmi2Error;
     }
 }
@@ -404,15 +423,12 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
                      P_(PH_CONTINUOUS)))
         return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
-        const cst_fmu_var *v = lookup(vr[i]);
-        if (!v || v->is_integer) {
-            fmu_log(c, fmi2Error, "logStatusError", "fmi2SetReal: no Real variable with value "
-                 "reference %u", (unsigned)vr[i]);
+        const cst_fmu_var *v = variable(c, "fmi2SetReal", vr[i], 0);
+        if (!v)
             return fmi2Error;
-        }
         if (c->phase == PH_CONTINUOUS && v->kind != CST_FMU_INPUT) {
             fmu_log(c, fmi2Error, "logStatusError", "fmi2SetReal: in continuous-time mode only "
-                 "inputs may be set (value reference %u)", (unsigned)vr[i]);
+                    "inputs may be set, not %s", v->name);
             return fmi2Error;
         }
         const fmi2Status s = set_one(c, v, value[i]);
@@ -429,12 +445,9 @@ fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     if (!allowed(c, "fmi2SetInteger", P_(PH_INSTANTIATED) | P_(PH_INITIALIZATION)))
         return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
-        const cst_fmu_var *v = lookup(vr[i]);
-        if (!v || !v->is_integer) {
-            fmu_log(c, fmi2Error, "logStatusError", "fmi2SetInteger: no Integer variable with value "
-                 "reference %u", (unsigned)vr[i]);
+        const cst_fmu_var *v = variable(c, "fmi2SetInteger", vr[i], 1);
+        if (!v)
             return fmi2Error;
-        }
         const fmi2Status s = set_one(c, v, (double)value[i]);
         if (s != fmi2OK)
             return s;

@@ -37,13 +37,14 @@ from .scenario import Signal
 from .simulation import DEFAULT_RTOL, VERSION, build_model, prepare
 
 MODEL_IDENTIFIER = "cstsim"
-STRUCTURAL = {
+# Parameters whose zero removes a state (no lag, no delay, an ideal valve): fixed
+# parameters of the FMU, and Model Exchange refuses a value that changes the
+# number of states it declares.
+SHAPE = {
     "thermal.htc_delay",
     "thermal.htc_rise_time",
     "thermal.htc_fall_time",
     "actuator.time_constant",
-    "thermal.htc",
-    "clutch.viscous_drag",
 }
 VR_INPUT, VR_PARAM, VR_STATE, VR_DERIVATIVE = 1000, 2000, 3000, 4000
 
@@ -174,13 +175,15 @@ def variables(scn, pset, model) -> tuple[list[Variable], dict]:
         if not math.isfinite(v):
             continue  # not set, or a rule (from-oil, supply, ambient): not exposed
         enum = name in ENUMS
-        if enum or name in STRUCTURAL:
+        if enum:  # a choice of equations and states: export again to change it
             causality, variability = "local", "constant"
         elif lib.cst_param_tunable(info.id):
             causality, variability = "parameter", "tunable"
         else:
             causality, variability = "parameter", "fixed"
         desc = info.description
+        if name in SHAPE:
+            desc += " (0 removes a state: refused by a Model Exchange import)"
         if enum:
             desc += " (" + ", ".join(f"{c} = {w}" for w, c in ENUMS[name].items()) + ")"
         out.append(
@@ -292,6 +295,7 @@ def config_header(
         "typedef struct cst_fmu_var {",
         "    unsigned vr;",
         "    int kind, id, index, is_integer, settable, tunable;",
+        "    const char *name;",
         "} cst_fmu_var;",
         "",
         "static const cst_fmu_var CST_FMU_VARS[] = {",
@@ -299,7 +303,7 @@ def config_header(
     for v in vars_:
         lines.append(
             f"    {{{v.vr}u, {kinds[v.kind]}, {v.id}, {v.index}, {int(v.integer)}, "
-            f"{int(v.settable)}, {int(v.tunable)}}}, /* {v.name} */"
+            f'{int(v.settable)}, {int(v.tunable)}, "{v.name}"}},'
         )
     lines += [
         "};",
