@@ -54,7 +54,7 @@ def open_slave(path):
     f = FMU2Slave(
         guid=md.guid,
         unzipDirectory=extract(str(path)),
-        modelIdentifier="cstsim",
+        modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="bench",
     )
     f.instantiate()

@@ -149,7 +149,7 @@ def test_one_table_gives_xml_and_adapter(built):
         names = set(z.namelist())
         xml = ElementTree.fromstring(z.read("modelDescription.xml"))
         cfg = z.read("sources/cstsim_fmu_config.h").decode()
-    assert "binaries/linux64/cstsim.so" in names
+    assert "binaries/linux64/cst_start.so" in names  # named after the file
     assert {"sources/fmi2_cstsim.c", "sources/model.c", "sources/cstsim.h"} <= names
     assert "documentation/index.html" in names
     header = {int(m[1]): m[2] for m in re.finditer(r"\{(\d+)u, (CST_FMU_\w+),", cfg)}
@@ -185,12 +185,12 @@ def test_the_shipped_sources_build_the_fmu_elsewhere(built, tmp_path):
     with zipfile.ZipFile(built["cst-start"].path) as z:
         z.extractall(tmp_path, [n for n in z.namelist() if n.startswith("sources/")])
         doc = z.read("documentation/index.html").decode()
-    assert "cc -shared -fPIC -O2 -std=c11 -I. -I&lt;fmi2 headers&gt; *.c -lm" in doc
+    assert "cc -shared -fPIC -O2 -std=c11 -I. -I&lt;fmi2 headers&gt; *.c -lm -o cst_start.so" in doc
     src = tmp_path / "sources"
     cmd = ["cc", "-shared", "-fPIC", "-O2", "-std=c11", "-Wall", "-Wextra", "-Wvla", "-Werror"]
     cmd += ["-I.", f"-I{fmu_export.fmi_headers()}", *sorted(p.name for p in src.glob("*.c"))]
-    subprocess.run([*cmd, "-lm", "-o", "cstsim.so"], cwd=src, check=True)
-    dll = ctypes.CDLL(str(src / "cstsim.so"))
+    subprocess.run([*cmd, "-lm", "-o", "cst_start.so"], cwd=src, check=True)
+    dll = ctypes.CDLL(str(src / "cst_start.so"))
     dll.fmi2GetVersion.restype = ctypes.c_char_p
     assert dll.fmi2GetVersion() == b"2.0"
 
@@ -409,7 +409,7 @@ def test_serialised_state_continues_in_a_new_process(built, tmp_path):
         from fmpy.fmi2 import FMU2Slave
         md = read_model_description({str(info.path)!r})
         f = FMU2Slave(guid=md.guid, unzipDirectory=extract({str(info.path)!r}),
-                      modelIdentifier="cstsim", instanceName="later")
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="later")
         f.instantiate()
         f.setupExperiment(startTime=0.0)
         f.enterInitializationMode()

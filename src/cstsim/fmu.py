@@ -36,7 +36,14 @@ from .params import ENUMS
 from .scenario import Signal
 from .simulation import DEFAULT_RTOL, VERSION, build_model, prepare
 
-MODEL_IDENTIFIER = "cstsim"
+
+def model_identifier(out: Path) -> str:
+    """The FMU's modelIdentifier (and binary's name), from the file name: importers
+    unpack and load FMUs by it, so two different FMUs in one model need two names."""
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", out.stem)
+    return ident if ident[:1].isalpha() else f"cstsim_{ident}"
+
+
 # Parameters whose zero removes a state (no lag, no delay, an ideal valve): fixed
 # parameters of the FMU, and Model Exchange refuses a value that changes the
 # number of states it declares.
@@ -376,12 +383,12 @@ def model_description(
     )
     if "me" in interfaces:
         lines.append(
-            f'  <ModelExchange modelIdentifier="{MODEL_IDENTIFIER}" {common} '
+            f'  <ModelExchange modelIdentifier="{facts["identifier"]}" {common} '
             'completedIntegratorStepNotNeeded="false"/>'
         )
     if "cs" in interfaces:
         lines.append(
-            f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" {common} '
+            f'  <CoSimulation modelIdentifier="{facts["identifier"]}" {common} '
             'canHandleVariableCommunicationStepSize="true" '
             'canInterpolateInputs="false" maxOutputDerivativeOrder="0"/>'
         )
@@ -467,14 +474,17 @@ def documentation(scn, pset, facts, interfaces) -> str:
         "Co-Simulation runs cstsim's own adaptive Rosenbrock solver with event location "
         "between communication points; inputs are held over a step. Model Exchange exposes "
         f"{facts['n_states']} states and the event indicators of lockup, breakaway, "
-        "controller limits, engagement and HTC switching; the importer's steps should stay "
-        "below the HTC delay for the delayed HTC to be exact.</p>"
-        "<p>Enumerations and the parameters that fix the state layout are constants of this "
-        "FMU: export it again (cstsim fmu export --scenario/--set) to change them. Parameters "
-        "marked tunable may change during a run.</p>"
+        "controller limits, engagement and HTC switching; it interpolates the delayed HTC "
+        "between completed integrator steps, so keep the importer's output interval well "
+        "below the HTC delay.</p>"
+        "<p>Enumerations (lockup, motor, load model, kinematics, clutch control) are "
+        "constants of this FMU: export it again (cstsim fmu export --scenario/--set) to "
+        "change them. Tunable parameters may change during a run, fixed ones before "
+        "initialisation.</p>"
         "<p>The C sources are under sources/: compile all .c files with the FMI 2 headers on "
         "the include path, e.g. <code>cc -shared -fPIC -O2 -std=c11 -I. -I&lt;fmi2 headers&gt; "
-        "*.c -lm -o cstsim.so</code>.</p></body></html>\n"
+        f"*.c -lm -o {facts['identifier']}.so</code> (the name is the modelIdentifier)."
+        "</p></body></html>\n"
     )
 
 
@@ -544,6 +554,7 @@ def export(
     model = build_model(scn, pset, rtol)
     model.initialize(0.0)
     vars_, facts = variables(scn, pset, model)
+    facts["identifier"] = model_identifier(out)
     core = core_sources()
     headers = fmi_headers()
     src_files = sorted((core / "src").glob("*.[ch]")) + sorted((core / "include").glob("*"))
@@ -569,7 +580,7 @@ def export(
         plat = platform_folder()
         (build / "binaries" / plat).mkdir(parents=True)
         ext = {"linux": ".so", "darwin": ".dylib", "win": ".dll"}[plat.rstrip("0123456789")]
-        lib_path = build / "binaries" / plat / f"{MODEL_IDENTIFIER}{ext}"
+        lib_path = build / "binaries" / plat / f"{facts['identifier']}{ext}"
         cc = os.environ.get("CC", "cc")
         cmd = [
             cc,
