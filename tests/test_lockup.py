@@ -64,3 +64,22 @@ def test_switch_below_creep_speed_never_locks():
     s = cstsim.simulate("cst-start", overrides={**switch(0.1), "clutch.lockup_tolerance": 1e-3})
     assert s.summary["lockup_time"] is None
     assert s.timeseries["omega_ring"].iloc[-1] > 0.01
+
+
+def test_switch_warns_when_the_ring_creeps_before_it_locks():
+    # tolerance 0.05 rad/s under gamma = 0.06: once the reference is at zero the ring
+    # creeps at about gamma atanh(holding torque / capacity), just above the tolerance,
+    # and locks only when the integrator has raised the pressure (73.9 s instead of 64.6)
+    s = cstsim.simulate(
+        "cst-start",
+        overrides={**switch(0.06), "clutch.lockup_tolerance": 0.05},
+        duration=120.0,
+    ).summary
+    assert s["lockup_time"] > 70.0
+    crept = [w for w in s["warnings"] if "crept" in w]
+    assert len(crept) == 1 and "clutch.lockup_tolerance (0.05 rad/s)" in crept[0], s["warnings"]
+    # the same gamma with the tolerance well above the creep speed, and the tolerance at
+    # gamma (a lockup that crosses the band in 0.1-0.3 s): no warning
+    for over in ({**switch(0.06), "clutch.lockup_tolerance": 0.1}, switch(0.05), switch(1e-3)):
+        s = cstsim.simulate("cst-start", overrides=over, duration=120.0).summary
+        assert not any("crept" in w for w in s["warnings"]), (over, s["warnings"])

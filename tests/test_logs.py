@@ -190,6 +190,20 @@ def test_iso_timestamps_with_a_bad_cell(tmp_path):
     expect_error(small_csv(tmp_path / "iso.csv", rows), simple_map(), "line 3", "'yesterday'")
 
 
+@pytest.mark.parametrize(
+    "stamp", ["01.03.2024 06:00:{:02d}", "3/1/2024 06:00:{:02d}", "06:00:{:02d}"]
+)
+def test_other_date_formats_give_one_clear_error(tmp_path, stamp):
+    # day-first (German) and month-first dates, and bare clock times: one message about the
+    # time format, not one "cannot read as a number" per cell (with a decimal-comma hint in
+    # a ';' file)
+    rows = [f"{stamp.format(i)};{1 + i};{10 + i};{i};{1e5 * (i + 1):g}" for i in range(5)]
+    path = lines_csv(tmp_path / "de.csv", "t;P;n;w;p", *rows)
+    err = expect_error(path, simple_map(), "line 2", "ISO 8601", stamp.format(0))
+    assert len(err.problems) == 1, err.problems
+    assert "decimal" not in str(err) and "as a number" not in str(err)
+
+
 def test_time_in_minutes_and_offset(tmp_path):
     rows = [(0.0, 1, 10, 0, 1), (0.5, 2, 11, 1, 2), (1.0, 3, 12, 2, 3)]
     path = small_csv(tmp_path / "min.csv", rows)
@@ -234,6 +248,27 @@ def test_parquet_without_rows(tmp_path, log_map):
 
 def test_missing_file(tmp_path):
     expect_error(tmp_path / "nope.csv", simple_map(), "nope.csv: no such file")
+    # without a map, too: the missing file is named, not the missing map
+    expect_error(tmp_path / "nope.csv", None, "nope.csv: no such file")
+
+
+def test_map_next_to_the_log_or_as_a_file(tmp_path):
+    path = small_csv(tmp_path / "plc.csv", ramp_rows(5))
+    with pytest.raises(LogFormatError) as info:
+        read_log(path)
+    # the Python API's words, not the command line's
+    assert "pass log_map" in str(info.value) and "plc.map.toml" in str(info.value)
+    assert "--map" not in str(info.value)
+    (tmp_path / "plc.map.toml").write_text(
+        '[log]\ntime = "t"\ninput_power = "P"\nmotor_speed = "n"\noutput_speed = "w"\n'
+        'clutch_pressure = "p"\n'
+    )
+    expected = read_log(path, simple_map()).data
+    pd.testing.assert_frame_equal(read_log(path).data, expected)
+    pd.testing.assert_frame_equal(read_log(path, tmp_path / "plc.map.toml").data, expected)
+    pd.testing.assert_frame_equal(read_log(path, str(tmp_path / "plc.map.toml")).data, expected)
+    with pytest.raises(TypeError, match="log_map must be"):
+        read_log(path, 42)
 
 
 def test_missing_columns_and_bad_units_reported_together(tmp_path):
@@ -496,6 +531,25 @@ def test_negative_motor_speed_is_an_error(tmp_path):
         "signal motor_speed (column 'n') goes down to -1.5 rad/s at t = 2 s, below -5% of its "
         "maximum (20 rad/s)",
     )
+
+
+def test_negative_output_speed_is_an_error(tmp_path):
+    # a sign glitch in the output speed: w goes from 0.5 i rad/s (max 5) to -1.5 for two
+    # samples; -5 % of the maximum is -0.25 rad/s
+    rows = ramp_rows(11)
+    rows[4] = (4.0, 1400, 14, -1.5, 140000)
+    rows[5] = (5.0, 1500, 15, -1.5, 150000)
+    expect_error(
+        small_csv(tmp_path / "neg.csv", rows),
+        simple_map(),
+        "signal output_speed (column 'w') goes down to -1.5 rad/s at t = 4 s, below -5% of its "
+        "maximum (5 rad/s): a sign error",
+    )
+    # noise at rest: within 5 % of the maximum, kept with a note
+    rows[4], rows[5] = (4.0, 1400, 14, -0.2, 140000), (5.0, 1500, 15, 2.5, 150000)
+    log = read_log(small_csv(tmp_path / "noise.csv", rows), simple_map())
+    assert log.data["output_speed"][4] == -0.2
+    assert any("output_speed (column 'w') has small negative values" in n for n in log.notes)
 
 
 def test_small_negative_pressure_is_kept(tmp_path):

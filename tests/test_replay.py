@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -11,7 +12,8 @@ from conftest import ROOT
 import cstsim
 from cstsim import fit as F
 from cstsim import replay as R
-from cstsim.logs import load_map, read_log
+from cstsim.errors import CstError
+from cstsim.logs import LogFormatError, load_map, read_log
 from cstsim.params import load_parameter_set
 from cstsim.synthlog import write_site_log
 
@@ -31,6 +33,23 @@ def truth_vector(truth):
 
 def replay_of(paths, **kw):
     return R.replay(read_log(paths["log"], load_map(paths["map"])), "cst-example", **kw)
+
+
+OUT_NOMINAL_RPM = 9.875470578 * 30 / math.pi  # 1.0 in the shipped log's n_out column
+
+
+def shipped_variant(tmp_path, name, edit):
+    """The shipped synthetic log, edited, with its map next to it (paths as replay_of takes).
+
+    ``edit(rows)`` changes the rows in place: rows[i] is the sample at t = i s, as
+    [time_s, P_in, n_motor, n_out, p_clutch, T_oil] strings (normalised values)."""
+    lines = (SHIPPED / "site-log-synthetic.csv").read_text().splitlines()
+    rows = [ln.split(",") for ln in lines[2:]]
+    edit(rows)
+    paths = {"log": tmp_path / f"{name}.csv", "map": tmp_path / f"{name}.map.toml"}
+    paths["log"].write_text("\n".join([lines[1]] + [",".join(r) for r in rows]) + "\n")
+    paths["map"].write_text((SHIPPED / "site-log-synthetic.map.toml").read_text())
+    return paths
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +88,30 @@ def test_replay_gives_back_a_cstsim_run(tmp_path):
     peak = rep.signals["model_disc_temperature"].max()
     assert peak == pytest.approx(run.summary["peak_disc_temperature"], abs=0.5)
     assert len(rep.engagements) == 1
-    assert rep.engagements[0]["lockup"] == pytest.approx(run.summary["lockup_time"], abs=0.2)
+    e = rep.engagements[0]
+    # the engagement starts at the fill (1 s), with 1 s of idle running before it in the
+    # log; within two samples (0.1 s each) of the valve's step (observed 1.1 s)
+    fill = pset.resolved()["controller.fill_time"]
+    assert e["start"] == pytest.approx(fill, abs=0.2)
+    # lockup as the replay defines it: the ring below 2 % of its free speed, which this
+    # run's 60 s ramp reaches ~1.2 s before the clutch sticks; within one sample
+    t = df["time"].to_numpy()
+    ring = df["omega_ring"].to_numpy()
+    below = t[(np.abs(ring) < 0.02 * np.abs(ring[0])) & (t > fill)][0]
+    assert below < run.summary["lockup_time"]
+    assert e["lockup"] == pytest.approx(below, abs=0.11)
+    # the heat of the engagement (start to lockup), by the model and by the input power,
+    # against the run's: the same 0.5 % (observed 0.004 % and 0.03 %)
+    q = df["clutch_heat"].to_numpy()
+    true_heat = np.interp(e["lockup"], t, q) - np.interp(e["start"], t, q)
+    assert e["heat_model"] == pytest.approx(true_heat, rel=5e-3)
+    assert e["heat_static"] == pytest.approx(true_heat, rel=5e-3)
+    assert e["duration"] == pytest.approx(e["lockup"] - e["start"])
+    assert rep.warnings == []
+    # without the idle torque given, the 1 s of idle running before the fill is too short
+    # to measure it: refused, with the way out
+    with pytest.raises(LogFormatError, match=r"no idle running before it.*tau_comp"):
+        R.replay(read_log(tmp_path / "run.csv", load_map(tmp_path / "run.map.toml")), pset)
 
 
 def test_processing_chain_on_a_clean_site_log(clean):
@@ -149,6 +191,133 @@ def test_fit_refuses_unidentifiable_parameters(clean):
         F.fit(rep, ["thermal.separator_heat_capacity", "thermal.separator_density"])
 
 
+def test_fit_refuses_a_parameter_without_effect(clean):
+    _, _, rep = clean
+    # gamma (slip smoothing) does not enter the pressure-driven clutch torque on a measured
+    # slip: its Jacobian column is zero, the condition number infinite
+    with pytest.raises(F.FitError) as info:
+        F.fit(rep, ["gamma"])
+    text = str(info.value)
+    assert "condition number inf" in text
+    assert "clutch.slip_smoothing has no effect on the residual" in text
+
+
+def test_fit_bounds_and_start_take_aliases(clean):
+    _, _, rep = clean
+    # alone, with the nominal C2, the spring comes out near 21 kN: a bound at 16 kN holds it
+    res = F.fit(rep, ["F_spring"], bounds={"F_spring": (1e4, 1.6e4)})
+    assert res.estimates[0] == pytest.approx(1.6e4, rel=1e-6)
+    assert res.at_bound == [True]
+    assert "at a bound: clutch.return_spring_force" in res.notes[0]
+    dotted = F.fit(rep, ["F_spring"], bounds={"clutch.return_spring_force": (1e4, 1.6e4)})
+    assert dotted.estimates[0] == pytest.approx(res.estimates[0], rel=1e-9)
+    # every parameter on a bound says so next to its interval in fitted.toml
+    line = next(
+        ln
+        for ln in F.fitted_toml(rep, res.values(), res, "x.csv").splitlines()
+        if ln.startswith("return_spring_force")
+    )
+    assert "95 % interval" in line and "at a bound" in line
+    started = F.fit(rep, ["F_spring"], bounds={"F_spring": (1e4, 1.6e4)}, start={"F_spring": 1.2e4})
+    assert started.start[0] == 1.2e4
+    with pytest.raises(CstError, match="bounds 'F_sprng': not a parameter or alias"):
+        F.fit(rep, ["F_spring"], bounds={"F_sprng": (1e4, 2e4)})
+    with pytest.raises(CstError, match="bounds 'C2': not one of the free parameters"):
+        F.fit(rep, ["F_spring"], bounds={"C2": (0.1, 0.2)})
+    with pytest.raises(CstError, match="start 'htc_scale': not one of the free"):
+        F.fit(rep, "F_spring", start={"htc_scale": 1.0})
+
+
+def test_fit_takes_a_comma_separated_string(clean):
+    _, _, rep = clean
+    res = F.fit(rep, "F_spring, C2")
+    assert res.names == ["clutch.return_spring_force", "clutch.friction_offset"]
+    listed = F.fit(rep, ["F_spring", "C2"])
+    np.testing.assert_allclose(res.estimates, listed.estimates, rtol=1e-12)
+    # errors in the API's words, not the command line's
+    with pytest.raises(CstError) as info:
+        F.fit(rep, ["F_sprng"])
+    assert str(info.value).startswith("free parameter 'F_sprng': not a parameter or alias")
+    with pytest.raises(TypeError):
+        F.fit(rep, [1, 2])
+
+
+def test_default_bounds_of_temperatures_are_absolute():
+    # a share of the value in degC would give 4..76 degC at 40 degC and -1..1 at 0 degC
+    for start in (40.0, 0.0):
+        lo, hi = F._bounds(["thermal.ambient_temperature"], np.array([start]), None)
+        assert (lo[0], hi[0]) == (start - 50.0, start + 50.0)
+    lo, hi = F._bounds(["thermal.initial_temperature"], np.array([-250.0]), None)
+    assert lo[0] == -273.15
+
+
+def test_replay_takes_a_path_and_refuses_other_things():
+    rep = R.replay(SHIPPED / "site-log-synthetic.csv")  # its map is next to it
+    assert len(rep.engagements) == 2
+    with pytest.raises(TypeError, match="takes a Log"):
+        R.replay(1621)
+
+
+def test_output_speed_glitches_are_refused(tmp_path):
+    # -30 rpm for 6 samples in the first engagement: a sign glitch
+    def negative(rows):
+        for r in rows[310:316]:
+            r[3] = f"{-30 / OUT_NOMINAL_RPM:.4f}"
+
+    with pytest.raises(LogFormatError, match=r"output_speed \(column 'n_out'\) goes down to"):
+        replay_of(shipped_variant(tmp_path, "negative", negative))
+
+    # 940 rpm (10 x the full output speed) for 3 samples: more than the gear ratio allows
+    # from the motor speed with the ring held (the ring would turn backwards)
+    def spike(rows):
+        for r in rows[310:313]:
+            r[3] = f"{940 / OUT_NOMINAL_RPM:.4f}"
+
+    with pytest.raises(LogFormatError) as info:
+        replay_of(shipped_variant(tmp_path, "spike", spike))
+    text = str(info.value)
+    assert "faster than the gear allows from the motor speed at 3 sample(s) (t = 310-312 s)" in text
+    assert "ring would turn backwards" in text
+
+
+def test_short_idle_window_and_rises_of_a_locked_clutch_are_warned(tmp_path):
+    def late(rows):  # the log starts 16 s before the first fill (t = 295 s)
+        del rows[:279]
+
+    rep = replay_of(shipped_variant(tmp_path, "late", late))
+    assert rep.engagements[0]["idle_window"] == [279.0, 294.0]
+    assert rep.warnings == [
+        "engagement 1: the idle torque is measured over 15.0 s (279.0 to 294.0 s), not the "
+        "30 s asked: the log starts at 279.0 s"
+    ]
+
+    def dip(rows):  # the pressure drops for 3 s while the clutch is locked (t = 360-700 s)
+        for r in rows[500:503]:
+            r[4] = "0.0030"
+
+    rep = replay_of(shipped_variant(tmp_path, "dip", dip))
+    assert [e["index"] for e in rep.engagements] == [1, 2]
+    assert rep.engagements[0]["release"] == 500.0
+    assert rep.engagements[1]["start"] == pytest.approx(956.0, abs=1.01)
+    assert any("left out a pressure rise at t = 503.0 s" in w for w in rep.warnings)
+    # the ring stays locked after the dip: no slip, no heat from its measured noise
+    sig = rep.signals
+    assert sig["locked"][(sig["time"] >= 503) & (sig["time"] < 700)].all()
+
+
+def test_summary_json_has_null_for_nan(clean, tmp_path):
+    _, _, rep = clean
+    engagements = [dict(e) for e in rep.engagements]
+    engagements[0]["heat_ratio"] = math.nan  # as for an engagement without static heat
+    R.save(replace(rep, engagements=engagements), tmp_path)
+
+    def refuse(constant):
+        raise ValueError(f"bare {constant} in summary.json")
+
+    summary = json.loads((tmp_path / "summary.json").read_text(), parse_constant=refuse)
+    assert summary["engagements"][0]["heat_ratio"] is None
+
+
 def test_shipped_log_is_reproducible(tmp_path):
     paths = write_site_log(tmp_path, name="site-log-synthetic", seed=2015)
     assert paths["log"].read_text() == (SHIPPED / "site-log-synthetic.csv").read_text()
@@ -220,6 +389,34 @@ def test_bad_logs_exit_2_without_outputs(cli, tmp_path, case):
     assert "Traceback" not in res.stderr
     assert message in res.stderr.lower()
     assert not (tmp_path / "out").exists()
+
+
+def test_cli_fit_reports_repairs_and_warnings_as_replay_does(cli, tmp_path):
+    def late_and_repeated(rows):
+        del rows[:279]  # 16 s of idle before the first fill: a warning
+        rows.insert(100, list(rows[100]))  # t = 379 s twice: a repair
+
+    log = shipped_variant(tmp_path, "plc", late_and_repeated)["log"]
+    rep = cli("replay", str(log), "--out", str(tmp_path / "r"))
+    fit = cli("fit", str(log), "--free", "F_spring", "--out", str(tmp_path / "f"))
+    assert rep.returncode == 0 and fit.returncode == 0, rep.stderr + fit.stderr
+    replay_summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    fit_summary = json.loads((tmp_path / "f" / "summary.json").read_text())
+    for key, label in (("repairs", "repaired"), ("notes", "note"), ("warnings", "warning")):
+        assert fit_summary[key] == replay_summary[key], key
+        for line in replay_summary[key]:
+            assert f"  {label}: {line}\n" in rep.stdout
+            assert f"  {label}: {line}\n" in fit.stdout
+    assert any("repeating the time" in r for r in fit_summary["repairs"])
+    assert any("idle torque is measured over" in w for w in fit_summary["warnings"])
+    assert fit_summary["fit_notes"] == []
+
+
+def test_cli_missing_log_is_named(cli, tmp_path):
+    res = cli("replay", str(tmp_path / "nonexist.csv"), "--out", str(tmp_path / "o"))
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "nonexist.csv: no such file" in res.stderr
+    assert "no column map" not in res.stderr
 
 
 def test_bad_units_and_nan_bursts(cli, tmp_path):

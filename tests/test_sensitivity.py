@@ -9,9 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import DATA
+from scipy import stats
 
+import cstsim
 from cstsim import sensitivity
 from cstsim.batch import FunctionTask, RunSpec, run_batch, run_task
+from cstsim.errors import ParameterError
 from cstsim.study import Factor, load_study
 
 
@@ -40,8 +43,8 @@ def test_r_comp_quadruples_from_10_to_20_percent_where_linear(oat_rig):
     t = oat_rig.tables["r_comp"]
     row = t.loc["Ambient temperature"]
     # exactly linear response: factor 4 and symmetry up to the solver tolerance above
-    assert row["+20%"] / row["+10%"] == pytest.approx(4.0, rel=1e-6)
-    assert row["+10%"] / row["-10%"] == pytest.approx(1.0, rel=1e-6)
+    assert row["+20 %"] / row["+10 %"] == pytest.approx(4.0, rel=1e-6)
+    assert row["+10 %"] / row["-10 %"] == pytest.approx(1.0, rel=1e-6)
 
 
 def test_r_comp_of_a_weakly_nonlinear_factor():
@@ -49,14 +52,14 @@ def test_r_comp_of_a_weakly_nonlinear_factor():
     # (mu(T) feeds back weakly through C1 T, 4 % of C2 at 80 degC)
     res = sensitivity.run_oat(load_study(DATA / "oat_torque_step.toml"))
     row = res.tables["r_comp"].loc["Friction coefficient 2 (C2)"]
-    assert row["+20%"] / row["+10%"] == pytest.approx(4.0, rel=0.02)
-    assert row["-20%"] / row["-10%"] == pytest.approx(4.0, rel=0.02)
-    assert row["+10%"] / row["-10%"] == pytest.approx(1.0, rel=0.03)
+    assert row["+20 %"] / row["+10 %"] == pytest.approx(4.0, rel=0.02)
+    assert row["-20 %"] / row["-10 %"] == pytest.approx(4.0, rel=0.02)
+    assert row["+10 %"] / row["-10 %"] == pytest.approx(1.0, rel=0.03)
 
 
 def test_htc_scale_reduces_temperature(oat_rig):
     m = oat_rig.tables["metrics"]
-    h = m[m["factor"] == "thermal.htc"].set_index("step")["d_peak_disc_temperature"]
+    h = m[m["factor"] == "thermal.htc_scale"].set_index("step")["d_peak_disc_temperature"]
     # more cooling, lower peak; monotone in the step
     assert h[0.2] < h[0.1] < 0 < h[-0.1] < h[-0.2]
 
@@ -150,7 +153,7 @@ def test_morris_ranks_cooling_above_delay():
     col = [c for c in t.columns if c.startswith("mu_star [")][0]
     # the HTC multiplier (lognormal, sigma 0.25) moves the peak by tens of K, the HTC
     # delay (1-3 s against a ~12 s disc time constant) by a fraction of a kelvin
-    assert t.loc["thermal.htc", col] > 10 * t.loc["thermal.htc_delay", col]
+    assert t.loc["thermal.htc_scale", col] > 10 * t.loc["thermal.htc_delay", col]
 
 
 @pytest.fixture(scope="module")
@@ -226,7 +229,7 @@ def test_report_json_free_of_nan_in_tables(tmp_path, oat_rig):
     files = sensitivity.save(oat_rig, tmp_path)
     assert (tmp_path / "report.html") in files
     md = (tmp_path / "r_comp.md").read_text()
-    assert md.startswith("|") and "+20%" in md
+    assert md.startswith("|") and "+20 %" in md
     json.dumps(oat_rig.tables["r_comp"].to_dict())
 
 
@@ -243,3 +246,295 @@ def test_log_driven_ranking_has_the_thesis_structure():
         "Clutch parameter (gamma)",
     }, order
     assert order.index("Friction coefficient 2 (C2)") < 5, order
+
+
+# ---- Morris grid on unbounded laws --------------------------------------------------------
+
+
+def test_morris_grid_spans_the_central_95_percent_of_unbounded_laws():
+    # SALib's levels {0, 1/3, 2/3, 1} used to go through the inverse cumulative
+    # distribution clipped at 1e-12, i.e. +-7 sigma: C2 from 0.078 to 0.162, an HTC
+    # multiplier of 0.17 to 5.8
+    study = load_study("cst-start-uncertainty")
+    study.settings["morris"]["trajectories"] = 4
+    res = sensitivity.run_morris(study)
+    z = stats.norm.ppf(0.975)
+    # the grid's ends are the 2.5 and 97.5 % quantiles, to rounding
+    c2 = res.runs["factor:clutch.friction_offset"]  # normal, mean 0.12, std 0.006
+    assert c2.min() == pytest.approx(0.12 - z * 0.006, rel=1e-9)
+    assert c2.max() == pytest.approx(0.12 + z * 0.006, rel=1e-9)
+    x = res.runs["factor:thermal.htc_scale"]  # lognormal, median 1, sigma 0.25
+    assert x.min() == pytest.approx(math.exp(-z * 0.25), rel=1e-9)
+    assert x.max() == pytest.approx(math.exp(z * 0.25), rel=1e-9)
+    # a bounded law keeps its support
+    spring = res.runs["factor:clutch.return_spring_force"]
+    assert spring.min() == pytest.approx(12e3) and spring.max() == pytest.approx(27e3)
+    f = res.tables["factors"].set_index("factor")
+    assert f.loc["thermal.htc_scale", "sampled max"] == pytest.approx(x.max())
+    assert any("2.5% to 97.5%" in n for n in res.notes)
+
+
+def test_morris_quantiles_setting_is_used_and_checked():
+    study = load_study("cst-start-uncertainty")
+    study.factors = [f for f in study.factors if f.name == "clutch.friction_offset"]
+    study.settings["morris"].update(trajectories=2, quantiles=[0.05, 0.95])
+    x = sensitivity.run_morris(study).runs["factor:clutch.friction_offset"]
+    assert x.max() == pytest.approx(0.12 + stats.norm.ppf(0.95) * 0.006, rel=1e-9)
+    study.settings["morris"]["quantiles"] = [0.0, 1.0]
+    with pytest.raises(sensitivity.AnalysisError, match="morris.quantiles"):
+        sensitivity.run_morris(study)
+
+
+# ---- names mean one thing everywhere --------------------------------------------------------
+
+
+def _study_file(tmp_path, factors, overrides="", scenario="cst-start", extra=""):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        f'[study]\nname = "t"\nscenario = "{scenario}"\nduration = "200 s"\n'
+        'outputs = ["peak_disc_temperature"]\n'
+        + (f"[study.overrides]\n{overrides}\n" if overrides else "")
+        + extra
+        + factors
+    )
+    return f
+
+
+def test_a_parameter_name_in_a_study_is_that_parameter_in_its_unit(tmp_path):
+    # thermal.htc is the constant HTC in W/m^2/K (cstsim params list, cstsim run --set);
+    # it used to be a multiplier in a study: 300-450 x 375 W/m^2/K, peak 41 degC
+    f = _study_file(
+        tmp_path,
+        '[[factor]]\nname = "thermal.htc"\nlow = 300\nhigh = 450\n',
+        overrides='"thermal.htc" = 375',
+    )
+    study = load_study(f)
+    assert study.factors[0].nominal == 375.0
+    assert study.parameter_names() == ["thermal.htc"]
+    assert study.parameter_values(np.array([[300.0]]))[0, 0] == 300.0
+    study.settings["mc"] = {"n": 8}
+    res = sensitivity.run_mc(study)
+    row = res.runs.iloc[0]
+    ref = cstsim.simulate(
+        "cst-start", duration=200.0, overrides={"thermal.htc": row["factor:thermal.htc"]}
+    )
+    # the same C model through the batch engine and through simulate: the peak is a
+    # located event, so both agree to the solver tolerance (rtol 1e-6 on ~200 degC)
+    assert row["peak_disc_temperature"] == pytest.approx(
+        ref.summary["peak_disc_temperature"], rel=1e-5
+    )
+    assert res.runs["peak_disc_temperature"].min() > 150.0  # not the 41 degC of before
+
+
+def test_thermal_htc_on_a_table_set_is_refused_with_what_to_use(tmp_path):
+    f = _study_file(tmp_path, '[[factor]]\nname = "thermal.htc"\nrelative = 0.1\n')
+    with pytest.raises(ParameterError, match="thermal.htc_scale") as exc:
+        load_study(f)
+    assert "W/m^2/K" in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("bare", "use"),
+    [
+        ("clutch.area", "clutch.area_scale"),
+        ("thermal.separator_volume", "thermal.separator_volume_scale"),
+    ],
+)
+def test_bare_derived_names_are_refused_everywhere(tmp_path, bare, use):
+    f = _study_file(tmp_path, f'[[factor]]\nname = "{bare}"\nrelative = 0.1\n')
+    with pytest.raises(ParameterError, match=use):
+        load_study(f)
+    f = _study_file(
+        tmp_path, '[[factor]]\nname = "clutch.piston_area"\nrelative = 0.1\n', f'"{bare}" = 1.1'
+    )
+    with pytest.raises(ParameterError, match=use):
+        load_study(f)
+    with pytest.raises(ParameterError, match=use):
+        run_batch(RunSpec.create("thermal-step", duration=20.0), [bare], [[1.0]])
+
+
+def test_scale_factors_mean_the_same_in_a_batch_a_study_and_an_override(tmp_path):
+    spec = RunSpec.create("cst-start", duration=200.0)
+    res = run_batch(spec, ["clutch.area_scale", "thermal.separator_volume_scale"], [[1.2, 0.9]])
+    t = res.table
+    base = spec.params.resolved()
+    # the area scales with the square of the radii; the volume through the thickness
+    assert t["clutch.outer_radius"][0] == pytest.approx(base["clutch.outer_radius"] * 1.2**0.5)
+    assert t["thermal.separator_thickness"][0] == pytest.approx(
+        base["thermal.separator_thickness"] * 0.9
+    )
+    ref = cstsim.simulate(
+        "cst-start",
+        duration=200.0,
+        overrides={
+            "clutch.outer_radius": base["clutch.outer_radius"] * 1.2**0.5,
+            "clutch.inner_radius": base["clutch.inner_radius"] * 1.2**0.5,
+            "thermal.separator_thickness": base["thermal.separator_thickness"] * 0.9,
+        },
+    )
+    peak = ref.summary["peak_disc_temperature"]
+    # batch engine against simulate, same C model: solver tolerance (see above)
+    assert t["peak_disc_temperature"][0] == pytest.approx(peak, rel=1e-5)
+    f = _study_file(
+        tmp_path,
+        '[[factor]]\nname = "clutch.piston_area"\nrelative = 0.1\n',
+        '"clutch.area_scale" = 1.2\n"thermal.separator_volume_scale" = 0.9',
+    )
+    study = load_study(f)
+    nominal = sensitivity.run_oat(study, steps=(0.1,)).tables["nominal"].set_index("output")
+    assert nominal.loc["peak_disc_temperature", "value"] == pytest.approx(peak, rel=1e-5)
+
+
+# ---- the switch model's creep over a study's range ---------------------------------------------
+
+
+def test_thesis_ch6_lockup_time_is_smooth_in_gamma():
+    # with the tolerance at gamma, +10 % and +20 % gamma made the ring creep above the
+    # tolerance: the lockup came 4.56 s and 8.59 s late, against -0.19 s at -10 %
+    study = load_study("thesis-ch6")
+    study.factors = [f for f in study.factors if f.name == "clutch.slip_smoothing"]
+    res = sensitivity.run_oat(study)
+    d = res.tables["metrics"].set_index("step")["d_lockup_time"]
+    # measured +0.062, +0.028, -0.023, -0.040 s: the lag of the tanh torque, first order
+    # in gamma; 0.1 s bounds it, twenty times below the creep's seconds
+    assert d.abs().max() < 0.1, d
+    assert d[0.2] > d[0.1] > 0 > d[-0.1] > d[-0.2]
+    assert not any("crept" in w for w in res.warnings), res.warnings
+
+
+def test_a_study_warns_when_its_gamma_range_reaches_the_creep_speed(tmp_path):
+    f = _study_file(
+        tmp_path,
+        '[[factor]]\nname = "clutch.slip_smoothing"\nrelative = 0.2\n',
+        '"clutch.lockup_model" = "switch"\n"clutch.lockup_tolerance" = "0.05 rad/s"',
+    )
+    res = sensitivity.run_oat(load_study(f), steps=(0.1, -0.1))
+    hits = [w for w in res.warnings if "crept" in w]
+    assert len(hits) == 1 and "largest clutch.slip_smoothing" in hits[0], res.warnings
+    # the same corner with a tolerance clearly above the creep speed: silent
+    f = _study_file(
+        tmp_path,
+        '[[factor]]\nname = "clutch.slip_smoothing"\nrelative = 0.2\n',
+        '"clutch.lockup_model" = "switch"\n"clutch.lockup_tolerance" = "0.1 rad/s"',
+    )
+    res = sensitivity.run_oat(load_study(f), steps=(0.1, -0.1))
+    assert not any("crept" in w for w in res.warnings), res.warnings
+
+
+# ---- unfinished starts ---------------------------------------------------------------------------
+
+STALL = (
+    '[[factor]]\nname = "clutch.return_spring_force"\nlow = "12 kN"\nhigh = "60 kN"\n'
+    '[[factor]]\nname = "clutch.piston_area"\nrelative = 0.5\n'
+)
+
+
+@pytest.mark.parametrize("method", ["mc", "morris"])
+def test_unfinished_starts_are_counted_and_warned(tmp_path, method):
+    f = _study_file(tmp_path, STALL, extra="[mc]\nn = 100\n[morris]\ntrajectories = 10\n")
+    study = load_study(f)
+    study.spec = RunSpec.create("cst-start", duration=120.0)
+    res = sensitivity.ANALYSES[method](study)
+    assert res.n_failed == 0
+    stalled = int(res.runs["lockup_time"].isna().sum())
+    assert stalled > 0  # a spring above what the piston can overcome at 69 bar
+    hits = [w for w in res.warnings if "did not complete the start" in w]
+    assert len(hits) == 1 and hits[0].startswith(f"{stalled} of {len(res.runs)} runs"), hits
+
+
+def test_oat_names_the_runs_that_did_not_complete_the_start(tmp_path):
+    f = _study_file(
+        tmp_path,
+        '[[factor]]\nname = "clutch.return_spring_force"\nrelative = 0.1\n',
+        '"clutch.return_spring_force" = "60 kN"\n"clutch.piston_area" = "0.011 m^2"',
+    )
+    res = sensitivity.run_oat(load_study(f), steps=(0.2, -0.2))
+    hits = [w for w in res.warnings if "did not complete the start" in w]
+    assert len(hits) == 1 and "clutch.return_spring_force +20 %" in hits[0], res.warnings
+
+
+# ---- Sobol: the spread behind the indices ----------------------------------------------------
+
+
+def test_sobol_shows_each_outputs_spread_and_flags_negligible_ones():
+    study = load_study("cst-start-uncertainty")
+    study.settings["sobol"]["n"] = 32
+    res = sensitivity.run_sobol(study)
+    v = res.tables["outputs"].set_index("output")
+    ok = res.runs[res.runs["status"] == 0]
+    lock = ok["lockup_time"]
+    assert v.loc["lockup_time", "std"] == pytest.approx(lock.std(ddof=1))
+    assert v.loc["lockup_time", "CV [%]"] == pytest.approx(100 * lock.std(ddof=1) / lock.mean())
+    # the lockup time moves by hundredths of a second out of 65 s; the peak temperature's
+    # rise over ambient by about 18 %
+    assert v.loc["lockup_time", "negligible"] and not v.loc["peak_disc_temperature", "negligible"]
+    assert any(w.startswith("lockup_time hardly varies") for w in res.warnings)
+    assert not any(w.startswith("peak_disc_temperature hardly") for w in res.warnings)
+    t = res.tables["sobol_peak_disc_temperature"]
+    assert list(t["ST"]) == sorted(t["ST"], reverse=True)
+
+
+# ---- log-driven studies ------------------------------------------------------------------------
+
+
+def test_log_driven_study_states_the_oil_temperature_and_whole_log_heat():
+    study = load_study("thesis-ch6-log")
+    study.factors = study.factors[:1]
+    res = sensitivity.run_oat(study, steps=(0.1,))
+    text = " ".join(res.notes + res.warnings)
+    assert "oil temperature" in text and "cstsim replay" in text
+    assert "whole log" in text
+    nominal = res.tables["nominal"].set_index("output")
+    assert nominal.loc["clutch_heat", "unit"] == "J"
+    assert "whole log" in nominal.loc["clutch_heat", "meaning"]
+    # the heat split between the engagements and the rest adds up to the nominal total
+    note = next(n for n in res.notes if n.startswith("clutch_heat is the heat of the whole"))
+    total = nominal.loc["clutch_heat", "value"] / 1e6
+    assert f"{total:.4g} MJ" in note
+    # a set temperature away from the log's oil temperature is a warning, not a note
+    study.spec = RunSpec.create(
+        study.spec.scenario,
+        study.spec.params,
+        {"thermal.ambient_temperature": "53 degC"},
+        duration=study.spec.duration,
+    )
+    res = sensitivity.run_oat(study, steps=(0.1,))
+    assert any("oil temperature" in w for w in res.warnings), res.warnings
+
+
+# ---- reports ----------------------------------------------------------------------------------
+
+
+def test_reports_carry_the_nominal_runs_warnings_and_readable_headers(tmp_path):
+    study = load_study("thesis-ch6")
+    study.factors = [f for f in study.factors if f.name == "thermal.htc_scale"]
+    res = sensitivity.run_oat(study, steps=(0.2,))
+    spec = study.spec
+    run = cstsim.simulate(spec.scenario, spec.params, duration=spec.duration)
+    assert run.summary["warnings"]  # the stand-in HTC map is read beyond its grid
+    for w in run.summary["warnings"]:
+        assert f"nominal run: {w}" in res.warnings
+    sensitivity.save(res, tmp_path)
+    md = (tmp_path / "metrics.md").read_text()
+    assert "HTC (scale)" in md and "+20 %" in md and "R_comp [K²]" in md
+    assert "change of peak disc temperature [K]" in md
+
+
+def test_readable_labels():
+    from cstsim.study import label
+
+    assert label("thermal.htc_delay") == "HTC delay"
+    assert label("thermal.htc_scale") == "HTC (scale)"
+    assert label("thermal.htc") == "HTC (constant)"
+
+
+def test_mc_probability_of_exceeding_a_temperature_limit():
+    study = load_study("cst-start-uncertainty")
+    study.settings["mc"].update(n=60, temperature_limit="140 degC")
+    res = sensitivity.run_mc(study)
+    e = res.tables["exceedance"].iloc[0]
+    peaks = res.runs.loc[res.runs["status"] == 0, "peak_disc_temperature"]
+    k = int((peaks > 140.0).sum())
+    assert 0 < k < len(peaks)  # the law's 5-95 % band of the peak spans about 100-150 degC
+    assert e["runs above"] == k and e["P(peak > limit)"] == pytest.approx(k / len(peaks))
+    assert e["95 % interval low"] < k / len(peaks) < e["95 % interval high"]

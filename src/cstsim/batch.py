@@ -34,6 +34,7 @@ import pandas as pd
 
 from ._core import ffi, lib
 from .core import OUTPUT_NAMES, PARAMETERS, CoreModel
+from .derived import check_names, expand
 from .errors import ParameterError
 from .params import ParameterSet, load_parameter_set
 from .scenario import Scenario, load_scenario
@@ -240,16 +241,24 @@ def run_batch(
 ) -> BatchResult:
     """Run every row of ``values`` (runs x len(names), SI units) of ``spec``.
 
+    ``names`` are dotted parameter names, each in its own unit (``thermal.htc`` is
+    the constant HTC in W/m^2/K), or the multipliers of :mod:`cstsim.derived`
+    (``clutch.area_scale``, ``thermal.separator_volume_scale``), as in a study.
     Options as :func:`run_task`."""
     names = list(names)
-    unknown = [k for k in names if k not in PARAMETERS]
-    if unknown:
-        raise ParameterError([f"batch: {k}: unknown parameter" for k in unknown])
+    check_names(names, "batch")
     bad_series = [c for c in series if c not in OUTPUT_NAMES]
     if bad_series:
         raise ParameterError([f"batch: {c}: unknown output" for c in bad_series])
-    task = SimulationTask(spec, tuple(names), tuple(series), n_samples if series else 0)
-    out = run_task(task, names, values, **options)
+    values = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    if values.shape[1] != len(names):
+        raise ValueError(f"values have {values.shape[1]} columns for {len(names)} names")
+    params, param_values = expand(names, values, spec.params.resolved())
+    task = SimulationTask(spec, tuple(params), tuple(series), n_samples if series else 0)
+    out = run_task(task, params, param_values, **options)
+    for j, name in enumerate(names):
+        if name not in params:  # a multiplier: show the value given beside what it set
+            out.table.insert(j, name, values[:, j])
     if series:
         out.times = np.linspace(0.0, spec.duration, n_samples)
         out.channels = list(series)

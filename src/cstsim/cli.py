@@ -171,12 +171,15 @@ def cmd_sensitivity(args) -> int:
         print(f"  warning: {w}")
     for name in ("r_comp", "dT_max"):
         if name in result.tables:
-            print(f"\n{sensitivity.TITLES[name]}")
+            print(f"\n{sensitivity.title(name)}")
             print(result.tables[name].to_string(float_format=lambda v: f"{v:.4g}"))
     for name, table in result.tables.items():
-        if name.startswith(("sobol_", "morris_")) or name == "outputs":
-            print(f"\n{name}")
-            print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+        if name.startswith(("sobol_", "morris_")) or name in ("nominal", "outputs", "exceedance"):
+            print(f"\n{sensitivity.title(name)}")
+            shown = sensitivity.display_table(name, table)
+            print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for note in result.notes:
+        print(f"\n  note: {note}")
     print(f"\n  wrote {len(files)} files to {out}/ (open report.html)")
     return 0
 
@@ -192,21 +195,24 @@ COLUMN_OPTIONS = (
 
 
 def _read_log(args):
-    from .logs import load_map, map_from_options, read_log
+    from .logs import default_map_path, load_map, map_from_options, read_log
 
     log_path = Path(args.log)
     columns = {k: getattr(args, k) for k in COLUMN_OPTIONS if getattr(args, k, None)}
     if not log_path.exists():
         shipped = builtin_path("logs", args.log, ".csv")
-        if shipped is not None:
-            log_path = shipped
+        if shipped is None:
+            raise CstError(
+                f"{args.log}: no such file (nor a shipped log: site-log-synthetic is one)"
+            )
+        log_path = shipped
     map_ref = args.map
     if columns:
         if map_ref is not None:
             raise CstError("give the columns either with --map or with column options, not both")
         return read_log(log_path, map_from_options(**columns))
     if map_ref is None:
-        guess = log_path.with_name(log_path.stem + ".map.toml")
+        guess = default_map_path(log_path)
         if not guess.is_file():
             raise CstError(
                 f"{log_path}: no column map: give --map MAP.toml (or put "
@@ -229,6 +235,15 @@ def _replay_options(args):
     return opts
 
 
+def _print_diagnostics(res) -> None:
+    """The log's repairs and notes and the replay's warnings, as cstsim replay and fit
+    print them (and write them to summary.json)."""
+    found = res.diagnostics()
+    for label, key in (("repaired", "repairs"), ("note", "notes"), ("warning", "warnings")):
+        for line in found[key]:
+            print(f"  {label}: {line}")
+
+
 def cmd_replay(args) -> int:
     from . import replay as rp
 
@@ -240,8 +255,6 @@ def cmd_replay(args) -> int:
         f"cstsim replay: {log.source}, {len(res.signals)} samples, "
         f"{len(res.engagements)} engagement(s), parameter set {res.params.name}"
     )
-    for r in log.repairs:
-        print(f"  repaired: {r}")
     for e in res.engagements:
         lock = f"{e['lockup']:.1f} s" if e["lockup"] is not None else "none"
         print(
@@ -256,8 +269,7 @@ def cmd_replay(args) -> int:
             f"    power overshoot {e['power_overshoot'] * 100:+.1f} %, onset difference "
             f"{e['onset_difference']:+.1f} s, idle torque {e['tau_comp']:.1f} N m"
         )
-    for w in res.warnings:
-        print(f"  warning: {w}")
+    _print_diagnostics(res)
     print(f"  wrote {len(files)} files to {out}/")
     return 0
 
@@ -272,7 +284,7 @@ def cmd_fit(args) -> int:
     free = [n.strip() for n in args.free.split(",") if n.strip()]
     engagements = [int(x) for x in args.engagements.split(",")] if args.engagements else None
     if args.onset:
-        if free not in (["F_spring"], ["clutch.return_spring_force"]):
+        if ft.resolve_names(free) != ["clutch.return_spring_force"]:
             raise CstError("--onset fits the return spring alone: use --free F_spring")
         est = ft.fit_spring_onset(res, engagements[0] if engagements else 1)
         print(
@@ -295,6 +307,7 @@ def cmd_fit(args) -> int:
         for n in fitted.notes:
             print(f"  note: {n}")
         print(f"  residual standard deviation {fitted.sigma:.4g} N m")
+    _print_diagnostics(res)
     print(f"  wrote {len(files)} files to {out}/ (fitted.toml runs with cstsim run --params)")
     return 0
 

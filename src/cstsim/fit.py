@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from .core import PARAMETERS
 from .errors import CstError
 from .params import ParameterSet, suggest
 from .replay import ReplayResult
-from .simulation import simulate
+from .simulation import json_ready, simulate
 
 ALIASES = {
     "F_spring": "clutch.return_spring_force",
@@ -48,21 +49,53 @@ class FitError(CstError, RuntimeError):
 
 
 def resolve_names(names) -> list[str]:
+    """Dotted names of the parameters to fit: a list of names or aliases (:data:`ALIASES`),
+    or one string of them separated by commas ("F_spring,C2")."""
+    if isinstance(names, str):
+        names = [n.strip() for n in names.split(",") if n.strip()]
+    elif not all(isinstance(n, str) for n in names):
+        raise TypeError("the free parameters must be names (strings), e.g. ['F_spring', 'C2']")
     out, problems = [], []
     for n in names:
         full = ALIASES.get(n, n)
         if full not in PARAMETERS:
             problems.append(
-                f"--free {n}: not a parameter or alias{suggest(n, [*ALIASES, *PARAMETERS])}"
+                f"free parameter {n!r}: not a parameter or alias"
+                f"{suggest(n, [*ALIASES, *PARAMETERS])}"
             )
         elif PARAMETERS[full].check >= 100:
-            problems.append(f"--free {n}: an enumerated parameter cannot be fitted")
+            problems.append(f"free parameter {n!r}: an enumerated parameter cannot be fitted")
         else:
             out.append(full)
     if problems:
         raise CstError("\n".join(problems))
+    if not out:
+        raise CstError("no free parameter given")
     if len(set(out)) != len(out):
-        raise CstError("--free names a parameter twice")
+        raise CstError("the free parameters name one parameter twice")
+    return out
+
+
+def _by_name(what: str, given, names: list[str]) -> dict:
+    """``given`` (bounds or start values) keyed by dotted name; aliases resolved, and a
+    key that is not one of the free ``names`` refused."""
+    if given is not None and not isinstance(given, Mapping):
+        raise TypeError(f"{what} must be a mapping {{name: value}}, not {type(given).__name__}")
+    out, problems = {}, []
+    for key, value in (given or {}).items():
+        full = ALIASES.get(key, key)
+        if full not in PARAMETERS:
+            problems.append(
+                f"{what} {key!r}: not a parameter or alias{suggest(key, [*ALIASES, *PARAMETERS])}"
+            )
+        elif full not in names:
+            problems.append(f"{what} {key!r}: not one of the free parameters ({', '.join(names)})")
+        elif full in out:
+            problems.append(f"{what}: {full} given twice")
+        else:
+            out[full] = value
+    if problems:
+        raise CstError("\n".join(problems))
     return out
 
 
@@ -92,7 +125,7 @@ def slip_samples(rep: ReplayResult, engagements=None) -> np.ndarray:
     )
     if engagements and len(chosen) != len(set(engagements)):
         have = [e["index"] for e in rep.engagements]
-        raise CstError(f"--engagements {list(engagements)}: the log has engagements {have}")
+        raise CstError(f"engagements {list(engagements)}: the log has engagements {have}")
     for e in chosen:
         end = e["lockup"] if e["lockup"] is not None else (e["release"] or t[-1])
         mask |= (t >= e["start"]) & (t <= end)
@@ -116,6 +149,7 @@ class FitResult:
     message: str
     wall_time: float
     notes: list[str] = field(default_factory=list)
+    at_bound: list[bool] = field(default_factory=list)  # per parameter: estimate on a bound
 
     def table(self) -> pd.DataFrame:
         return pd.DataFrame(
@@ -127,6 +161,7 @@ class FitResult:
                 "std_error": self.stderr,
                 "ci95_low": self.ci_low,
                 "ci95_high": self.ci_high,
+                "at_bound": self.at_bound or [False] * len(self.names),
             }
         )
 
@@ -143,14 +178,26 @@ def fit(
     start: dict[str, float] | None = None,
     residual: str = "dynamic",
 ) -> FitResult:
-    """Least-squares estimates of the ``free`` parameters from a replayed log."""
+    """Least-squares estimates of the ``free`` parameters from a replayed log.
+
+    ``free``: names or aliases (:data:`ALIASES`), a list or one comma-separated
+    string. ``bounds`` ({name: (low, high)}, None for no limit) and ``start``
+    ({name: value}) take the same names, SI values; parameters without one get
+    :func:`default_bounds` and their value in the replay's parameter set."""
     t0 = time.perf_counter()
     names = resolve_names(free)
-    x0 = np.array([float((start or {}).get(n, nominal_value(rep.params, n))) for n in names])
+    start = _by_name("start", start, names)
+    bounds = _by_name("bounds", bounds, names)
+    x0 = np.array([float(start.get(n, nominal_value(rep.params, n))) for n in names])
     scale = np.where(np.abs(x0) > 0, np.abs(x0), 1.0)
     lo, hi = _bounds(names, x0, bounds)
-    if np.any(x0 < lo) or np.any(x0 > hi):
-        raise CstError("the start values lie outside the bounds")
+    outside = [
+        f"{n} = {v:g} not in [{a:g}, {b:g}]"
+        for n, v, a, b in zip(names, x0, lo, hi, strict=True)
+        if not a <= v <= b
+    ]
+    if outside:
+        raise CstError(f"the start values lie outside the bounds: {'; '.join(outside)}")
     mask = slip_samples(rep, engagements)
     col = "tau_clutch_dynamic" if residual == "dynamic" else "tau_clutch_static"
     target = rep.signals[col].to_numpy()[mask]
@@ -185,12 +232,26 @@ def fit(
     s2 = float(np.sum(sol.fun**2)) / dof
     jac = sol.jac
     jtj = jac.T @ jac
+    if not np.all(np.isfinite(jtj)):
+        raise FitError("the model gave non-finite sensitivities at the optimum")
     sv = np.linalg.svd(jac, compute_uv=False)
-    if sv[-1] <= 1e-10 * sv[0] or not np.all(np.isfinite(jtj)):
+    if sv[-1] <= 1e-10 * sv[0] or sv[0] == 0:
+        cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
+        # a parameter whose column is (next to) zero does not change the residual at all
+        norms = np.linalg.norm(jac, axis=0)
+        inert = [
+            n for n, c in zip(names, norms, strict=True) if c <= 1e-10 * max(norms.max(), 1e-300)
+        ]
+        what = (
+            f"{', '.join(inert)} {'has' if len(inert) == 1 else 'have'} no effect on the residual "
+            "(the modelled clutch torque)"
+            if inert
+            else "a combination of the parameters has no effect on the residual"
+        )
         raise FitError(
-            "the parameters are not identifiable from this log: the Jacobian is "
-            f"singular (condition {sv[0] / max(sv[-1], 1e-300):.2g}); free fewer "
-            "parameters or use engagements that excite them"
+            "the parameters are not identifiable from this log: the Jacobian is singular "
+            f"(condition number {cond:.2g}): {what}; free fewer parameters or use "
+            "engagements that excite them"
         )
     cov_u = s2 * np.linalg.inv(jtj)
     # residual scaling cancels in s2 (J^T J)^-1; only the parameter scaling remains
@@ -206,14 +267,18 @@ def fit(
                 )
     q = stats.t.ppf(0.975, dof)
     x = sol.x * scale
-    at_bound = [
-        n
-        for n, v, a, b in zip(names, x, lo, hi, strict=True)
-        if math.isclose(v, a, rel_tol=1e-6) or math.isclose(v, b, rel_tol=1e-6)
+    # on a bound: within 1e-6 of the parameter's scale (a bound at 0 included)
+    on_bound = [
+        bool(abs(v - a) <= 1e-6 * sc or abs(v - b) <= 1e-6 * sc)
+        for v, a, b, sc in zip(x, lo, hi, scale, strict=True)
     ]
+    at_bound = [n for n, flag in zip(names, on_bound, strict=True) if flag]
     notes = []
     if at_bound:
-        notes.append(f"at a bound: {', '.join(at_bound)}; its interval is not meaningful")
+        notes.append(
+            f"at a bound: {', '.join(at_bound)}; "
+            f"{'its interval is' if len(at_bound) == 1 else 'their intervals are'} not meaningful"
+        )
     t = rep.signals["time"].to_numpy()[mask][ok]
     res_df = pd.DataFrame(
         {
@@ -239,6 +304,7 @@ def fit(
         str(sol.message),
         time.perf_counter() - t0,
         notes,
+        on_bound,
     )
 
 
@@ -247,19 +313,33 @@ DEFAULT_BOUNDS = {
     "clutch.friction_offset": (1e-3, 1.0),
     "thermal.htc_scale": (0.05, 20.0),
 }
+TEMPERATURE_WINDOW = 50.0  # K either side of the start value: default bounds of a temperature
+
+
+def default_bounds(name: str, start: float) -> tuple[float, float]:
+    """The bounds of a free parameter without given ones, around its start value."""
+    if name in DEFAULT_BOUNDS:
+        a, b = DEFAULT_BOUNDS[name]
+        return (a if a is not None else -np.inf, b if b is not None else max(10 * abs(start), 1.0))
+    if PARAMETERS[name].unit == "degC":
+        # a fixed window: a share of the value in degC would depend on where 0 degC is
+        return (max(start - TEMPERATURE_WINDOW, -273.15), start + TEMPERATURE_WINDOW)
+    return (start - 0.9 * abs(start), start + 0.9 * abs(start)) if start != 0 else (-1.0, 1.0)
 
 
 def _bounds(names, x0, user):
     lo, hi = [], []
     for n, v in zip(names, x0, strict=True):
+        a, b = default_bounds(n, v)
         if user and n in user:
-            a, b = user[n]
-        elif n in DEFAULT_BOUNDS:
-            a, b = DEFAULT_BOUNDS[n]
-            a = a if a is not None else -np.inf
-            b = b if b is not None else max(10 * abs(v), 1.0)
-        else:
-            a, b = (v - 0.9 * abs(v), v + 0.9 * abs(v)) if v != 0 else (-1.0, 1.0)
+            try:
+                a, b = user[n]
+            except (TypeError, ValueError):
+                raise CstError(f"bounds {n}: expected (low, high), got {user[n]!r}") from None
+            a = -np.inf if a is None else a
+            b = np.inf if b is None else b
+            if not a < b:
+                raise CstError(f"bounds {n}: low {a} is not below high {b}")
         lo.append(a)
         hi.append(b)
     return np.array(lo, float), np.array(hi, float)
@@ -363,6 +443,8 @@ def fitted_toml(
                 f"  # 95 % interval {fitted.ci_low[i]:.6g} .. {fitted.ci_high[i]:.6g}"
                 f" {unit}".rstrip()
             )
+            if fitted.at_bound and fitted.at_bound[i]:
+                comment += "; at a bound of the fit: the interval is not meaningful"
         by_section.setdefault(section, []).append(f"{key} = {text}{comment}")
     for section, body in by_section.items():
         lines += ["", f"[{section}]", *body]
@@ -394,6 +476,7 @@ def save(
         "log": log_source or rep.log.source,
         "parameter_set": rep.params.name,
         "values": values,
+        **rep.diagnostics(),
     }
     if fitted is not None:
         table = fitted.table()
@@ -419,7 +502,7 @@ def save(
                 "degrees_of_freedom": fitted.dof,
                 "model_runs": fitted.nfev,
                 "wall_time": fitted.wall_time,
-                "notes": fitted.notes,
+                "fit_notes": fitted.notes,
             }
         )
         r = fitted.residuals
@@ -443,6 +526,6 @@ def save(
         plt.close(fig)
         files.append(p)
     p = out / "summary.json"
-    p.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    p.write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n")
     files.append(p)
     return files

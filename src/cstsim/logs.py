@@ -20,9 +20,11 @@ Files
 
 Time: numbers in the unit of the time column (seconds by default; ``"min"``,
 ``"ms"``... allowed), kept as they are (a log may start at any time), or ISO
-8601 timestamps (``2024-03-01T10:15:02.125``, with or without a UTC offset),
-converted to seconds from the first row.  Parquet datetime and duration
-columns are accepted too.
+8601 timestamps (``2024-03-01T10:15:02.125`` or ``2024-03-01 10:15:02,125``,
+with or without a UTC offset), converted to seconds from the first row.
+Parquet datetime and duration columns are accepted too.  Dates in other forms
+(``01.03.2024 06:00:00``, ``3/1/2024``) and bare clock times are refused with
+one error: day-first and month-first dates cannot be told apart.
 
 Bad data
 --------
@@ -72,8 +74,8 @@ NaN run at the start or the end       repair: held at the nearest value, when th
 signal without any value              error
 constant required signal              error ("a disconnected sensor?"); a constant
                                       optional signal gets a note
-negative motor speed or pressure      below -5 % of the signal's maximum: error;
-                                      smaller negative values are kept, with a note
+negative motor speed, output speed    below -5 % of the signal's maximum: error;
+or pressure                           smaller negative values are kept, with a note
 ====================================  ==============================================
 
 ``max_gap`` defaults to 5 and ``max_nan_run`` to 10 median sample intervals.
@@ -139,7 +141,7 @@ REQUIRED = tuple(name for name, (_, required) in SIGNALS.items() if required)
 # cell texts (compared in lower case, after stripping blanks) that mean "no value"
 NAN_MARKERS = frozenset({"", "nan", "-", "na", "n/a", "#n/a", "null", "none"})
 
-NONNEGATIVE = ("motor_speed", "clutch_pressure")
+NONNEGATIVE = ("motor_speed", "output_speed", "clutch_pressure")
 NEGATIVE_TOLERANCE = 0.05  # fraction of the signal's maximum
 GAP_FACTOR = 5.0  # default max_gap, in median intervals
 NAN_RUN_FACTOR = 10.0  # default max_nan_run, in median intervals
@@ -154,6 +156,8 @@ _REPAIR_KEYS = ("max_gap", "max_nan_run")
 _COMMA_NUMBER = r"[-+]?\d*,\d+(?:[eE][-+]?\d+)?"
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 _ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}")
+# dates or clock times in other forms: 01.03.2024 06:00:00, 3/1/2024, 2024/03/01, 06:00:00
+_OTHER_DATE = re.compile(r"^(?:\d{1,4}[./-]\d{1,2}[./-]\d{1,4}(?!\d)|\d{1,2}:\d{2}(?!\d))")
 
 
 class LogFormatError(ParameterError):
@@ -784,6 +788,17 @@ def _timestamps(cells: pd.Series) -> tuple[np.ndarray, np.ndarray, str] | None:
     return seconds, bad, zero.isoformat()
 
 
+def _other_dates(cells: pd.Series) -> int | None:
+    """Row of the first cell holding a date or clock time that is not ISO 8601, or None."""
+    if pd.api.types.is_numeric_dtype(cells) or pd.api.types.is_datetime64_any_dtype(cells):
+        return None
+    text = cells.astype(str).str.strip()
+    valid = np.flatnonzero(~(text.str.lower().isin(NAN_MARKERS) | cells.isna()).to_numpy())
+    if not valid.size or not _OTHER_DATE.match(text.iloc[valid[0]]):
+        return None
+    return int(valid[0])
+
+
 # ---------------------------------------------------------------------------
 # checks and repairs
 
@@ -857,10 +872,36 @@ def _fill_nan(
     v[nan] = np.interp(t[nan], t[good], v[good])
 
 
-def read_log(path: str | Path, log_map: LogMap) -> Log:
-    """Read a CSV or Parquet log, convert it to SI and check it (see the module doc)."""
+def default_map_path(path: str | Path) -> Path:
+    """Where a log's own column map is looked for: ``LOG.map.toml`` next to ``LOG.csv``."""
+    path = Path(path)
+    return path.with_name(path.stem + ".map.toml")
+
+
+def read_log(path: str | Path, log_map: LogMap | str | Path | Mapping | None = None) -> Log:
+    """Read a CSV or Parquet log, convert it to SI and check it (see the module doc).
+
+    ``log_map`` is a :class:`LogMap`, a map file or a parsed mapping (read with
+    :func:`load_map`), or None for the log's own map file (:func:`default_map_path`).
+    """
     path = Path(path)
     name = str(path)
+    if not isinstance(log_map, LogMap):
+        if not path.is_file():
+            raise LogFormatError(f"{name}: no such file")
+        if log_map is None:
+            guess = default_map_path(path)
+            if not guess.is_file():
+                raise LogFormatError(
+                    f"{name}: no column map: pass log_map (a LogMap, a map file or a mapping) "
+                    f"or put {guess.name} next to the log"
+                )
+            log_map = guess
+        if not isinstance(log_map, (str, Path, Mapping)):
+            raise TypeError(
+                f"log_map must be a LogMap, a map file or a mapping, not {type(log_map).__name__}"
+            )
+        log_map = load_map(log_map)
     problems, convs = _check_map(log_map)
     try:
         table = _read_table(path, name)
@@ -887,7 +928,18 @@ def read_log(path: str | Path, log_map: LogMap) -> Log:
     bad_any = np.zeros(len(table), dtype=bool)
     time_spec = log_map.time
     stamps = _timestamps(cells["time"])
+    other_dates = _other_dates(cells["time"]) if stamps is None else None
     for signal, spec in entries:
+        if signal == "time" and other_dates is not None:
+            problems.append(
+                f"{name}: time (column {spec.column!r}) holds "
+                f"{str(cells['time'].iloc[other_dates]).strip()!r} at "
+                f"{table.where(other_dates)}: dates and clock times are read only in ISO 8601 "
+                "form (YYYY-MM-DD hh:mm:ss[.fff], e.g. '2024-03-01 06:00:00'); day-first or "
+                "month-first dates are ambiguous: convert the column to ISO 8601 or to seconds"
+            )
+            raw[signal] = np.full(len(table), np.nan)
+            continue
         if signal == "time" and stamps is not None:
             values, bad, zero = stamps
             hints = [" (not an ISO 8601 timestamp)"] * _CELLS_SHOWN

@@ -32,12 +32,15 @@ import pandas as pd
 from ._core import ffi, lib
 from .core import CoreModel
 from .errors import CstError
-from .logs import Log, LogFormatError
+from .logs import NEGATIVE_TOLERANCE, Log, LogFormatError, _fmt, _more, _runs, _span, read_log
 from .params import ParameterSet, load_parameter_set
 from .scenario import Scenario, Signal
-from .simulation import Result, simulate
+from .simulation import Result, json_ready, simulate
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz
+
+FREE_RUNNING = 0.9  # ring speed above this fraction of its free speed: clutch open, belt at rest
+RPM = 30.0 / math.pi  # rad/s to rpm
 
 
 @dataclass
@@ -62,6 +65,10 @@ class ReplayResult:
     warnings: list[str] = field(default_factory=list)
     tau_visc_max: float = 0.0
 
+    def diagnostics(self) -> dict[str, list[str]]:
+        """What the reading and the replay found: the log's repairs and notes, the warnings."""
+        return {"repairs": self.log.repairs, "notes": self.log.notes, "warnings": self.warnings}
+
     def summary(self) -> dict:
         return {
             "log": self.log.source,
@@ -70,9 +77,7 @@ class ReplayResult:
             "sample_interval": self.log.sample_interval,
             "tau_visc_max": self.tau_visc_max,
             "engagements": self.engagements,
-            "repairs": self.log.repairs,
-            "notes": self.log.notes,
-            "warnings": self.warnings,
+            **self.diagnostics(),
             "units": {
                 "heat": "J",
                 "torque": "N m",
@@ -153,10 +158,16 @@ def find_engagements(
 ) -> list[dict]:
     """Each engagement from the start of its pressure rise to lockup.
 
-    A rise counts if it exceeds ``pressure_threshold`` of the log's pressure range
-    and ``min_rise`` [Pa] above the idle level (so that sensor noise is not one)."""
+    The idle level is the 5th percentile of the pressure while the ring runs free
+    (above ``FREE_RUNNING`` of ``ring_free``: clutch open, belt at rest), or of the
+    whole log if it never does: a log with little idle running in it (one that
+    starts at the fill and ends long after lockup) would otherwise take the
+    pressure of the slipping clutch as its idle level. A rise counts if it exceeds
+    ``pressure_threshold`` of the pressure range and ``min_rise`` [Pa] above the
+    idle level (so that sensor noise is not one)."""
     p = np.asarray(pressure)
-    base = float(np.percentile(p, 5))
+    free = np.asarray(ring) > FREE_RUNNING * abs(ring_free)
+    base = float(np.percentile(p[free] if free.sum() >= 3 else p, 5))
     top = float(np.max(p))
     thr = base + max(opts.pressure_threshold * (top - base), min_rise)
     if not top > thr:
@@ -201,7 +212,18 @@ def replay(
     overrides=None,
     rtol: float = 1e-6,
 ) -> ReplayResult:
-    """Process a plant log and run the clutch model on it (thesis Ch. 7)."""
+    """Process a plant log and run the clutch model on it (thesis Ch. 7).
+
+    ``log`` is a :class:`~cstsim.logs.Log` from :func:`~cstsim.logs.read_log`, or the
+    path of a log file with its column map next to it (``LOG.map.toml``).
+    """
+    if isinstance(log, (str, Path)):
+        log = read_log(log)
+    elif not isinstance(log, Log):
+        raise TypeError(
+            f"replay() takes a Log (cstsim.logs.read_log) or the path of a log file, "
+            f"not {type(log).__name__}"
+        )
     opts = options or ReplayOptions()
     pset = load_parameter_set(params)
     if overrides:
@@ -220,13 +242,37 @@ def replay(
     alpha = values["gearbox.sun_teeth"] / values["gearbox.ring_teeth"]
     n12 = values["gearbox.secondary_gear_teeth"] / values["gearbox.input_gear_teeth"]
     ring_free = alpha * values["motor.speed"] / n12
+    _check_ring_speed(log.source, t, w_motor, w_out, w_ring, ring_free, alpha / (1 + alpha) / n12)
     min_rise = 0.02 * values["actuator.supply_pressure"]
-    engagements = find_engagements(t, pressure, w_ring, ring_free, opts, min_rise)
-    if not engagements:
+    found = find_engagements(t, pressure, w_ring, ring_free, opts, min_rise)
+    if not found:
         raise LogFormatError(
             f"{log.source}: no engagement found: the clutch pressure never rises clearly above "
             f"its idle level (by {min_rise / 1e5:.2g} bar and {opts.pressure_threshold:.0%} of "
-            "its range; see --pressure-threshold)"
+            "its range; see ReplayOptions.pressure_threshold, --pressure-threshold)"
+        )
+    engagements, held = [], []
+    for e in found:
+        i = e["i_start"]
+        if abs(w_ring[i]) < opts.lock_fraction * abs(ring_free):
+            held.append(e)
+            warnings.append(
+                f"left out a pressure rise at t = {e['start']:.1f} s: the ring already stands "
+                f"still there (clutch locked), so it is not an engagement"
+            )
+            continue
+        e["index"] = len(engagements) + 1
+        engagements.append(e)
+        if i == 0:
+            warnings.append(
+                f"engagement {e['index']} is under way at the first sample of the log "
+                f"(pressure {pressure[0] / 1e5:.3g} bar): its start, heat and metrics miss "
+                "what came before the log"
+            )
+    if not engagements:
+        raise LogFormatError(
+            f"{log.source}: no engagement found: every pressure rise in the log happens with "
+            "the ring standing still (the clutch already locked)"
         )
 
     # idle bias, measured before each engagement (Eqs. 7.5-7.7)
@@ -246,7 +292,19 @@ def replay(
                 raise LogFormatError(
                     f"{log.source}: engagement {e['index']} at t = {e['start']:.1f} s has no idle "
                     f"running before it to measure the idle torque (needs {opts.idle_window:g} s);"
-                    " give it with --tau-comp"
+                    " give the idle torque (ReplayOptions.tau_comp, --tau-comp)"
+                )
+            if w1 - opts.idle_window < prev_end:
+                why = (
+                    f"the log starts at {t[0]:.1f} s"
+                    if prev_end == t[0]
+                    else f"the previous engagement was released at {prev_end - 10.0:.1f} s "
+                    "(the window begins 10 s after a release)"
+                )
+                warnings.append(
+                    f"engagement {e['index']}: the idle torque is measured over "
+                    f"{w1 - w0:.1f} s ({w0:.1f} to {w1:.1f} s), not the {opts.idle_window:g} s "
+                    f"asked: {why}"
                 )
             tau_comp = float(np.median(tau0[sel]))
             e["idle_window"] = [float(w0), float(w1)]
@@ -279,6 +337,8 @@ def replay(
     for e in engagements:
         if e["i_lock"] is not None:
             locked[e["i_lock"] : e["i_end"]] = True
+    for e in held:  # the pressure rises of a locked clutch: it stays locked
+        locked[e["i_start"] : e["i_end"]] = True
     slip[locked] = 0.0
     negative = slip < 0
     if negative.any():
@@ -341,6 +401,29 @@ def replay(
         for key in ("i_start", "i_lock", "i_end"):
             e.pop(key)
     return ReplayResult(log, pset, opts, sig, engagements, model, warnings, tau_visc)
+
+
+def _check_ring_speed(source, t, w_motor, w_out, w_ring, ring_free, ratio) -> None:
+    """Refuse output speeds the gear cannot give: a ring turning backwards beyond noise.
+
+    With the ring held, the output turns at ``ratio`` times the motor speed; it can
+    turn faster only with the ring running backwards, which a soft start does not do
+    and the replay cannot model (its slip would be taken as zero)."""
+    floor = -NEGATIVE_TOLERANCE * abs(ring_free)
+    bad = w_ring < floor
+    if not bad.any():
+        return
+    k = int(np.argmin(w_ring))
+    spans = [_span(t, i, j) for i, j in _runs(bad)]
+    raise LogFormatError(
+        f"{source}: the output speed is faster than the gear allows from the motor speed at "
+        f"{int(bad.sum())} sample(s) ({_more(spans)}): {_fmt(w_out[k] * RPM)} rpm at "
+        f"t = {_fmt(t[k])} s, where the motor speed {_fmt(w_motor[k] * RPM)} rpm gives at most "
+        f"{_fmt(ratio * w_motor[k] * RPM)} rpm with the ring held (the ring would turn "
+        f"backwards at {_fmt(w_ring[k] * RPM)} rpm, beyond -{NEGATIVE_TOLERANCE:.0%} of its free "
+        f"speed {_fmt(abs(ring_free) * RPM)} rpm): a glitch in the output speed, a wrong unit or "
+        "nominal, or a parameter set with another gear ratio?"
+    )
 
 
 def _onset(t, p, p_idle, frac=0.1):
@@ -454,7 +537,7 @@ def save(res: ReplayResult, directory: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "derived.csv", out / "summary.json"]
     res.signals.to_csv(files[0], index=False, float_format="%.9g")
-    files[1].write_text(json.dumps(res.summary(), indent=2, default=_json) + "\n")
+    files[1].write_text(json.dumps(json_ready(res.summary()), indent=2, allow_nan=False) + "\n")
     import matplotlib.pyplot as plt
 
     for name, fig in figures(res).items():
@@ -463,9 +546,3 @@ def save(res: ReplayResult, directory: str | Path) -> list[Path]:
         plt.close(fig)
         files.append(p)
     return files
-
-
-def _json(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    raise TypeError(type(x))

@@ -47,7 +47,9 @@ import pandas as pd  # noqa: E402
 
 from .batch import RESULT_UNITS, BatchResult, SimulationTask, run_task  # noqa: E402
 from .errors import CstError  # noqa: E402
-from .study import Factor, Study  # noqa: E402
+from .simulation import simulate  # noqa: E402
+from .study import MORRIS_QUANTILES, Factor, Study, label  # noqa: E402
+from .units import UnitError, to_unit  # noqa: E402
 
 DEFAULT_STEPS = (0.2, 0.1, -0.1, -0.2)
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz
@@ -92,7 +94,7 @@ def _evaluate(study: Study, x: np.ndarray, *, series: bool, points: int, **optio
 
 
 def _pct(step: float) -> str:
-    return f"{step * 100:+.0f}%"
+    return f"{step * 100:+.0f} %"
 
 
 # ---- one at a time ------------------------------------------------------------------
@@ -135,7 +137,9 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
         r_comp = float(_trapezoid(d * d, t) / (t[-1] - t[0])) if ok else math.nan
         row = {
             "factor": name,
+            "label": label(name),
             "step": s,
+            "change": _pct(s),
             "R_comp": r_comp,
             "R_norm": math.sqrt(r_comp) / rise if ok and rise > 0 else math.nan,
             "dT_max": float(np.max(np.abs(d))) if ok else math.nan,
@@ -166,11 +170,17 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
         out.tables["ranking"] = pd.DataFrame(
             {
                 "factor": [labels_by.get(k, k) for k in rank.index],
-                "mean R_comp at +-10% [K^2]": rank.to_numpy(),
+                "mean R_comp at ±10 % [K²]": rank.to_numpy(),
             }
         )
-    nominal_table = pd.DataFrame({o: [res.table[o].iloc[0]] for o in study.outputs})
-    out.tables["nominal"] = nominal_table
+    out.tables["nominal"] = pd.DataFrame(
+        {
+            "output": study.outputs,
+            "meaning": [_output_meaning(study, o) for o in study.outputs],
+            "unit": [RESULT_UNITS.get(o, "") for o in study.outputs],
+            "value": [res.table[o].iloc[0] for o in study.outputs],
+        }
+    )
     out.figures["curves"] = partial(_oat_curves, study, labels, t, temp, steps)
     for f in study.factors:  # one figure per factor as well, like the thesis's Appendix B
         if any(lab[0] == f.name for lab in labels):
@@ -184,8 +194,15 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
         f"/ (nominal peak − ambient), with the nominal rise {rise:.2f} K; dT_max = max over t of "
         "|T_SD,perturbed − T_SD,nominal| [K] (thesis Table 6.2)."
     )
-    _add_failures(out)
-    out.wall_time = time.perf_counter() - t0
+    if not m.empty:
+        out.notes.append(
+            "The ranking orders the factors by R_comp at ±10 %, a measure of the whole "
+            "temperature curve; the tornado chart orders them by the largest change of the "
+            "peak temperature over all steps. A factor that moves the curve away from its "
+            "peak (the cooling after lockup, a lockup that comes later) ranks higher in the "
+            "first; one that moves only the peak ranks higher in the second."
+        )
+    _finish(out, t0)
     return out
 
 
@@ -251,9 +268,11 @@ def _tornado(study, m, steps):
     ax.set_yticks(y, [lab.get(k, k) for k in spans.index], fontsize=8)
     ax.axvline(0, color="k", lw=0.8)
     what = "peak disc temperature" if key.startswith("d_peak") else "largest difference"
-    ax.set_xlabel(f"change of the {what} [K]")
-    ax.legend(fontsize=7)
-    ax.set_title(f"{study.name}: one at a time", fontsize=10)
+    ax.set_xlabel(f"change of the {what} from the nominal run [K]")
+    ax.legend(fontsize=7, title="factor change", title_fontsize=7)
+    ax.set_title(
+        f"{study.name}: one at a time (sorted by the largest change of the {what})", fontsize=9
+    )
     return fig
 
 
@@ -361,34 +380,88 @@ def run_sobol(study: Study, **options) -> Analysis:
         )
     out.warnings += notes
     out.runs = runs
+    variation = output_variation(study, runs)
+    out.tables["outputs"] = variation
+    for _, row in variation.iterrows():
+        if row["negligible"] and row["output"] in tables:
+            out.warnings.append(
+                f"{row['output']} hardly varies (std {row['std']:.3g} {row['unit']}, "
+                f"{row['CV [%]']:.2g} % of {row['CV of']}): its indices apportion a spread "
+                f"below {100 * NEGLIGIBLE_CV:g} % of its level, which matters for few "
+                "purposes; do not read them as a finding"
+            )
     labels = {f.name: f.label for f in study.factors}
     for o, t in tables.items():
         t = t.copy()
         t.insert(1, "label", [labels[k] for k in t["factor"]])
-        out.tables[f"sobol_{o}"] = t
+        out.tables[f"sobol_{o}"] = t.sort_values("ST", ascending=False, kind="stable")
     if tables:
-        out.figures["sobol"] = partial(_index_bars, study, tables)
+        out.figures["sobol"] = partial(_index_bars, study, tables, variation)
     out.notes.append(
         f"Saltelli/Sobol sequence, n = {n} ({len(runs)} runs), "
-        f"{'with' if so else 'without'} second order; 95 % bootstrap intervals."
+        f"{'with' if so else 'without'} second order; 95 % bootstrap intervals. The samples "
+        "follow each factor's full law, tails included (the indices are fractions of the "
+        "output variance under those laws); the sampled ranges are in the factors table. "
+        "Indices are fractions of each output's variance: read them with its spread "
+        "(outputs table)."
     )
-    _add_failures(out)
-    out.wall_time = time.perf_counter() - t0
+    _finish(out, t0)
     return out
 
 
-def _index_bars(study, tables):
+NEGLIGIBLE_CV = 0.01  # an output whose coefficient of variation is below 1 %
+
+
+def output_variation(study: Study, runs: pd.DataFrame) -> pd.DataFrame:
+    """Mean, standard deviation and coefficient of variation of each output over the
+    completed runs. For a temperature [degC] the CV is of the rise above the nominal
+    ambient temperature (a CV of degrees Celsius would depend on where 0 °C is)."""
+    t_amb = study.spec.params.resolved()["thermal.ambient_temperature"]
+    ok = runs["status"].to_numpy() == 0
+    rows = []
+    for o in study.outputs:
+        y = runs[o].to_numpy(dtype=float)[ok]
+        y = y[np.isfinite(y)]
+        unit = RESULT_UNITS.get(o, "")
+        mean = float(np.mean(y)) if len(y) else math.nan
+        std = float(np.std(y, ddof=1)) if len(y) > 1 else math.nan
+        ref, of = (mean - t_amb, "the rise above ambient") if unit == "degC" else (mean, "mean")
+        cv = std / abs(ref) if ref else math.nan
+        rows.append(
+            {
+                "output": o,
+                "unit": unit,
+                "runs with a value": len(y),
+                "mean": mean,
+                "std": std,
+                "CV [%]": 100 * cv,
+                "CV of": of,
+                "negligible": bool(cv < NEGLIGIBLE_CV),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _index_bars(study, tables, variation):
     fig, axes = plt.subplots(
         1, len(tables), figsize=(4.6 * len(tables), 3.8), squeeze=False, constrained_layout=True
     )
     lab = {f.name: f.label for f in study.factors}
+    var = variation.set_index("output")
     for ax, (o, t) in zip(axes[0], tables.items(), strict=False):
+        t = t.sort_values("ST", kind="stable")  # largest total index at the top
         y = np.arange(len(t))
         ax.barh(y - 0.2, t["S1"], 0.4, xerr=t["S1_conf"], label="first order S1", color="C0")
         ax.barh(y + 0.2, t["ST"], 0.4, xerr=t["ST_conf"], label="total ST", color="C1")
         ax.set_yticks(y, [lab[k] for k in t["factor"]], fontsize=7)
-        ax.set_title(o, fontsize=9)
+        v = var.loc[o]
+        head = f"{o}\nmean {v['mean']:.4g}, std {v['std']:.3g} {v['unit']}"
+        head += f" (CV {v['CV [%]']:.2g} %{' of the rise' if v['unit'] == 'degC' else ''})"
+        if v["negligible"]:
+            head += ": negligible spread"
+        ax.set_title(head, fontsize=8, color="C3" if v["negligible"] else "k")
         ax.set_xlim(left=min(0.0, float(np.nanmin(t[["S1", "ST"]].to_numpy())) - 0.05))
+        ax.set_xlabel("Sobol index (fraction of the output's variance)")
         ax.grid(alpha=0.3, axis="x")
     axes[0][0].legend(fontsize=7)
     fig.suptitle(f"{study.name}: Sobol indices (95 % intervals)", fontsize=10)
@@ -404,11 +477,19 @@ def run_morris(study: Study, **options) -> Analysis:
     _need_distributions(study)
     r = int(study.setting("morris", "trajectories", 20))
     levels = int(study.setting("morris", "levels", 4))
+    q = study.setting("morris", "quantiles", MORRIS_QUANTILES)
+    try:
+        q = (float(q[0]), float(q[1])) if len(q) == 2 else ()
+    except (TypeError, ValueError):
+        q = ()
+    if not (q and 0 < q[0] < q[1] < 1):
+        raise AnalysisError(
+            "morris.quantiles must be two probabilities 0 < p1 < p2 < 1, e.g. [0.025, 0.975]"
+        )
     problem = _problem(study.factors)
     u = sample.sample(problem, r, num_levels=levels, seed=study.seed)
-    res = _evaluate(
-        study, to_values(study.factors, u), series=False, points=0, label="Morris", **options
-    )
+    x = np.column_stack([f.grid_ppf(u[:, j], q) for j, f in enumerate(study.factors)])
+    res = _evaluate(study, x, series=False, points=0, label="Morris", **options)
     out.runs = res.table
     if r < 10:
         out.warnings.append(f"{r} trajectories: too few for mu* intervals to mean much (>= 10)")
@@ -461,12 +542,21 @@ def run_morris(study: Study, **options) -> Analysis:
             ax.grid(alpha=0.3)
         fig.suptitle(f"{study.name}: Morris screening", fontsize=10)
         out.figures["morris"] = fig
+    unbounded = [f.name for f in study.factors if not f.bounded]
     out.notes.append(
         f"Morris, {r} trajectories on a {levels}-level grid ({len(res.table)} runs); "
-        "effects are per full range of each factor."
+        "effects are per full range of each factor: the support of a uniform or triangular "
+        "law"
+        + (
+            f", and for the unbounded laws ({', '.join(unbounded)}) the {q[0]:.1%} to "
+            f"{q[1]:.1%} quantiles (morris.quantiles), so that the grid's ends are values "
+            "the law gives with some probability"
+            if unbounded
+            else ""
+        )
+        + "; the sampled ranges are in the factors table."
     )
-    _add_failures(out)
-    out.wall_time = time.perf_counter() - t0
+    _finish(out, t0)
     return out
 
 
@@ -495,21 +585,13 @@ def run_mc(study: Study, **options) -> Analysis:
         {"time": res.times, **{f"p{p:g}": b for p, b in zip(pcts, bands, strict=True)}}
     )
     out.tables["temperature_bands"] = band_table
-    stats_rows = []
-    for o in study.outputs:
-        y = res.table[o].to_numpy()[ok]
-        y = y[np.isfinite(y)]
-        row = {"output": o, "unit": RESULT_UNITS.get(o, ""), "runs with a value": len(y)}
-        if len(y):
-            row.update(
-                {
-                    "mean": y.mean(),
-                    "std": y.std(ddof=1) if len(y) > 1 else math.nan,
-                    **{f"p{p:g}": np.percentile(y, p) for p in pcts},
-                }
-            )
-        stats_rows.append(row)
-    out.tables["outputs"] = pd.DataFrame(stats_rows)
+    stats = output_variation(study, res.table)
+    for p in pcts:
+        stats[f"p{p:g}"] = [
+            np.percentile(y, p) if len(y) else math.nan
+            for y in (_finite(res.table[o].to_numpy(dtype=float)[ok]) for o in study.outputs)
+        ]
+    out.tables["outputs"] = stats
     if n < 100:
         out.warnings.append(f"n = {n}: percentile bands from fewer than 100 runs are rough")
     fig, (ax1, ax2) = plt.subplots(
@@ -526,16 +608,54 @@ def run_mc(study: Study, **options) -> Analysis:
     ax1.legend(fontsize=8)
     peak = res.table["peak_disc_temperature"].to_numpy()[ok]
     ax2.hist(peak, bins=min(40, max(10, len(peak) // 10)), color="C3", alpha=0.8)
-    for p in (pcts[0], pcts[-1]):
-        ax2.axvline(np.percentile(peak, p), color="k", lw=0.8, ls="--")
+    for p, ls in ((pcts[0], "--"), (pcts[-1], ":")):
+        v = np.percentile(peak, p)
+        ax2.axvline(v, color="k", lw=0.9, ls=ls, label=f"p{p:g} = {v:.1f} °C")
+    limit = study.setting("mc", "temperature_limit", None)
+    if limit is not None:
+        try:
+            t_lim = float(to_unit(limit, "degC"))
+        except UnitError as exc:
+            raise AnalysisError(f"mc.temperature_limit: {exc}") from None
+        k = int(np.sum(peak > t_lim))
+        lo, hi = _wilson(k, len(peak))
+        out.tables["exceedance"] = pd.DataFrame(
+            {
+                "temperature limit [degC]": [t_lim],
+                "runs above": [k],
+                "runs": [len(peak)],
+                "P(peak > limit)": [k / len(peak)],
+                "95 % interval low": [lo],
+                "95 % interval high": [hi],
+            }
+        )
+        out.notes.append(
+            f"P(peak disc temperature > {t_lim:g} °C) = {k}/{len(peak)} = {k / len(peak):.3g} "
+            f"(95 % Wilson interval {lo:.3g} to {hi:.3g})."
+        )
+        ax2.axvline(t_lim, color="C0", lw=1.2, label=f"limit {t_lim:g} °C: P = {k / len(peak):.2g}")
     ax2.set_xlabel("peak disc temperature [°C]")
     ax2.set_ylabel("runs")
+    ax2.legend(fontsize=7, loc="best", framealpha=0.9)
     fig.suptitle(f"{study.name}: Monte Carlo, {int(ok.sum())} runs", fontsize=10)
     out.figures["bands"] = fig
     out.notes.append(f"{n} samples drawn with seed {study.seed} from the factors' laws.")
-    _add_failures(out)
-    out.wall_time = time.perf_counter() - t0
+    _finish(out, t0)
     return out
+
+
+def _finite(y: np.ndarray) -> np.ndarray:
+    return y[np.isfinite(y)]
+
+
+def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k/n."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    c = (p + z * z / (2 * n)) / (1 + z * z / n)
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, c - h), min(1.0, c + h)
 
 
 # ---- common -----------------------------------------------------------------------------------
@@ -557,6 +677,202 @@ def _add_failures(out: Analysis) -> None:
         out.warnings.append(f"{out.n_failed} of {out.n_runs} runs failed; first reason: {first}")
 
 
+def _finish(out: Analysis, t0: float) -> None:
+    """What every analysis reports besides its own tables: failed runs, unfinished
+    starts, the factors' sampled ranges, the nominal run's own warnings and the notes of
+    a log-driven study."""
+    _add_failures(out)
+    _add_unfinished_starts(out)
+    if out.runs is not None:
+        out.tables["factors"] = _factors_table(out)
+    _nominal_checks(out)
+    out.wall_time = time.perf_counter() - t0
+
+
+def _output_meaning(study: Study, o: str) -> str:
+    """What an output is, with the caveats of the study's kind of run."""
+    if study.log_driven and o in ("clutch_heat", "cooling_heat"):
+        n = len(study.log_info.get("engagements", []))
+        return (
+            f"{o.replace('_', ' ')} of the whole log ({n} engagement{'s' if n != 1 else ''} "
+            "and the open clutch's drag), not per start"
+        )
+    return o.replace("_", " ")
+
+
+def unfinished_starts(study: Study, table: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Runs that completed but did not complete the start: (never locked, no breakaway).
+
+    Only for the controlled gearbox scenarios, where a start is expected to end in
+    lockup (as ``cstsim run`` warns); all False otherwise."""
+    n = len(table)
+    none = np.zeros(n, bool)
+    scn = study.spec.scenario
+    if scn.kinematics != "gearbox":
+        return none, none
+    ok = table["status"].to_numpy() == 0
+    no_lock = none
+    if scn.clutch_control in ("pressure-pi", "torque-pi"):
+        no_lock = ok & ~np.isfinite(table["lockup_time"].to_numpy(dtype=float))
+    no_break = none
+    if study.spec.params.display("load.model") == "conveyor":
+        no_break = ok & ~np.isfinite(table["breakaway_time"].to_numpy(dtype=float))
+    return no_lock, no_break
+
+
+def _add_unfinished_starts(out: Analysis) -> None:
+    if out.runs is None:
+        return
+    study, t = out.study, out.runs
+    no_lock, no_break = unfinished_starts(study, t)
+    bad = no_lock | no_break
+    k = int(bad.sum())
+    if not k:
+        return
+    ok = int((t["status"] == 0).sum())
+    parts = []
+    if no_lock.any():
+        parts.append(f"never locked: {int(no_lock.sum())}")
+    if no_break.any():
+        parts.append(f"no belt breakaway: {int(no_break.sum())}")
+    where = []
+    if out.kind == "oat" and "step" in t:
+        where = [
+            "the nominal run" if name == "nominal" else f"{name} {_pct(st)}"
+            for name, st in zip(t["factor"][bad], t["step"][bad], strict=True)
+        ]
+    for f in study.factors if out.kind != "oat" else ():
+        # factors whose range among these runs is narrow: the likely cause
+        col = f"factor:{f.name}"
+        if col not in t:
+            continue
+        x, xb = t[col].to_numpy(), t[col].to_numpy()[bad]
+        span = np.ptp(x)
+        if span > 0 and np.ptp(xb) < 0.5 * span:
+            u = f" {f.unit}" if f.unit else ""
+            where.append(f"{f.name} {np.min(xb):.4g} to {np.max(xb):.4g}{u}")
+    used = {
+        "oat": "their changes are in the tables",
+        "sobol": "they enter the indices",
+        "morris": "they enter the elementary effects",
+        "mc": "they are counted in the percentiles and the histogram",
+    }[out.kind]
+    out.warnings.append(
+        f"{k} of {ok} runs did not complete the start within {study.spec.duration:g} s "
+        f"({'; '.join(parts)}): their peak_disc_temperature is the highest temperature of "
+        "an unfinished start (often the one at the end of the run), their clutch_heat the "
+        f"heat so far, and {used}"
+        + (f"; these runs have {', '.join(where)}" if where and out.kind != "oat" else "")
+        + (f"; these runs: {', '.join(where)}" if where and out.kind == "oat" else "")
+        + "; lengthen study.duration or narrow the ranges if a start must complete"
+    )
+
+
+def _factors_table(out: Analysis) -> pd.DataFrame:
+    t = out.runs
+    rows = []
+    for f in out.study.factors:
+        col = f"factor:{f.name}"
+        x = t[col].to_numpy() if col in t else np.array([f.nominal])
+        rows.append(
+            {
+                "factor": f.name,
+                "label": f.label,
+                "unit": f.unit,
+                "law": f.describe() if out.kind != "oat" else "relative steps",
+                "nominal": f.nominal,
+                "sampled min": float(np.min(x)),
+                "sampled max": float(np.max(x)),
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _nominal_checks(out: Analysis) -> None:
+    """The warnings ``cstsim run`` gives for the nominal run, the switch model's creep
+    check at the corner of the factor ranges, and a log-driven study's notes."""
+    study = out.study
+    spec = study.spec
+    kw = dict(duration=spec.duration, rtol=spec.rtol, max_step=spec.max_step)
+    kw["fixed_step"] = spec.fixed_step
+    try:
+        nominal = simulate(spec.scenario, spec.params, **kw)
+    except CstError as exc:
+        out.warnings.append(f"the nominal run failed outside the batch: {exc}")
+        return
+    seen = set()
+    for w in nominal.summary.get("warnings", []):
+        seen.add(w)
+        out.warnings.append(f"nominal run: {w}")
+    _creep_corner(out, kw, seen)
+    if study.log_driven:
+        _log_notes(out, nominal)
+
+
+def _creep_corner(out: Analysis, kw: dict, seen: set) -> None:
+    """The switch model locks only if the lockup tolerance is above the speed the ring
+    creeps at, which is proportional to gamma: run the worst corner of the study's
+    ranges, the largest gamma with the smallest tolerance (other factors nominal)."""
+    study = out.study
+    spec = study.spec
+    if spec.scenario.kinematics != "gearbox" or out.runs is None:
+        return
+    if spec.params.display("clutch.lockup_model") != "switch":
+        return
+    corner, text = {}, []
+    for name, pick in (("clutch.slip_smoothing", np.max), ("clutch.lockup_tolerance", np.min)):
+        col = f"factor:{name}"
+        if col in out.runs:
+            ok = out.runs["status"] == 0
+            corner[name] = float(pick(out.runs.loc[ok, col]))
+            which = "largest" if pick is np.max else "smallest"
+            text.append(f"the {which} {name} of the study ({corner[name]:.4g} rad/s)")
+    if not corner:
+        return
+    try:
+        res = simulate(spec.scenario, spec.params, overrides=corner, **kw)
+    except CstError:
+        return
+    for w in res.summary.get("warnings", []):
+        if w not in seen and ("crept" in w or "never locked" in w):
+            out.warnings.append(
+                f"at {' and '.join(text)}, other factors nominal: {w}. The runs near that "
+                "corner lock late for numerical reasons: choose a lockup tolerance above the "
+                "creep speed over the whole range"
+            )
+
+
+def _log_notes(out: Analysis, nominal) -> None:
+    study = out.study
+    info = study.log_info
+    t_amb = study.spec.params.resolved()["thermal.ambient_temperature"]
+    oil = info.get("oil_temperature")
+    if oil is not None:
+        mean, lo, hi = oil
+        text = (
+            f"This study runs on the log {info['log']} with the parameter set's constant "
+            f"ambient temperature, {t_amb:.4g} °C, so that it can be varied; it does not use "
+            f"the log's oil temperature (mean {mean:.1f} °C, {lo:.1f} to {hi:.1f} °C), which "
+            "cstsim replay uses. To run at the log's level, set study.overrides "
+            f'"thermal.ambient_temperature" = "{mean:.1f} degC".'
+        )
+        (out.warnings if abs(mean - t_amb) > 2.0 else out.notes).append(text)
+    df = nominal.timeseries
+    windows = info.get("engagements", [])
+    if windows and "clutch_heat" in df:
+        t = df["time"].to_numpy()
+        q = df["clutch_heat"].to_numpy()
+        during = sum(float(np.interp(b, t, q) - np.interp(a, t, q)) for a, b in windows)
+        total = float(q[-1])
+        out.notes.append(
+            f"clutch_heat is the heat of the whole log, not of one start: in the nominal run "
+            f"{total / 1e6:.4g} MJ, of which {during / 1e6:.4g} MJ during the "
+            f"{len(windows)} engagements (pressure rise to lockup) and "
+            f"{(total - during) / 1e6:.4g} MJ outside them (the viscous drag of the open "
+            "clutch)."
+        )
+
+
 ANALYSES = {"oat": run_oat, "sobol": run_sobol, "morris": run_morris, "mc": run_mc}
 
 
@@ -571,7 +887,7 @@ def save(result: Analysis, directory: str | Path) -> list[Path]:
         table.to_csv(p, index=index, float_format="%.6g")
         files.append(p)
         p = out / f"{name}.md"
-        p.write_text(_markdown(table, index) + "\n")
+        p.write_text(_markdown(display_table(name, table), index) + "\n")
         files.append(p)
     images = {}
     for name, fig in result.figures.items():
@@ -594,6 +910,35 @@ def save(result: Analysis, directory: str | Path) -> list[Path]:
     return files
 
 
+def display_table(name: str, table: pd.DataFrame) -> pd.DataFrame:
+    """The table as shown in Markdown, HTML and on the terminal: readable headers with
+    units (the CSV files and ``Analysis.tables`` keep the plain column keys)."""
+    t = table
+    if name == "metrics":
+        t = t.drop(columns=["step"], errors="ignore")
+    ren = {}
+    for c in t.columns:
+        c = str(c)
+        if c in COLUMN_HEADERS:
+            ren[c] = COLUMN_HEADERS[c]
+        elif c.startswith("d_") and c[2:] in RESULT_UNITS:
+            unit = RESULT_UNITS[c[2:]]
+            unit = "K" if unit == "degC" else unit
+            ren[c] = f"change of {c[2:].replace('_', ' ')} [{unit or '-'}]"
+    return t.rename(columns=ren)
+
+
+COLUMN_HEADERS = {
+    "R_comp": "R_comp [K²]",
+    "R_norm": "R_norm [-]",
+    "dT_max": "dT_max [K]",
+    "change": "factor change",
+    "S1_conf": "S1 ±95 %",
+    "ST_conf": "ST ±95 %",
+    "mu_star_conf": "mu* ±95 %",
+}
+
+
 def _markdown(table: pd.DataFrame, index: bool) -> str:
     t = table.reset_index() if index else table
     cols = [str(c) if str(c) != "index" else "" for c in t.columns]
@@ -612,8 +957,18 @@ TITLES = {
     "nominal": "Nominal run",
     "metrics": "All one-at-a-time results",
     "temperature_bands": "Disc temperature percentiles over time",
-    "outputs": "Outputs: distribution",
+    "outputs": "Outputs: spread over the runs (mean, std, coefficient of variation)",
+    "factors": "Factors: laws and the values sampled",
+    "exceedance": "Probability of exceeding the temperature limit",
 }
+
+
+def title(name: str) -> str:
+    if name.startswith("sobol_"):
+        return f"Sobol indices of {name[6:]} (sorted by ST)"
+    if name.startswith("morris_"):
+        return f"Morris screening of {name[7:]} (sorted by mu*)"
+    return TITLES.get(name, name)
 
 
 def _html(result: Analysis, images: dict[str, str]) -> str:
@@ -647,9 +1002,9 @@ def _html(result: Analysis, images: dict[str, str]) -> str:
     for name, table in result.tables.items():
         if name == "temperature_bands":
             table = table.iloc[:: max(1, len(table) // 30)]
-        parts.append(f"<h2>{e(TITLES.get(name, name))}</h2>")
+        parts.append(f"<h2>{e(title(name))}</h2>")
         parts.append(
-            table.to_html(
+            display_table(name, table).to_html(
                 index=name in ("r_comp", "r_norm", "dT_max"),
                 float_format=lambda v: f"{v:.4g}",
                 border=0,

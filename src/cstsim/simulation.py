@@ -63,6 +63,22 @@ def _json_number(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
+def json_ready(obj):
+    """``obj`` with NumPy scalars and arrays made plain and NaN or infinite numbers as None,
+    for ``json.dumps(..., allow_nan=False)``."""
+    if isinstance(obj, Mapping):
+        return {str(k): json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple, np.ndarray)):
+        return [json_ready(v) for v in obj]
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return _json_number(float(obj))
+    return obj
+
+
 def build_model(
     scenario: Scenario,
     pset: ParameterSet,
@@ -193,6 +209,37 @@ def prepare(scenario, params, overrides, origin: str = "override"):
     return scn, pset
 
 
+# the switch model's creep check: the ring dwelling within CREEP_BAND above the lockup
+# tolerance for more than CREEP_WARN_TIME [s] before it locks. A lockup at the end of a
+# deceleration crosses that band in a fraction of a second (0.2-0.3 s in cst-start with
+# the tolerance at gamma); a creeping ring stays for seconds, and then a 10 % change of
+# the tolerance moves the lockup by about as much.
+CREEP_BAND = 0.1
+CREEP_WARN_TIME = 1.0
+
+
+def creep_before_lockup(df: pd.DataFrame, t_lock: float, tol: float) -> float:
+    """Seconds the ring spent slipping below (1 + CREEP_BAND) tol before it locked.
+
+    The entry into the band is interpolated between output rows; the result is less
+    one output interval, so that a coarse output grid does not make a creep of it."""
+    t = df["time"].to_numpy()
+    w = np.abs(df["omega_ring"].to_numpy())
+    edge = (1 + CREEP_BAND) * tol
+    before = np.flatnonzero(t < t_lock)
+    if len(before) < 2:
+        return 0.0
+    fast = before[w[before] > edge]
+    if len(fast) == 0:
+        return 0.0
+    i = fast[-1]
+    t_in = t[i]
+    if i + 1 < len(t) and w[i] > w[i + 1]:
+        t_in += (t[i + 1] - t[i]) * (w[i] - edge) / (w[i] - w[i + 1])
+    dt = float(t[min(i + 1, len(t) - 1)] - t[i])
+    return max(0.0, float(t_lock - t_in) - dt)
+
+
 def assess(
     scn: Scenario, pset: ParameterSet, df: pd.DataFrame, summary: dict, fixed_step: float
 ) -> list[str]:
@@ -236,6 +283,20 @@ def assess(
                 "atanh(holding torque / capacity); clutch.lockup_tolerance must be above that)"
             )
         out.append(f"the clutch never locked within {summary['duration']:g} s{hint}")
+    if gear and pset.display("clutch.lockup_model") == "switch" and summary["lockup_time"]:
+        tol = values["clutch.lockup_tolerance"]
+        crept = creep_before_lockup(df, summary["lockup_time"], tol)
+        if crept > CREEP_WARN_TIME:
+            out.append(
+                f"the clutch locked at {summary['lockup_time']:.1f} s only after the ring had "
+                f"crept for {crept:.1f} s at less than {1 + CREEP_BAND:g} x "
+                f"clutch.lockup_tolerance ({tol:g} rad/s): with the switch model the ring "
+                "creeps at about slip_smoothing * atanh(holding torque / capacity) "
+                f"(slip_smoothing = {values['clutch.slip_smoothing']:g} rad/s), so the lockup "
+                "time and the heat depend on the tolerance; set clutch.lockup_tolerance "
+                "clearly above the creep speed (e.g. 2 x slip_smoothing) or use "
+                "lockup_model = stick-slip"
+            )
     if gear:
         w_nom = values["motor.speed"]
         w_end = abs(float(df["omega_motor"].iloc[-1]))

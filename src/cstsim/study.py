@@ -32,12 +32,15 @@ A study is a TOML file::
     mean = 0.12                       # lognormal (median, sigma: of log), triangular
     std = 0.005                       # (low, mode, high); values may carry units
 
-Derived factors, in the sense of the thesis's Ch. 6 list:
+A factor, an override or a batch column named after a parameter is that parameter in
+its own unit (``thermal.htc`` is the constant HTC in W/m^2/K, as in ``cstsim run --set``).
+Multipliers have names of their own (nominal 1), for the derived quantities of the
+thesis's Ch. 6 list (:mod:`cstsim.derived`):
 
-- ``clutch.area`` [m²]: the friction area π(R_o² − R_i²), changed by scaling both
+- ``clutch.area_scale``: the friction area π(R_o² − R_i²), changed by scaling both
   radii together (which also scales R_e);
-- ``thermal.separator_volume`` [m³]: area × thickness, changed by the thickness;
-- ``thermal.htc``: a multiplier on the HTC (constant or table), i.e. ``thermal.htc_scale``.
+- ``thermal.separator_volume_scale``: area × thickness, changed by the thickness;
+- ``thermal.htc_scale`` (a parameter of the core): the HTC, constant or table.
 
 The one-at-a-time analysis moves every factor by the relative ``steps`` of its
 nominal value and needs no distributions.
@@ -55,25 +58,31 @@ from scipy import stats
 
 from .batch import RESULT_NAMES, RunSpec
 from .core import PARAMETERS, viscous_drag_from_oil
+from .derived import BARE, SCALES, htc_table_message, name_problem
+from .derived import targets as targets
+from .derived import to_parameters as _to_parameters
 from .errors import ParameterError
 from .params import builtin_names, builtin_path, read_toml, suggest
 from .units import UnitError, to_unit
 
-DERIVED = {
-    "clutch.area": ("m^2", "Clutch area (radii scaled together)"),
-    "thermal.separator_volume": ("m^3", "Separator disc volume"),
-    "thermal.htc": ("", "HTC (scale on constant or table)"),
-}
 LABELS = {
     "clutch.piston_area": "Piston area",
     "clutch.friction_slope": "Friction coefficient 1 (C1)",
     "clutch.friction_offset": "Friction coefficient 2 (C2)",
     "clutch.viscous_drag": "Viscous friction (beta_v)",
     "clutch.slip_smoothing": "Clutch parameter (gamma)",
-    "thermal.ambient_temperature": "Ambient temperature",
     "clutch.return_spring_force": "Return spring force",
-    **{k: v[1] for k, v in DERIVED.items()},
+    "clutch.lockup_tolerance": "Lockup tolerance",
+    "thermal.ambient_temperature": "Ambient temperature",
+    "thermal.htc": "HTC (constant)",
+    "thermal.htc_scale": "HTC (scale)",
+    "thermal.htc_delay": "HTC delay",
+    "thermal.htc_rise_time": "HTC rise time",
+    "thermal.htc_fall_time": "HTC fall time",
+    **{k: v[0] for k, v in SCALES.items()},
 }
+# the probability range the Morris grid spans for an unbounded law: the central 95 %
+MORRIS_QUANTILES = (0.025, 0.975)
 DISTRIBUTIONS = ("uniform", "normal", "lognormal", "triangular")
 STUDY_KEYS = {
     "name",
@@ -91,8 +100,8 @@ STUDY_KEYS = {
 SECTION_KEYS = {
     "oat": {"steps", "series_points"},
     "sobol": {"n", "second_order", "resamples"},
-    "morris": {"trajectories", "levels", "resamples"},
-    "mc": {"n", "percentiles", "series_points"},
+    "morris": {"trajectories", "levels", "resamples", "quantiles"},
+    "mc": {"n", "percentiles", "series_points", "temperature_limit"},
 }
 
 
@@ -108,7 +117,12 @@ class Factor:
 
     @property
     def label(self) -> str:
-        return LABELS.get(self.name, self.name)
+        return label(self.name)
+
+    @property
+    def bounded(self) -> bool:
+        """True for laws with a finite support (uniform, triangular)."""
+        return self.distribution in ("uniform", "triangular")
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """Values at probabilities u in (0, 1) (inverse cumulative distribution)."""
@@ -125,10 +139,44 @@ class Factor:
             return stats.triang.ppf(u, c=(mode - lo) / (hi - lo), loc=lo, scale=hi - lo)
         raise ParameterError(f"factor {self.name}: no distribution given")
 
+    def grid_ppf(self, u: np.ndarray, quantiles=MORRIS_QUANTILES) -> np.ndarray:
+        """Values of a grid on [0, 1] (the Morris levels): the support of a bounded law,
+        and for an unbounded one (normal, lognormal) the probability range
+        ``quantiles``, so that the ends of the grid are values the law gives with some
+        probability (its 2.5 and 97.5 % quantiles by default) instead of ±7 sigma."""
+        u = np.asarray(u, dtype=float)
+        if self.bounded:
+            return self.ppf(u)
+        lo, hi = quantiles
+        return self.ppf(lo + u * (hi - lo))
+
     def bounds(self) -> tuple[float, float]:
         """A range for plots: the support, or the 0.1 % and 99.9 % quantiles."""
         lo, hi = self.ppf(np.array([1e-3, 1 - 1e-3]))
         return float(lo), float(hi)
+
+    def describe(self) -> str:
+        """The law in words, in the factor's unit."""
+        u = f" {self.unit}" if self.unit else ""
+        a = self.args
+        if self.distribution == "uniform":
+            return f"uniform {a[0]:.4g} to {a[1]:.4g}{u}"
+        if self.distribution == "normal":
+            return f"normal, mean {a[0]:.4g}{u}, std {a[1]:.4g}"
+        if self.distribution == "lognormal":
+            return f"lognormal, median {a[0]:.4g}{u}, sigma of the log {a[1]:.4g}"
+        if self.distribution == "triangular":
+            return f"triangular {a[0]:.4g} / {a[1]:.4g} / {a[2]:.4g}{u}"
+        return "no distribution (one at a time only)"
+
+
+def label(name: str) -> str:
+    """A readable name of a factor or parameter."""
+    if name in LABELS:
+        return LABELS[name]
+    if name in PARAMETERS and PARAMETERS[name].description:
+        return PARAMETERS[name].description
+    return name
 
 
 @dataclass
@@ -141,6 +189,11 @@ class Study:
     description: str = ""
     settings: dict[str, dict] = field(default_factory=dict)
     path: str = ""
+    log_info: dict = field(default_factory=dict)  # a log-driven study: what it drops
+
+    @property
+    def log_driven(self) -> bool:
+        return bool(self.log_info)
 
     def setting(self, section: str, key: str, default):
         return self.settings.get(section, {}).get(key, default)
@@ -168,16 +221,6 @@ class Study:
         return out
 
 
-def targets(name: str) -> list[str]:
-    if name == "clutch.area":
-        return ["clutch.outer_radius", "clutch.inner_radius"]
-    if name == "thermal.separator_volume":
-        return ["thermal.separator_thickness"]
-    if name == "thermal.htc":
-        return ["thermal.htc_scale"]
-    return [name]
-
-
 def nominal_parameter(spec: RunSpec, name: str, base: Mapping[str, float]) -> float:
     """Nominal SI value of a parameter, with the rules the core applies to NaN."""
     v = base[name]
@@ -201,31 +244,16 @@ def nominal_parameter(spec: RunSpec, name: str, base: Mapping[str, float]) -> fl
 
 
 def nominal_factor(spec: RunSpec, name: str) -> float:
-    base = spec.params.resolved()
-    if name == "clutch.area":
-        return math.pi * (base["clutch.outer_radius"] ** 2 - base["clutch.inner_radius"] ** 2)
-    if name == "thermal.separator_volume":
-        area = math.pi * (base["clutch.outer_radius"] ** 2 - base["clutch.inner_radius"] ** 2)
-        return area * base["thermal.separator_thickness"]
-    if name == "thermal.htc":
+    """Nominal value of a factor: the parameter's (SI), or 1 for a multiplier."""
+    if name in SCALES:
         return 1.0
-    return nominal_parameter(spec, name, base)
+    return nominal_parameter(spec, name, spec.params.resolved())
 
 
 def factor_to_parameters(
     spec: RunSpec, f: Factor, x: np.ndarray, base: Mapping[str, float]
 ) -> dict[str, np.ndarray]:
-    if f.name == "clutch.area":
-        s = np.sqrt(x / f.nominal)
-        return {
-            "clutch.outer_radius": base["clutch.outer_radius"] * s,
-            "clutch.inner_radius": base["clutch.inner_radius"] * s,
-        }
-    if f.name == "thermal.separator_volume":
-        return {"thermal.separator_thickness": base["thermal.separator_thickness"] * x / f.nominal}
-    if f.name == "thermal.htc":
-        return {"thermal.htc_scale": base["thermal.htc_scale"] * x}
-    return {f.name: x}
+    return _to_parameters(f.name, x, base)
 
 
 # -- reading study files --------------------------------------------------------------
@@ -281,8 +309,12 @@ def load_study(ref: str | Path) -> Study:
         duration = None
     if "log" in head and "scenario" in head:
         raise ParameterError(f"{label}: study: give a scenario or a log, not both")
+    overrides, scales = _split_overrides(overrides, label, problems)
+    if problems:
+        raise ParameterError(problems)
+    log_info: dict = {}
     if "log" in head:
-        spec = log_spec(
+        spec, log_info = log_spec(
             head["log"],
             head.get("map"),
             head.get("params") or "cst-example",
@@ -298,6 +330,7 @@ def load_study(ref: str | Path) -> Study:
             duration=duration,
             rtol=float(head.get("rtol", 1e-6)),
         )
+    spec = _apply_scales(spec, scales, label)
     outputs = list(head.get("outputs", ["peak_disc_temperature", "clutch_heat", "lockup_time"]))
     for o in outputs:
         if o not in RESULT_NAMES:
@@ -324,7 +357,41 @@ def load_study(ref: str | Path) -> Study:
         str(head.get("description", "")),
         settings,
         label,
+        log_info,
     )
+
+
+def _split_overrides(overrides: Mapping, label: str, problems: list[str]):
+    """Plain overrides (parameters, scenario settings) and multipliers."""
+    plain, scales = {}, {}
+    for k, v in overrides.items():
+        if k in BARE:
+            problems.append(f"{label}: study.overrides: {BARE[k]}")
+        elif k in SCALES:
+            try:
+                scales[k] = float(v)
+            except (TypeError, ValueError):
+                problems.append(f"{label}: study.overrides: {k}: a multiplier is a plain number")
+                continue
+            if not scales[k] > 0:
+                problems.append(f"{label}: study.overrides: {k}: a multiplier must be > 0")
+        else:
+            plain[k] = v
+    return plain, scales
+
+
+def _apply_scales(spec: RunSpec, scales: Mapping[str, float], label: str) -> RunSpec:
+    """Multipliers among the overrides, applied on the set as overridden otherwise."""
+    if not scales:
+        return spec
+    base = spec.params.resolved()
+    values: dict[str, float] = {}
+    for k, x in scales.items():
+        values.update({p: float(v) for p, v in _to_parameters(k, x, base).items()})
+    names = ", ".join(scales)
+    spec = replace(spec, params=spec.params.with_overrides(values, f"{label}: overrides {names}"))
+    spec.template()
+    return spec
 
 
 def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -> RunSpec:
@@ -350,11 +417,23 @@ def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -
     rep = replay(read_log(log_path, load_map(map_path)), params, overrides=overrides or None)
     scn = rep.model.scenario
     # the set's ambient temperature, not the log's oil temperature, so that it can vary
+    oil = scn.inputs.get("ambient_temperature")
     inputs = {k: v for k, v in scn.inputs.items() if k != "ambient_temperature"}
     scn = replace(scn, inputs=inputs)
-    return RunSpec.create(
+    spec = RunSpec.create(
         scn, rep.params, {"actuator.time_constant": 0.0}, duration=scn.duration, rtol=rtol
     )
+    t0 = float(rep.signals["time"].iloc[0])
+    t1 = float(rep.signals["time"].iloc[-1])
+    windows = []
+    for e in rep.engagements:  # from the pressure rise to lockup, on the model's clock
+        end = next((x for x in (e["lockup"], e["release"]) if x is not None), t1)
+        windows.append((e["start"] - t0, end - t0))
+    info = {"log": log_path.name, "engagements": windows}
+    if oil is not None:
+        v = np.asarray(oil.value, dtype=float)
+        info["oil_temperature"] = (float(np.mean(v)), float(np.min(v)), float(np.max(v)))
+    return spec, info
 
 
 FACTOR_KEYS = {
@@ -378,18 +457,18 @@ def parse_factor(spec: RunSpec, body: Mapping) -> Factor:
     extra = set(body) - FACTOR_KEYS
     if extra:
         raise ValueError(f"unknown key(s) {', '.join(sorted(extra))}")
-    if name in DERIVED:
-        unit = DERIVED[name][0]
-    elif name in PARAMETERS:
-        unit = PARAMETERS[name].unit
-        if PARAMETERS[name].check >= 100:
-            raise ValueError("an enumerated parameter cannot be varied")
-    else:
+    why = name_problem(name)
+    if why == "":
         raise ValueError(
-            f"not a parameter or derived factor{suggest(name, [*PARAMETERS, *DERIVED])}"
+            f"not a parameter or multiplier{suggest(name, [*PARAMETERS, *SCALES, *BARE])}"
         )
+    if why is not None:
+        raise ValueError(why)
+    unit = "" if name in SCALES else PARAMETERS[name].unit
     nominal = nominal_factor(spec, name)
     if not math.isfinite(nominal):
+        if name == "thermal.htc" and spec.params.htc_table is not None:
+            raise ValueError(htc_table_message(spec.params.name))
         raise ValueError("has no nominal value in this parameter set")
 
     def q(key):
