@@ -70,6 +70,16 @@ class Logger:
         return "\n".join(m for _, m in self.messages)
 
 
+# FMPy's native proxy, which formats the messages, keeps the last logger it was given
+# in a global: one logger lives as long as the module, and each test starts it afresh
+_LOGGER = Logger()
+
+
+def fresh_logger() -> Logger:
+    _LOGGER.messages.clear()
+    return _LOGGER
+
+
 def open_fmu(info, kind=FMU2Slave, name="a", logger=None, unzipped=None):
     md = read_model_description(str(info.path))
     unzipped = unzipped or extract(str(info.path))
@@ -222,8 +232,10 @@ def test_the_adapter_under_address_and_undefined_sanitizers(built, tmp_path, asa
 
 
 def test_guid_follows_content(built, tmp_path):
-    again = fmu_export.export(tmp_path / "again.fmu", scenario="cst-start")
+    again = fmu_export.export(tmp_path / "cst-start.fmu", scenario="cst-start")
     assert again.guid == built["cst-start"].guid  # a rebuild of the same content
+    renamed = fmu_export.export(tmp_path / "renamed.fmu", scenario="cst-start")
+    assert renamed.guid != again.guid  # another modelIdentifier
     other = fmu_export.export(
         tmp_path / "other.fmu", scenario="cst-start", overrides={"thermal.htc_scale": 0.9}
     )
@@ -435,7 +447,7 @@ def test_serialised_state_continues_in_a_new_process(built, tmp_path):
 
 def test_bad_calls_fail_loudly_with_a_message(built):
     info = built["gear-ramp"]
-    log = Logger()
+    log = fresh_logger()
     f, vr, _ = open_fmu(info, logger=log)
     with pytest.raises(FMICallException):
         f.getReal([vr["omega_ring"]])  # an output before initialisation
@@ -476,7 +488,7 @@ def test_a_wrong_guid_is_refused(built):
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="x",
     )
-    log = Logger()
+    log = fresh_logger()
     with pytest.raises(Exception, match="instantiate"):
         f.instantiate(callbacks=log.callbacks)
     assert "does not match this FMU" in log.text()
@@ -486,7 +498,7 @@ def test_a_state_of_another_fmu_is_refused(built, tmp_path):
     a, vr, _ = open_fmu(built["gear-ramp"])
     start_cs(a)
     blob = a.serializeFMUstate(a.getFMUstate())
-    log = Logger()
+    log = fresh_logger()
     b, _, _ = open_fmu(built["cst-start"], logger=log)
     start_cs(b)
     with pytest.raises(FMICallException):
@@ -508,7 +520,7 @@ def test_cli_export_and_its_errors(tmp_path, capsys):
     assert md.coSimulation is not None and md.modelExchange is None
 
     assert main(["fmu", "export", "--out", str(tmp_path / "x.zip")]) == 2
-    assert "ends in .fmu" in capsys.readouterr().err
+    assert "a name ending in .fmu" in capsys.readouterr().err
     assert main(["fmu", "export", "--out", str(out), "--set", "clutch.area=-1"]) == 2
     assert "clutch.area" in capsys.readouterr().err
     # a pressure-command export takes the valve command as an input
@@ -520,7 +532,7 @@ def test_cli_export_and_its_errors(tmp_path, capsys):
 
 
 def test_export_names_what_it_needs():
-    with pytest.raises(CstError, match="must be cs, me or both"):
+    with pytest.raises(CstError, match="must be .cs., .me. or .both."):
         fmu_export.export("x.fmu", interface="fmi3")
 
 
@@ -560,7 +572,7 @@ def test_fixed_parameters_set_before_initialisation_match_cstsim_run(built):
 
 
 def test_model_exchange_refuses_a_parameter_that_removes_a_state(built):
-    log = Logger()
+    log = fresh_logger()
     f, vr, _ = open_fmu(built["cst-start"], kind=FMU2Model, logger=log)
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
@@ -568,3 +580,181 @@ def test_model_exchange_refuses_a_parameter_that_removes_a_state(built):
     with pytest.raises(FMICallException):
         f.exitInitializationMode()
     assert "states, the FMU declares" in log.text()
+
+
+# ---- what an importer relies on ---------------------------------------------------------
+
+
+def cs_run(info, t_end, dt, starts=None, logger=None):
+    """A Co-Simulation run with start values set in initialisation mode, as an importer's
+    block parameters are; the outputs after every step."""
+    f, vr, _ = open_fmu(info, logger=logger)
+    f.setupExperiment(tolerance=TIGHT, startTime=0.0)
+    f.enterInitializationMode()
+    for name, value in (starts or {}).items():
+        f.setReal([vr[name]], [value])
+    f.exitInitializationMode()
+    rows = step_to(f, vr, 0.0, t_end, dt)
+    f.terminate()
+    f.freeInstance()
+    return {c: rows[:, i] for i, c in enumerate(OUTPUTS)}
+
+
+@pytest.mark.parametrize(
+    "scn, name, value",
+    [
+        ("cst-start", "thermal.ambient_temperature", 60.0),
+        ("cst-start", "motor.speed", 140.0),
+        ("gear-ramp", "load.torque", 800.0),
+    ],
+)
+def test_a_parameter_behind_an_unset_input_acts_as_in_cstsim_run(built, scn, name, value):
+    # ambient temperature, motor speed and load torque are also the start of an input:
+    # while the importer leaves that input alone, the parameter decides, as in a run
+    run = cstsim.simulate(scn, rtol=TIGHT, overrides={name: value}, duration=60.0)
+    df = run.timeseries.iloc[1:]
+    dt = run.summary["scenario_settings"]["output_interval"]
+    fmu_rows = cs_run(built[scn], 60.0, dt, {name: value})
+    worst = deviation(df, fmu_rows, OUTPUTS, skip=at_events(run, df["time"]))
+    assert max(worst.values()) < 1e-6, worst
+    default = cstsim.simulate(scn, rtol=TIGHT, duration=60.0).summary
+    assert abs(run.summary["peak_disc_temperature"] - default["peak_disc_temperature"]) > 0.5
+
+
+def test_an_input_set_by_the_importer_wins_over_its_parameter(built):
+    starts = {"thermal.ambient_temperature": 60.0, "ambient_temperature_in": 30.0}
+    rows = cs_run(built["cst-start"], 10.0, 0.5, starts)
+    assert np.all(rows["ambient_temperature"] == 30.0)
+
+
+def test_only_the_parameters_the_configuration_uses_are_exposed(tmp_path):
+    def names(info):
+        return {v.name for v in read_model_description(str(info.path)).modelVariables}
+
+    ramp = names(fmu_export.export(tmp_path / "ramp.fmu", scenario="gear-ramp"))
+    assert "controller.torque_kp" in ramp and "load.torque" in ramp
+    assert not {"motor.speed_kp", "load.coulomb_torque", "controller.pressure_kp"} & ramp
+    valve = names(
+        fmu_export.export(
+            tmp_path / "valve.fmu", overrides={"scenario.clutch_control": "pressure-command"}
+        )
+    )
+    assert "clutch.piston_area" in valve and "pressure_command_in" in valve
+    assert not {"controller.pressure_kp", "controller.ramp_time", "controller.fill_time"} & valve
+    constant = names(fmu_export.export(tmp_path / "c.fmu", overrides={"thermal.htc": 400.0}))
+    assert "thermal.htc" in constant and "thermal.htc_map_scaling" not in constant
+
+
+def test_gear_geometry_is_fixed_and_whole_numbers_are_integers(built):
+    log = fresh_logger()
+    f, vr, md = open_fmu(built["gear-ramp"], logger=log)
+    var = {v.name: v for v in md.modelVariables}
+    assert var["gearbox.ring_teeth"].type == "Integer"
+    assert var["gearbox.ring_teeth"].variability == "fixed"
+    assert var["gearbox.ring_inertia"].variability == "fixed"
+    start_cs(f)
+    f.doStep(0.0, 1.0)
+    with pytest.raises(FMICallException):
+        f.setInteger([vr["gearbox.ring_teeth"]], [90])
+    with pytest.raises(FMICallException):
+        f.setReal([vr["gearbox.ring_inertia"]], [70.0])
+    assert "can be set only before initialisation" in log.text()
+    f.doStep(1.0, 1.0)  # and the run goes on
+    f.terminate()
+    f.freeInstance()
+
+
+def test_bad_values_are_refused_where_they_are_set(built):
+    log = fresh_logger()
+    f, vr, _ = open_fmu(built["cst-start"], logger=log)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    for name, value, says in [
+        ("thermal.htc_scale", float("nan"), "must be finite"),
+        ("gearbox.ring_inertia", -1.0, "must be > 0"),
+    ]:
+        with pytest.raises(FMICallException):
+            f.setReal([vr[name]], [value])
+        assert f"{name}" in log.text() and says in log.text(), log.text()
+    assert f.getReal([vr["gearbox.ring_inertia"]]) == [60.0]  # the old value stays
+    # a rule between parameters is reported at initialisation, and can be mended
+    f.setReal([vr["clutch.inner_radius"]], [0.5])  # above the outer radius
+    with pytest.raises(FMICallException):
+        f.exitInitializationMode()
+    assert "must be smaller than clutch.outer_radius" in log.text()
+    f.setReal([vr["clutch.inner_radius"]], [0.30])
+    f.exitInitializationMode()
+    f.doStep(0.0, 1.0)
+    f.terminate()
+    f.freeInstance()
+
+
+def test_the_table_edge_warning_reaches_the_importer(built, tmp_path):
+    log = fresh_logger()
+    cs_run(built["cst-start"], 20.0, 0.5, logger=log)
+    edge = [m for s, m in log.messages if "read beyond its grid" in m]
+    assert len(edge) == 1 and log.messages[0][0] == 1  # once, as fmi2Warning
+    constant = fmu_export.export(tmp_path / "c.fmu", overrides={"thermal.htc": 400.0})
+    log = fresh_logger()
+    cs_run(constant, 20.0, 0.5, logger=log)
+    assert not log.messages
+
+
+def test_model_structure_declares_the_direct_feedthrough(built):
+    md = read_model_description(str(built["gear-ramp"].path))
+    names = {v.name: v for v in md.modelVariables}
+    deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
+    states = {v.name for v in md.modelVariables if v.name.startswith("state.")}
+    assert deps["omega_carrier"] == states  # a state: no input reaches it directly
+    assert deps["disc_temperature"] == states
+    assert deps["ambient_temperature"] == states | {"ambient_temperature_in"}
+    assert "load_torque_in" in deps["tau_load"] and "load_torque_in" in deps["mesh_force"]
+    # measured: an input set without a step changes what is declared, and only that
+    f, vr, _ = open_fmu(built["gear-ramp"])
+    start_cs(f)
+    f.doStep(0.0, 20.0)
+    before = dict(zip(OUTPUTS, f.getReal([vr[n] for n in OUTPUTS]), strict=True))
+    f.setReal([vr["load_torque_in"]], [300.0])
+    after = dict(zip(OUTPUTS, f.getReal([vr[n] for n in OUTPUTS]), strict=True))
+    f.terminate()
+    f.freeInstance()
+    changed = {n for n in OUTPUTS if before[n] != after[n]}
+    assert changed and all("load_torque_in" in deps[n] for n in changed), changed
+    assert names["tau_load"].causality == "output"
+
+
+def test_model_exchange_holds_the_ramp_at_zero_without_a_controller(tmp_path):
+    info = fmu_export.export(
+        tmp_path / "valve.fmu", overrides={"scenario.clutch_control": "pressure-command"}
+    )
+    res = simulate_fmu(
+        str(info.path),
+        fmi_type="ModelExchange",
+        stop_time=120.0,
+        output_interval=0.5,
+        output=["ring_speed_reference"],
+    )
+    assert res["ring_speed_reference"].min() == 0.0
+
+
+def test_fmpy_compiles_the_sources_by_their_declared_list(built, tmp_path):
+    # <SourceFiles> lets a tool build the binary itself (FMPy with CMake here)
+    path = tmp_path / "cst-start.fmu"
+    path.write_bytes(built["cst-start"].path.read_bytes())
+    subprocess.run(
+        [sys.executable, "-m", "fmpy", "compile", str(path)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    res = simulate_fmu(str(path), stop_time=100.0, output=["disc_temperature"])
+    peak = cstsim.simulate("cst-start").summary["peak_disc_temperature"]
+    assert abs(res["disc_temperature"].max() - peak) < 0.05  # 0.1 s samples of the peak
+
+
+def test_export_without_a_compiler_says_so(tmp_path, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-cc")
+    with pytest.raises(CstError, match="no C compiler: 'no-such-cc' was not found"):
+        fmu_export.export(tmp_path / "x.fmu")
+    monkeypatch.setenv("CC", "cc -O1")  # a compiler with flags, as CC often is
+    assert fmu_export.export(tmp_path / "x.fmu").path.is_file()

@@ -37,6 +37,9 @@ typedef struct component {
     int logging;
     double start_time, stop_time, rtol;
     double inputs[CST_FMU_N_INPUTS > 0 ? CST_FMU_N_INPUTS : 1];
+    int input_set[CST_FMU_N_INPUTS > 0 ? CST_FMU_N_INPUTS : 1]; /* by the importer */
+    int dirty;       /* set-up changed since the model was last initialised */
+    int warned_edge; /* the HTC table's edge warning was given */
 } component;
 
 static void fmu_log(component *c, fmi2Status status, const char *category, const char *fmt, ...)
@@ -129,11 +132,63 @@ static int setup(component *c)
     }
     for (int k = 0; k < CST_FMU_N_INPUTS; k++) {
         c->inputs[k] = CST_FMU_INPUT_START[k];
+        c->input_set[k] = 0;
         cst_set_input(m, CST_FMU_INPUT_IDS[k], c->inputs[k], 0);
     }
     cst_free(c->m);
     c->m = m;
+    c->dirty = 1;
+    c->warned_edge = 0;
     return 0;
+}
+
+/* Initialise the model from the current set-up (initialisation mode).  An input
+ * the importer has not set follows the parameter it defaults to, as in cstsim
+ * run.  A failure is reported without ending the instance: the importer may
+ * correct the set-up and try again. */
+static fmi2Status prepare_run(component *c)
+{
+    if (!c->dirty && cst_state_count(c->m) > 0)
+        return fmi2OK;
+    for (int k = 0; k < CST_FMU_N_INPUTS; k++) {
+        if (c->input_set[k] || CST_FMU_INPUT_PARAM[k] < 0)
+            continue;
+        const double v = cst_get_param(c->m, CST_FMU_INPUT_PARAM[k]);
+        if (cst_set_input(c->m, CST_FMU_INPUT_IDS[k], v, 0) == 0)
+            c->inputs[k] = v;
+    }
+    if (cst_set_solver(c->m, c->rtol, 0.0, 0.0) != 0 ||
+        cst_initialize(c->m, c->start_time) != 0) {
+        fmu_log(c, fmi2Error, "logStatusError", "initialisation failed: %s",
+                cst_last_error(c->m));
+        return fmi2Error;
+    }
+    c->dirty = 0;
+    return fmi2OK;
+}
+
+/* Warn once if the HTC table is read beyond its grid while the clutch slips:
+ * the HTC is then held at the table's edge values, as cstsim run reports. */
+static void check_table_edge(component *c)
+{
+    if (CST_FMU_HTC_NF == 0 || c->warned_edge)
+        return;
+    double out[CST_NUM_OUTPUTS];
+    if (cst_get_outputs(c->m, out) != 0)
+        return;
+    const double F = out[CST_OUT_HTC_LOOKUP_FORCE], w = out[CST_OUT_HTC_LOOKUP_SPEED];
+    const double F_end = CST_FMU_HTC_FORCE[CST_FMU_HTC_NF - 1];
+    const double w_end = CST_FMU_HTC_SPEED[CST_FMU_HTC_NN - 1];
+    if (out[CST_OUT_LOCKED] != 0.0 || out[CST_OUT_OMEGA_RING] == 0.0)
+        return;
+    if (F > F_end * (1.0 + 1e-12) || w > w_end * (1.0 + 1e-12)) {
+        c->warned_edge = 1;
+        fmu_log(c, fmi2Warning, "logStatusWarning",
+                "at t = %.6g s the HTC table is read beyond its grid (force %.4g N, slip speed "
+                "%.4g rad/s; the grid ends at %.4g N, %.4g rad/s): the HTC is held at its edge "
+                "values there, and the disc temperature rests on them",
+                cst_get_time(c->m), F, w, F_end, w_end);
+    }
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -215,8 +270,11 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
     if (!allowed(c, "fmi2SetupExperiment", P_(PH_INSTANTIATED)))
         return fmi2Error;
     if (toleranceDefined && c->type == fmi2CoSimulation) {
-        if (!(tolerance > 0.0 && tolerance < 1.0))
-            return fail(c, "tolerance %s must be in (0, 1)", "given");
+        if (!(tolerance > 0.0 && tolerance < 1.0)) {
+            fmu_log(c, fmi2Error, "logStatusError",
+                    "fmi2SetupExperiment: the tolerance must be in (0, 1), not %g", tolerance);
+            return fmi2Error;
+        }
         c->rtol = tolerance;
     }
     c->start_time = startTime;
@@ -238,14 +296,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     component *c = comp;
     if (!allowed(c, "fmi2ExitInitializationMode", P_(PH_INITIALIZATION)))
         return fmi2Error;
-    if (cst_set_solver(c->m, c->rtol, 0.0, 0.0) != 0 || cst_initialize(c->m, c->start_time) != 0)
-        return core_error(c, "initialisation failed");
+    c->dirty = 1; /* always from the final set-up */
+    if (prepare_run(c) != fmi2OK)
+        return fmi2Error;
     if (c->type == fmi2ModelExchange) {
         if (cst_state_count(c->m) != CST_FMU_N_STATES) {
             fmu_log(c, fmi2Error, "logStatusError",
-                 "the model has %d states, the FMU declares %d: a structural parameter was "
-                 "changed", cst_state_count(c->m), CST_FMU_N_STATES);
-            c->phase = PH_ERROR;
+                    "the model has %d states, the FMU declares %d: thermal.htc_rise_time and "
+                    "htc_fall_time = 0 (no lag) or actuator.time_constant = 0 (an ideal valve) "
+                    "remove a state, which Model Exchange cannot follow; export again with "
+                    "--set to get that layout", cst_state_count(c->m), CST_FMU_N_STATES);
             return fmi2Error;
         }
         c->phase = PH_EVENT;
@@ -313,13 +373,10 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     if (!allowed(c, "fmi2GetReal", ANY_PHASE))
         return fmi2Error;
     double out[CST_NUM_OUTPUTS];
-    if (c->phase == PH_INITIALIZATION && cst_state_count(c->m) == 0) {
-        /* initial values asked for: initialise now (again at the exit, with
-         * whatever is set in between) */
-        if (cst_set_solver(c->m, c->rtol, 0.0, 0.0) != 0 ||
-            cst_initialize(c->m, c->start_time) != 0)
-            return core_error(c, "initialisation failed");
-    }
+    /* initial values asked for: initialise now (again at the exit, with whatever
+     * is set in between) */
+    if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
+        return fmi2Error;
     const int running = c->phase != PH_INSTANTIATED && cst_state_count(c->m) > 0;
     if (running)
         cst_get_outputs(c->m, out);
@@ -378,6 +435,29 @@ fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size
     return fmi2Error;
 }
 
+/* A parameter before the run: its own rule is checked at once, so that a bad
+ * value is refused where it is set; the rules between parameters (inner below
+ * outer radius, ...) are checked when the model is initialised. */
+static fmi2Status set_before_run(component *c, const cst_fmu_var *v, double value)
+{
+    char msg[512];
+    if (!isfinite(value)) {
+        fmu_log(c, fmi2Error, "logStatusError", "%s = %g: the value must be finite", v->name,
+                value);
+        return fmi2Error;
+    }
+    if (cst_check_value(v->id, value, msg, (int)sizeof msg) > 0) {
+        char *tab = strchr(msg, '\t'), *nl = strchr(msg, '\n');
+        if (nl)
+            *nl = '\0';
+        fmu_log(c, fmi2Error, "logStatusError", "%s %s", v->name, tab ? tab + 1 : msg);
+        return fmi2Error;
+    }
+    cst_set_param(c->m, v->id, value);
+    c->dirty = 1;
+    return fmi2OK;
+}
+
 static fmi2Status set_one(component *c, const cst_fmu_var *v, double value)
 {
     const int before = c->phase == PH_INSTANTIATED || c->phase == PH_INITIALIZATION;
@@ -386,16 +466,17 @@ static fmi2Status set_one(component *c, const cst_fmu_var *v, double value)
         if (cst_set_input(c->m, v->id, value, c->phase == PH_CONTINUOUS ? CST_INPUT_SMOOTH : 0))
             return fail(c, "%s", cst_last_error(c->m));
         c->inputs[v->index] = value;
+        c->input_set[v->index] = 1;
+        c->dirty |= before;
         return fmi2OK;
     case CST_FMU_PARAM:
         if (before) {
             if (!v->settable) {
                 fmu_log(c, fmi2Error, "logStatusError", "%s is a constant of this FMU (export it "
-                     "again to change it)", cst_param_name(v->id));
+                        "again to change it)", v->name);
                 return fmi2Error;
             }
-            cst_set_param(c->m, v->id, value);
-            return fmi2OK;
+            return set_before_run(c, v, value);
         }
         if (!v->tunable) {
             fmu_log(c, fmi2Error, "logStatusError", "%s can be set only before initialisation",
@@ -517,6 +598,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
     s->stop_time = c->stop_time;
     if (cst_state_save(c->m, s->data, n) != 0) {
         free(s);
+        *state = NULL;
         return fail(c, "%s", "could not save the state");
     }
     *state = s;
@@ -651,6 +733,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
         return fail(c, "%s", "fmi2DoStep: the step size must be > 0");
     if (cst_advance(c->m, currentCommunicationPoint + communicationStepSize) != 0)
         return core_error(c, "fmi2DoStep");
+    check_table_edge(c);
     return fmi2OK;
 }
 
@@ -746,6 +829,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
         return fmi2Error;
     if (cst_completed_step(c->m) != 0)
         return core_error(c, "fmi2CompletedIntegratorStep");
+    check_table_edge(c);
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;
@@ -756,8 +840,8 @@ fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
     component *c = comp;
     if (!allowed(c, "fmi2SetTime", P_(PH_EVENT) | P_(PH_CONTINUOUS)))
         return fmi2Error;
-    if (cst_set_time(c->m, time) != 0)
-        return core_error(c, "fmi2SetTime");
+    if (cst_set_time(c->m, time) != 0) /* a bad argument: the instance goes on */
+        return fail(c, "fmi2SetTime: %s", cst_last_error(c->m));
     return fmi2OK;
 }
 
@@ -768,15 +852,18 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
         return fmi2Error;
     if ((int)nx != cst_state_count(c->m))
         return fail(c, "%s", "fmi2SetContinuousStates: wrong number of states");
-    if (cst_set_state(c->m, x) != 0)
-        return core_error(c, "fmi2SetContinuousStates");
+    if (cst_set_state(c->m, x) != 0) /* a bad argument: the instance goes on */
+        return fail(c, "fmi2SetContinuousStates: %s", cst_last_error(c->m));
     return fmi2OK;
 }
 
 fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
 {
     component *c = comp;
-    if (!allowed(c, "fmi2GetDerivatives", P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+    if (!allowed(c, "fmi2GetDerivatives",
+                 P_(PH_INITIALIZATION) | P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+        return fmi2Error;
+    if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
         return fmi2Error;
     if ((int)nx != cst_state_count(c->m))
         return fail(c, "%s", "fmi2GetDerivatives: wrong number of states");
@@ -789,7 +876,9 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[]
 {
     component *c = comp;
     if (!allowed(c, "fmi2GetEventIndicators",
-                 P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+                 P_(PH_INITIALIZATION) | P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+        return fmi2Error;
+    if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
         return fmi2Error;
     if ((int)ni != cst_event_indicator_count())
         return fail(c, "%s", "fmi2GetEventIndicators: wrong number of indicators");
@@ -802,7 +891,9 @@ fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
 {
     component *c = comp;
     if (!allowed(c, "fmi2GetContinuousStates",
-                 P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+                 P_(PH_INITIALIZATION) | P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+        return fmi2Error;
+    if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
         return fmi2Error;
     if ((int)nx != cst_state_count(c->m))
         return fail(c, "%s", "fmi2GetContinuousStates: wrong number of states");

@@ -48,10 +48,12 @@ extern "C" {
 #define CST_NEED_OIL 0x800         /* viscous drag from oil data (Eq. 4.7) */
 
 /* Rules for parameter values (the check column of the table). */
-#define CST_CHECK_ANY 0
-#define CST_CHECK_POSITIVE 1
-#define CST_CHECK_NONNEGATIVE 2
-#define CST_CHECK_COUNT 3         /* a positive whole number */
+enum {
+    CST_CHECK_ANY = 0,
+    CST_CHECK_POSITIVE = 1,
+    CST_CHECK_NONNEGATIVE = 2,
+    CST_CHECK_COUNT = 3 /* a positive whole number */
+};
 #define CST_CHECK_ENUM(n) (100 + (n)) /* a whole number in 0 .. n-1 */
 
 enum cst_param_id {
@@ -200,6 +202,11 @@ int cst_features(const cst_model *m);
 enum { CST_VALIDATE_VALUES_ONLY = 1 };
 int cst_validate(const cst_model *m, int flags, char *buf, int size);
 
+/* The rule of one parameter's value alone (sign, whole number, enumeration),
+ * as cst_validate words it; the rules between parameters are left to
+ * cst_validate.  NaN passes (it means "not set"). */
+int cst_check_value(int id, double value, char *buf, int size);
+
 /* Validate, lay out the state vector, set the initial state at time t0. */
 int cst_initialize(cst_model *m, double t0);
 
@@ -242,6 +249,9 @@ int cst_update_discrete(cst_model *m, int *state_changed);
  * Exchange's continuous-time mode. */
 enum { CST_INPUT_SMOOTH = 1 };
 int cst_set_input(cst_model *m, int signal, double value, int flags);
+/* Whether the model's current configuration (enumerations, given values)
+ * uses a parameter at all. */
+int cst_param_used(const cst_model *m, int id);
 /* Whether a parameter may change during a run, and changing it. */
 int cst_param_tunable(int id);
 int cst_tune_param(cst_model *m, int id, double value);

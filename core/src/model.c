@@ -73,9 +73,12 @@ static double ring_reference(const cst_model *m, double t)
     if (has_sig(m, CST_SIG_RING_SPEED_REFERENCE))
         return sig(m, CST_SIG_RING_SPEED_REFERENCE, t);
     const double t1 = P(m, RAMP_START), T = P(m, RAMP_TIME);
-    if (!isfinite(t1) || m->anchor < t1)
+    /* a controller follows the ramp: its pieces switch at breakpoints (the anchor);
+     * without one the ramp is only an output, and simply follows time */
+    const double at = m->ix_Iring >= 0 ? m->anchor : t;
+    if (!isfinite(t1) || at < t1)
         return m->w_ring_free;
-    if (T > 0.0 && m->anchor < t1 + T)
+    if (T > 0.0 && at < t1 + T)
         return m->w_ring_free * (1.0 - (t - t1) / T);
     return 0.0; /* ramp_time = 0: a step to zero */
 }
@@ -778,6 +781,12 @@ static void problem(problems *pr, const char *key, const char *fmt, ...)
     pr->buf[pr->used] = '\0';
 }
 
+static int set_problem_range(problems *pr, int id)
+{
+    problem(pr, "?", "unknown parameter id %d", id);
+    return pr->count;
+}
+
 static void check_value(problems *pr, int i, double v)
 {
     const char *key = cst_param_name(i);
@@ -790,6 +799,20 @@ static void check_value(problems *pr, int i, double v)
         problem(pr, key, "must be a whole number >= 1 (got %g)", v);
     else if (c >= CST_CHECK_ENUM(0) && !(v >= 0.0 && v < c - 100 && v == floor(v)))
         problem(pr, key, "must be one of 0..%d (got %g)", c - 101, v);
+}
+
+int cst_check_value(int id, double value, char *buf, int size)
+{
+    problems pr = {buf, size, 0, 0};
+    if (buf && size > 0)
+        buf[0] = '\0';
+    if (id < 0 || id >= CST_NUM_PARAMS)
+        return set_problem_range(&pr, id);
+    if (isinf(value))
+        problem(&pr, cst_param_name(id), "must be finite (got %g)", value);
+    else if (!isnan(value))
+        check_value(&pr, id, value);
+    return pr.count;
 }
 
 int cst_validate(const cst_model *m, int flags, char *buf, int size)
@@ -1407,6 +1430,22 @@ int cst_param_tunable(int id)
     if (id < 0 || id >= CST_NUM_PARAMS || cst_param_check(id) >= CST_CHECK_ENUM(0))
         return 0;
     switch (id) {
+    case CST_P_SUN_TEETH: /* the gear geometry ties the three speeds together */
+    case CST_P_RING_TEETH:
+    case CST_P_INPUT_GEAR_TEETH:
+    case CST_P_SECONDARY_GEAR_TEETH:
+    case CST_P_RING_RADIUS:
+    case CST_P_SUN_INERTIA: /* the inertias and the discs' heat capacity carry the */
+    case CST_P_CARRIER_INERTIA: /* energy and heat balances */
+    case CST_P_RING_INERTIA:
+    case CST_P_MOTOR_INERTIA:
+    case CST_P_LOAD_INERTIA:
+    case CST_P_OUTER_RADIUS:
+    case CST_P_INNER_RADIUS:
+    case CST_P_SEPARATOR_DISCS:
+    case CST_P_SEPARATOR_THICKNESS:
+    case CST_P_SEPARATOR_DENSITY:
+    case CST_P_SEPARATOR_HEAT_CAPACITY:
     case CST_P_INITIAL_CARRIER_SPEED:
     case CST_P_INITIAL_TEMPERATURE:
     case CST_P_INITIAL_PRESSURE:
@@ -1417,6 +1456,52 @@ int cst_param_tunable(int id)
     case CST_P_HTC:
     case CST_P_VISCOUS_DRAG:
         return 0; /* they fix the state layout, or a choice made at the start */
+    default:
+        return 1;
+    }
+}
+
+int cst_param_used(const cst_model *m, int id)
+{
+    if (id < 0 || id >= CST_NUM_PARAMS)
+        return 0;
+    const int f = model_features(m);
+    const int need = cst_param_needed_by(id);
+    if (need)
+        return (need & f) != 0;
+    const int gear = (f & CST_NEED_GEAR) != 0;
+    const int ctrl = (int)P(m, CLUTCH_CONTROL);
+    const int table = isnan(P(m, HTC));
+    switch (id) {
+    case CST_P_INITIAL_CARRIER_SPEED:
+    case CST_P_MOTOR_INERTIA:
+    case CST_P_LOAD_INERTIA:
+    case CST_P_MOTOR_MODEL:
+    case CST_P_LOAD_MODEL:
+        return gear;
+    case CST_P_LOAD_TORQUE:
+        return gear && (int)P(m, LOAD_MODEL) == CST_LOAD_TORQUE;
+    case CST_P_LOAD_COULOMB_TORQUE:
+    case CST_P_LOAD_VISCOUS:
+    case CST_P_LOAD_GRAVITY_TORQUE:
+        return (f & CST_NEED_CONVEYOR) != 0;
+    case CST_P_LOCKUP_TOLERANCE:
+        return gear && (int)P(m, LOCKUP_MODEL) == CST_LOCKUP_SWITCH;
+    case CST_P_LOCKUP_MODEL:
+        return gear;
+    case CST_P_HTC_MAP_SCALING:
+        return table;
+    case CST_P_REFERENCE_AREA:
+    case CST_P_REFERENCE_RADIUS:
+        return table && (int)P(m, HTC_MAP_SCALING) == CST_HTC_MAP_EQUIVALENT;
+    case CST_P_SUPPLY_PRESSURE:
+    case CST_P_INITIAL_PRESSURE:
+        return (f & CST_NEED_PRESSURE) != 0;
+    case CST_P_FILL_TIME:
+    case CST_P_FILL_PRESSURE:
+    case CST_P_RELEASE_TIME:
+    case CST_P_LOCKUP_PRESSURE:
+        return ctrl == CST_CTRL_PRESSURE_PI;
     default:
         return 1;
     }

@@ -36,6 +36,8 @@ double htc_cell_margin(const double *x, int n, int cell, double v)
     if (cell >= n - 1)
         return v - x[n - 1];
     const double below = v - x[cell], above = x[cell + 1] - v;
+    if (cell == 0 && x[0] <= 0.0)
+        return above; /* lookups are >= 0: an edge at or below zero is never crossed */
     return below < above ? below : above;
 }
 

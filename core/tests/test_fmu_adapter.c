@@ -81,9 +81,39 @@ static int steps(fmi2Component c, double t0, int n, double h, double *out)
     return 0;
 }
 
+/* Initialisation mode: outputs readable there, a bad value refused where it is
+ * set, a set-up changed after a read initialised again at the exit. */
+static void test_initialisation_mode(void)
+{
+    fmi2Component c = fmi2Instantiate("init", fmi2CoSimulation, CST_FMU_GUID, "", &CALLBACKS,
+                                      fmi2False, fmi2False);
+    check(c != NULL, "initialisation mode: instantiate");
+    if (!c)
+        return;
+    check(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK &&
+              fmi2EnterInitializationMode(c) == fmi2OK,
+          "enter initialisation mode");
+    fmi2ValueReference vr[CST_NUM_OUTPUTS];
+    double out[CST_NUM_OUTPUTS], again[CST_NUM_OUTPUTS];
+    const size_t nv = output_refs(vr);
+    check(fmi2GetReal(c, vr, nv, out) == fmi2OK, "outputs are readable in initialisation mode");
+    const fmi2ValueReference scale = 2000u + (fmi2ValueReference)CST_P_HTC_SCALE;
+    const double bad = NAN, half = 0.5, neg = -1.0;
+    const int logged = n_logged_errors;
+    check(fmi2SetReal(c, &scale, 1, &bad) == fmi2Error, "a NaN parameter is refused");
+    check(fmi2SetReal(c, &scale, 1, &neg) == fmi2Error, "a negative HTC multiplier is refused");
+    check(n_logged_errors == logged + 2, "both refusals logged");
+    check(fmi2SetReal(c, &scale, 1, &half) == fmi2OK, "a good value is taken");
+    check(fmi2GetReal(c, vr, nv, again) == fmi2OK, "read again after the change");
+    check(fmi2ExitInitializationMode(c) == fmi2OK, "exit initialisation mode");
+    check(steps(c, 0.0, 4, 0.5, out) == 0, "steps after initialisation mode");
+    fmi2FreeInstance(c);
+}
+
 static void test_co_simulation(void)
 {
-    double a[CST_NUM_OUTPUTS], b[CST_NUM_OUTPUTS], c2[CST_NUM_OUTPUTS];
+    /* the outputs without time fill all but the last element, which stays zero */
+    double a[CST_NUM_OUTPUTS] = {0}, b[CST_NUM_OUTPUTS] = {0}, c2[CST_NUM_OUTPUTS] = {0};
     fmi2Component c = start(fmi2CoSimulation, "cs");
     check(c != NULL, "co-simulation: instantiate and initialise");
     if (!c)
@@ -183,6 +213,8 @@ static void test_model_exchange(void)
         memcpy(z_prev, z, (size_t)nz * sizeof(double));
     }
     check(ok, "10 s of explicit Euler with event handling");
+    check(fmi2SetTime(c, NAN) == fmi2Error, "a NaN time is refused");
+    check(fmi2SetTime(c, t) == fmi2OK, "and the instance goes on");
     check(n_events >= 1, "events were handled (the fill and the engagement)");
     double T = NAN;
     for (size_t i = 0; i < CST_FMU_N_VARS; i++)
@@ -209,6 +241,7 @@ int main(void)
     check(fmi2Instantiate("x", fmi2CoSimulation, "{not-this-fmu}", "", &CALLBACKS, fmi2False,
                           fmi2False) == NULL,
           "a wrong GUID is refused");
+    test_initialisation_mode();
     test_co_simulation();
     test_model_exchange();
     printf("# %d checks, %d failed\n", n_checks, n_failed);

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -353,7 +354,7 @@ def cmd_fmu_export(args) -> int:
     print(f"  platform    binaries/{info.platform}/ and sources/ for other platforms")
     for note in info.notes:
         print(f"  note: {note}")
-    print(f"  try it      fmpy simulate {info.path} --show-plot")
+    print(f"  try it      fmpy simulate {shlex.quote(str(info.path))} --show-plot")
     return 0
 
 
@@ -558,7 +559,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="configuration to export: kinematics, clutch control, inputs "
         f"(default {DEFAULT_SCENARIO})",
     )
-    fe.add_argument("--interface", choices=["cs", "me", "both"], default="both")
+    fe.add_argument(
+        "--interface",
+        choices=["cs", "me", "both"],
+        default="both",
+        help="Co-Simulation (the FMU's own solver), Model Exchange (the importer's) or both "
+        "(default)",
+    )
     fe.add_argument(
         "--set",
         action="append",

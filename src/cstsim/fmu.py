@@ -19,6 +19,7 @@ import math
 import os
 import platform
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -47,13 +48,40 @@ def model_identifier(out: Path) -> str:
 # Parameters whose zero removes a state (no lag, no delay, an ideal valve): fixed
 # parameters of the FMU, and Model Exchange refuses a value that changes the
 # number of states it declares.
-SHAPE = {
-    "thermal.htc_delay",
-    "thermal.htc_rise_time",
-    "thermal.htc_fall_time",
-    "actuator.time_constant",
-}
+SHAPE = {"thermal.htc_rise_time", "thermal.htc_fall_time", "actuator.time_constant"}
 VR_INPUT, VR_PARAM, VR_STATE, VR_DERIVATIVE = 1000, 2000, 3000, 4000
+# inputs that default to a parameter (as in cstsim run): while the importer leaves
+# the input unset, the FMU takes the parameter's value at initialisation
+INPUT_DEFAULTS = {
+    "ambient_temperature": "thermal.ambient_temperature",
+    "load_torque": "load.torque",
+    "motor_speed_reference": "motor.speed",
+}
+# outputs that are functions of the continuous states (and time) only, in every
+# configuration; the others may depend directly on an input
+STATE_ONLY = {
+    "omega_sun",
+    "omega_carrier",
+    "omega_motor",
+    "disc_temperature",
+    "friction_coefficient",
+    "clutch_heat",
+    "cooling_heat",
+    "input_work",
+    "load_work",
+    "kinetic_energy",
+    "locked",
+    "carrier_stuck",
+    "ring_speed_reference",
+}
+# display units an engineer reads (value_display = factor * value + offset)
+DISPLAY_UNITS = {
+    "rad/s": ("rpm", 60.0 / (2.0 * math.pi)),
+    "Pa": ("bar", 1e-5),
+    "N": ("kN", 1e-3),
+    "N*m": ("kN.m", 1e-3),
+    "J": ("MJ", 1e-6),
+}
 
 # FMI unit names and SI base-unit exponents for the units the core uses
 UNITS = {
@@ -140,9 +168,12 @@ def platform_folder() -> str:
     raise CstError(f"no FMI platform name for {system}")
 
 
-def variables(scn, pset, model) -> tuple[list[Variable], dict]:
-    """All model variables of the FMU, and facts for the XML."""
+def variables(scn, pset, model, defaulted=()) -> tuple[list[Variable], dict]:
+    """All model variables of the FMU, and facts for the XML.
+
+    ``defaulted``: the inputs whose start value is a parameter's (INPUT_DEFAULTS)."""
     values = {name: model.get_param(name) for name in PARAMETERS}
+    shadow = {INPUT_DEFAULTS[k]: k for k in defaulted}
     out: list[Variable] = []
     for c in OUTPUTS:
         if c.name == "time":
@@ -181,16 +212,23 @@ def variables(scn, pset, model) -> tuple[list[Variable], dict]:
         v = values[name]
         if not math.isfinite(v):
             continue  # not set, or a rule (from-oil, supply, ambient): not exposed
+        if not lib.cst_param_used(model._m, info.id):
+            continue  # this configuration does not use it
         enum = name in ENUMS
         if enum:  # a choice of equations and states: export again to change it
             causality, variability = "local", "constant"
-        elif lib.cst_param_tunable(info.id):
+        elif lib.cst_param_tunable(info.id) and name not in shadow:
             causality, variability = "parameter", "tunable"
         else:
             causality, variability = "parameter", "fixed"
         desc = info.description
         if name in SHAPE:
             desc += " (0 removes a state: refused by a Model Exchange import)"
+        if name in shadow:
+            desc += (
+                f" (also the start of input {shadow[name]}_in, while the importer leaves "
+                "that input unset)"
+            )
         if enum:
             desc += " (" + ", ".join(f"{c} = {w}" for w, c in ENUMS[name].items()) + ")"
         out.append(
@@ -204,7 +242,7 @@ def variables(scn, pset, model) -> tuple[list[Variable], dict]:
                 causality,
                 variability,
                 float(v),
-                integer=enum,
+                integer=enum or info.check == lib.CST_CHECK_COUNT,
             )
         )
     n = lib.cst_state_count(model._m)
@@ -324,8 +362,12 @@ def config_header(
     inputs = facts["inputs"]
     ids = [str(SIGNALS[k].id) for k in inputs] or ["0"]
     starts = [_num(v) for v in inputs.values()] or ["0.0"]
+    param_of = [
+        str(PARAMETERS[INPUT_DEFAULTS[k]].id) if k in facts["defaulted"] else "-1" for k in inputs
+    ] or ["-1"]
     lines += [
         f"#define CST_FMU_N_INPUTS {len(inputs)}",
+        f"static const int CST_FMU_INPUT_PARAM[] = {{{', '.join(param_of)}}};",
         f"static const int CST_FMU_INPUT_IDS[] = {{{', '.join(ids)}}};",
         f"static const double CST_FMU_INPUT_START[] = {{{', '.join(starts)}}};",
     ]
@@ -356,6 +398,34 @@ def config_header(
     return "\n".join(lines)
 
 
+def dependencies(vars_: list[Variable], facts: dict) -> dict[int, list[int]]:
+    """For each output's value reference, the 1-based indices of the knowns (inputs and
+    states) it may depend on directly; conservative where the model has a choice."""
+    index = {v.vr: k for k, v in enumerate(vars_, start=1)}
+    states = [index[v.vr] for v in vars_ if v.kind == "state"]
+    inputs = {v.name.removesuffix("_in"): index[v.vr] for v in vars_ if v.kind == "input"}
+    values = facts["values"]
+    lagged_htc = values["thermal.htc_rise_time"] > 0
+    valve_lag = values["actuator.time_constant"] > 0
+    deps = {}
+    for v in vars_:
+        if v.kind != "output":
+            continue
+        if v.name == "ambient_temperature":
+            direct = [inputs["ambient_temperature"]]
+        elif (
+            v.name in STATE_ONLY
+            or (v.name == "htc" and lagged_htc)
+            or (v.name == "pressure" and valve_lag)
+            or (v.name == "omega_ring" and "slip_speed" not in inputs)
+        ):
+            direct = []
+        else:  # the algebraic part of the model: every input but the oil temperature
+            direct = [k for name, k in inputs.items() if name != "ambient_temperature"]
+        deps[v.vr] = sorted(direct + states)
+    return deps
+
+
 def model_description(
     vars_: list[Variable],
     scn,
@@ -368,29 +438,33 @@ def model_description(
 ) -> str:
     e = html.escape
     used = sorted({v.unit for v in vars_ if v.unit})
+    sources = "".join(f'<File name="{e(n)}"/>' for n in facts["c_files"])
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="2.0" modelName="cstsim {e(scn.name)} on '
         f'{e(pset.name)}" guid="{guid}" description="Controlled Start Transmission: planetary '
         'gearbox, wet clutch and separator disc temperature (cstsim, after Martinsson 2015)" '
-        f'generationTool="cstsim {VERSION}" version="{VERSION}" '
+        f'generationTool="cstsim {VERSION}" version="{VERSION}" license="MIT" '
+        'copyright="cstsim contributors" '
         f'variableNamingConvention="structured" '
         f'numberOfEventIndicators="{lib.cst_event_indicator_count()}">',
     ]
     common = (
         'canGetAndSetFMUstate="true" canSerializeFMUstate="true" '
-        'providesDirectionalDerivative="false"'
+        'providesDirectionalDerivative="false" canNotUseMemoryManagementFunctions="true"'
     )
     if "me" in interfaces:
         lines.append(
             f'  <ModelExchange modelIdentifier="{facts["identifier"]}" {common} '
-            'completedIntegratorStepNotNeeded="false"/>'
+            f'completedIntegratorStepNotNeeded="false"><SourceFiles>{sources}</SourceFiles>'
+            "</ModelExchange>"
         )
     if "cs" in interfaces:
         lines.append(
             f'  <CoSimulation modelIdentifier="{facts["identifier"]}" {common} '
             'canHandleVariableCommunicationStepSize="true" '
-            'canInterpolateInputs="false" maxOutputDerivativeOrder="0"/>'
+            'canInterpolateInputs="false" maxOutputDerivativeOrder="0">'
+            f"<SourceFiles>{sources}</SourceFiles></CoSimulation>"
         )
     lines.append("  <UnitDefinitions>")
     for u in used:
@@ -398,14 +472,19 @@ def model_description(
         attrs = " ".join(f'{k}="{v}"' for k, v in base.items())
         if u == "degC":
             attrs += ' offset="273.15"'
-        lines.append(f'    <Unit name="{e(name)}"><BaseUnit {attrs}/></Unit>')
+        display = ""
+        if u in DISPLAY_UNITS:
+            dname, factor = DISPLAY_UNITS[u]
+            display = f'<DisplayUnit name="{e(dname)}" factor="{factor!r}"/>'
+        lines.append(f'    <Unit name="{e(name)}"><BaseUnit {attrs}/>{display}</Unit>')
     lines += [
         "  </UnitDefinitions>",
         "  <LogCategories>",
         '    <Category name="logStatusError" description="errors"/>',
         '    <Category name="logAll" description="everything"/>',
         "  </LogCategories>",
-        f'  <DefaultExperiment startTime="0" stopTime="{duration:g}" tolerance="{rtol:g}"/>',
+        f'  <DefaultExperiment startTime="0" stopTime="{duration:g}" tolerance="{rtol:g}" '
+        f'stepSize="{scn.output_interval:g}"/>',
         "  <ModelVariables>",
     ]
     for k, v in enumerate(vars_, start=1):
@@ -427,6 +506,8 @@ def model_description(
         tattrs = []
         if not v.integer and v.unit:
             tattrs.append(f'unit="{e(UNITS[v.unit][0])}"')
+            if v.unit in DISPLAY_UNITS:
+                tattrs.append(f'displayUnit="{e(DISPLAY_UNITS[v.unit][0])}"')
         if v.kind == "derivative":
             tattrs.append(f'derivative="{v.derivative_of}"')
         if v.start is not None:
@@ -439,8 +520,10 @@ def model_description(
     index = {v.vr: k for k, v in enumerate(vars_, start=1)}
     outs = [v for v in vars_ if v.kind == "output"]
     ders = [v for v in vars_ if v.kind == "derivative"]
+    deps = dependencies(vars_, facts)
     for v in outs:
-        lines.append(f'      <Unknown index="{index[v.vr]}"/>')
+        listed = " ".join(map(str, deps[v.vr]))
+        lines.append(f'      <Unknown index="{index[v.vr]}" dependencies="{listed}"/>')
     lines.append("    </Outputs>")
     if ders:
         lines.append("    <Derivatives>")
@@ -458,7 +541,7 @@ def model_description(
 
 def documentation(scn, pset, facts, interfaces) -> str:
     e = html.escape
-    inputs = ", ".join(e(k) for k in facts["inputs"]) or "none"
+    inputs = ", ".join(e(f"{k}_in") for k in facts["inputs"]) or "none"
     return (
         "<!doctype html><html><head><meta charset='utf-8'><title>cstsim FMU</title></head>"
         "<body><h1>cstsim FMU</h1>"
@@ -524,15 +607,16 @@ def export(
     temporary directory."""
     interfaces = {"cs": {"cs"}, "me": {"me"}, "both": {"cs", "me"}}.get(interface)
     if interfaces is None:
-        raise CstError(f"--interface must be cs, me or both (got {interface!r})")
+        raise CstError(f"interface must be 'cs', 'me' or 'both' (got {interface!r})")
     if not (isinstance(rtol, float | int) and 0 < rtol < 1):
-        raise CstError(f"--rtol must be in (0, 1) (got {rtol!r})")
+        raise CstError(f"rtol must be in (0, 1) (got {rtol!r})")
     out = Path(out)
-    if out.suffix != ".fmu":
-        raise CstError(f"--out {out}: an FMU file name ends in .fmu")
+    if out.suffix != ".fmu" or out.name.startswith("."):
+        raise CstError(f"{out}: an FMU's file name is a name ending in .fmu, e.g. cst-start.fmu")
     scn, pset = prepare(scenario, params, overrides)
     # every input of the FMU is a constant signal of the model, at its start value
     inputs = input_names(scn, pset.resolved())
+    defaulted = [k for k in inputs if k in INPUT_DEFAULTS and k not in scn.inputs]
     notes = [
         f"the scenario's time table for {k} is not part of the FMU: the importer "
         f"drives {k}_in (start value {inputs[k]:g} {SIGNALS[k].unit})"
@@ -553,19 +637,23 @@ def export(
     )
     model = build_model(scn, pset, rtol)
     model.initialize(0.0)
-    vars_, facts = variables(scn, pset, model)
+    vars_, facts = variables(scn, pset, model, defaulted)
     facts["identifier"] = model_identifier(out)
+    facts["defaulted"] = defaulted
     core = core_sources()
     headers = fmi_headers()
     src_files = sorted((core / "src").glob("*.[ch]")) + sorted((core / "include").glob("*"))
     adapter = core / "fmi" / "fmi2_cstsim.c"
+    facts["c_files"] = [f.name for f in [*src_files, adapter] if f.suffix == ".c"]
+    # the GUID: a hash of everything the FMU is made of, with a placeholder for itself
     digest = hashlib.sha1()
     for f in [*src_files, adapter]:
         digest.update(f.name.encode())
         digest.update(f.read_bytes())
-    draft = config_header(vars_, pset, facts, "{}", rtol, interfaces)
-    digest.update(draft.encode())
-    digest.update(interface.encode())
+    digest.update(config_header(vars_, pset, facts, "{}", rtol, interfaces).encode())
+    digest.update(
+        model_description(vars_, scn, pset, facts, "{}", rtol, interfaces, scn.duration).encode()
+    )
     h = digest.hexdigest()
     guid = "{" + f"{h[:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
     cfg = config_header(vars_, pset, facts, guid, rtol, interfaces)
@@ -581,9 +669,9 @@ def export(
         (build / "binaries" / plat).mkdir(parents=True)
         ext = {"linux": ".so", "darwin": ".dylib", "win": ".dll"}[plat.rstrip("0123456789")]
         lib_path = build / "binaries" / plat / f"{facts['identifier']}{ext}"
-        cc = os.environ.get("CC", "cc")
+        cc = shlex.split(os.environ.get("CC", "cc"))
         cmd = [
-            cc,
+            *cc,
             "-shared",
             "-fPIC",
             "-O2",
@@ -598,7 +686,13 @@ def export(
             "-o",
             str(lib_path),
         ]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+        except FileNotFoundError:
+            raise CstError(
+                f"no C compiler: {cc[0]!r} was not found; building an FMU needs one "
+                "(install gcc or clang, or set CC)"
+            ) from None
         if proc.returncode != 0:
             raise CstError(f"compiling the FMU failed:\n{proc.stderr.strip()}")
         (build / "documentation").mkdir()
