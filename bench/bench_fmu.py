@@ -20,8 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from fmpy import extract, instantiate_fmu, read_model_description
 
 import cstsim
 from cstsim import fmu as fmu_export
@@ -51,13 +50,7 @@ def python_api_run():
 
 def open_slave(path):
     md = read_model_description(str(path))
-    f = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(str(path)),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="bench",
-    )
-    f.instantiate()
+    f = instantiate_fmu(extract(str(path)), md, "CoSimulation")
     f.setupExperiment(tolerance=1e-6, startTime=0.0)
     f.enterInitializationMode()
     f.exitInitializationMode()

@@ -24,8 +24,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu  # noqa: E402
 
 import cstsim  # noqa: E402
 from cstsim import fmu  # noqa: E402
@@ -68,13 +67,7 @@ def branch_from_saved_state(path: Path, scales=(0.8, 1.0, 1.2), t_branch=10.0, t
     """Run to t_branch, save the FMU state, continue once per HTC multiplier."""
     md = read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=extract(str(path)),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="branching",
-    )
-    slave.instantiate()
+    slave = instantiate_fmu(extract(str(path)), md, "CoSimulation")
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()

@@ -25,3 +25,11 @@ def run_cli(*args, cwd=None):
 @pytest.fixture
 def cli():
     return run_cli
+
+
+@pytest.fixture(scope="session")
+def asan_options(tmp_path_factory) -> str:
+    """ASAN_OPTIONS for the sanitizer runs, probed once (cbuild.probe_asan_options)."""
+    from cbuild import probe_asan_options
+
+    return probe_asan_options(tmp_path_factory.mktemp("lsan-probe"))

@@ -6,7 +6,6 @@ FMPy, the way an importer would use them.
 
 import ctypes
 import importlib.util
-import os
 import re
 import subprocess
 import sys
@@ -17,12 +16,13 @@ from xml.etree import ElementTree
 
 import numpy as np
 import pytest
+from cbuild import SANITIZE, UBSAN_OPTIONS, WARNINGS, gcc, run_checks
+from conftest import ROOT
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks as fmpy_callbacks
 from fmpy.validation import validate_fmu
-from test_c_core import ROOT, SANITIZE, SANITIZER_REPORT, WARNINGS, asan_options, gcc  # noqa: F401
 
 import cstsim
 from cstsim import fmu as fmu_export
@@ -43,6 +43,19 @@ def built(tmp_path_factory):
     for scn in ("gear-ramp", "cst-start"):
         out[scn] = fmu_export.export(d / f"{scn}.fmu", scenario=scn)
     return out
+
+
+@pytest.fixture(scope="module")
+def variants(tmp_path_factory):
+    """The FMUs of other configurations several tests use: a valve-command export and a
+    constant HTC."""
+    d = tmp_path_factory.mktemp("fmu-variants")
+    return {
+        "valve": fmu_export.export(
+            d / "valve.fmu", overrides={"scenario.clutch_control": "pressure-command"}
+        ),
+        "constant-htc": fmu_export.export(d / "c.fmu", overrides={"thermal.htc": 400.0}),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -101,6 +114,17 @@ def start_cs(f, tol=TIGHT, sets=None, vr=None):
     for name, value in (sets or {}).items():
         f.setReal([vr[name]], [value])
     f.exitInitializationMode()
+
+
+def cs_run(info, t_end, dt, starts=None, logger=None):
+    """A Co-Simulation run with start values set in initialisation mode, as an importer's
+    block parameters are; the outputs after every step, by name."""
+    f, vr, _ = open_fmu(info, logger=logger)
+    start_cs(f, sets=starts, vr=vr)
+    rows = step_to(f, vr, 0.0, t_end, dt)
+    f.terminate()
+    f.freeInstance()
+    return {c: rows[:, i] for i, c in enumerate(OUTPUTS)}
 
 
 def step_to(f, vr, t0, t1, dt, record=True):
@@ -205,7 +229,7 @@ def test_the_shipped_sources_build_the_fmu_elsewhere(built, tmp_path):
     assert dll.fmi2GetVersion() == b"2.0"
 
 
-def test_the_adapter_under_address_and_undefined_sanitizers(built, tmp_path, asan_options):  # noqa: F811
+def test_the_adapter_under_address_and_undefined_sanitizers(built, tmp_path, asan_options):
     # core/tests/test_fmu_adapter.c drives both interfaces, FMU state and refused
     # calls from C, built with the exported sources and the sanitizers
     with zipfile.ZipFile(built["cst-start"].path) as z:
@@ -216,19 +240,8 @@ def test_the_adapter_under_address_and_undefined_sanitizers(built, tmp_path, asa
     cmd += [str(driver), *map(str, sorted(src.glob("*.c"))), "-lm", "-o", str(tmp_path / "drv")]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and not proc.stderr.strip(), proc.stderr
-    env = {"ASAN_OPTIONS": asan_options, "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1"}
-    proc = subprocess.run(
-        [str(tmp_path / "drv")],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, **env},
-    )
-    report = f"{proc.stdout}\n{proc.stderr}"
-    assert not SANITIZER_REPORT.search(proc.stderr), report
-    assert proc.returncode == 0, report
-    assert not [line for line in proc.stdout.splitlines() if line.startswith("not ok")], report
-    assert re.search(r"^# (\d+) checks, 0 failed$", proc.stdout, re.M), report
+    # the driver has 50 checks; fewer means it stopped early
+    run_checks(tmp_path / "drv", {"ASAN_OPTIONS": asan_options, "UBSAN_OPTIONS": UBSAN_OPTIONS}, 50)
 
 
 def test_guid_follows_content(built, tmp_path):
@@ -247,44 +260,34 @@ def test_guid_follows_content(built, tmp_path):
 # ---- agreement with cstsim run ---------------------------------------------------
 
 
-@pytest.mark.parametrize("scn", ["gear-ramp", "cst-start"])
-def test_co_simulation_reproduces_cstsim_run(built, runs, scn):
-    run = runs[scn]
+def fmpy_vs_run(info, run, fmi_type, tol):
+    """fmpy.simulate_fmu on the run's output grid; the deviation of every output from the
+    run (rows on events left out, see at_events)."""
     df = run.timeseries
-    dt = run.summary["scenario_settings"]["output_interval"]
     res = simulate_fmu(
-        str(built[scn].path),
-        fmi_type="CoSimulation",
+        str(info.path),
+        fmi_type=fmi_type,
         stop_time=run.summary["duration"],
-        output_interval=dt,
-        relative_tolerance=TIGHT,
+        output_interval=run.summary["scenario_settings"]["output_interval"],
+        relative_tolerance=tol,
+        record_events=False,
         output=OUTPUTS,
     )
     assert len(res) == len(df)
     np.testing.assert_allclose(res["time"], df["time"], rtol=0, atol=1e-9)
-    worst = deviation(df, res, OUTPUTS, skip=at_events(run, df["time"]))
+    return deviation(df, res, OUTPUTS, skip=at_events(run, df["time"]))
+
+
+@pytest.mark.parametrize("scn", ["gear-ramp", "cst-start"])
+def test_co_simulation_reproduces_cstsim_run(built, runs, scn):
+    worst = fmpy_vs_run(built[scn], runs[scn], "CoSimulation", TIGHT)
     # the required bound; measured here: 3e-8 (gear-ramp), 2e-8 (cst-start)
     assert max(worst.values()) < 1e-6, {k: v for k, v in worst.items() if v >= 1e-6}
 
 
 @pytest.mark.parametrize("scn", ["gear-ramp", "cst-start"])
 def test_model_exchange_with_cvode_reproduces_cstsim_run(built, runs, scn):
-    run = runs[scn]
-    df = run.timeseries
-    dt = run.summary["scenario_settings"]["output_interval"]
-    err = {}
-    for tol in (1e-6, 1e-8):
-        res = simulate_fmu(
-            str(built[scn].path),
-            fmi_type="ModelExchange",
-            stop_time=run.summary["duration"],
-            output_interval=dt,
-            relative_tolerance=tol,
-            record_events=False,
-            output=OUTPUTS,
-        )
-        np.testing.assert_allclose(res["time"], df["time"], rtol=0, atol=1e-9)
-        err[tol] = deviation(df, res, OUTPUTS, skip=at_events(run, df["time"]))
+    err = {tol: fmpy_vs_run(built[scn], runs[scn], "ModelExchange", tol) for tol in (1e-6, 1e-8)}
     # At rtol 1e-8 CVode's global error, measured: <= 1.1e-6 of each output's
     # range; the delayed HTC adds up to 6e-6, because its history is sampled
     # only where the importer completes steps (here every output interval).
@@ -292,6 +295,8 @@ def test_model_exchange_with_cvode_reproduces_cstsim_run(built, runs, scn):
     # and it is the solver's error: it shrinks with CVode's tolerance
     for c in ("omega_carrier", "disc_temperature", "clutch_heat"):
         assert err[1e-8][c] < err[1e-6][c], c
+    # measured at CVode 1e-6: <= 1.5e-4 on any output (gear-ramp's clutch power), a few
+    # 1e-6 on the temperature; 1e-3 leaves room for another CVode build
     assert err[1e-6]["disc_temperature"] < 1e-3
 
 
@@ -523,12 +528,6 @@ def test_cli_export_and_its_errors(tmp_path, capsys):
     assert "a name ending in .fmu" in capsys.readouterr().err
     assert main(["fmu", "export", "--out", str(out), "--set", "clutch.area=-1"]) == 2
     assert "clutch.area" in capsys.readouterr().err
-    # a pressure-command export takes the valve command as an input
-    out2 = tmp_path / "valve.fmu"
-    args = ["--set", "scenario.clutch_control=pressure-command"]
-    assert main(["fmu", "export", "--out", str(out2), *args]) == 0
-    names = {v.name for v in read_model_description(str(out2)).modelVariables}
-    assert "pressure_command_in" in names
 
 
 def test_export_names_what_it_needs():
@@ -557,14 +556,10 @@ def test_fixed_parameters_set_before_initialisation_match_cstsim_run(built):
     # both set in initialisation mode, as an importer's block parameters are
     sets = {"thermal.htc_delay": 3.0, "thermal.htc_scale": 0.85}
     run = cstsim.simulate("gear-ramp", rtol=TIGHT, overrides=sets)
-    f, vr, md = open_fmu(built["gear-ramp"])
+    md = read_model_description(str(built["gear-ramp"].path))
     assert {v.name: v.variability for v in md.modelVariables}["thermal.htc_delay"] == "fixed"
-    start_cs(f, sets=sets, vr=vr)
-    rows = step_to(f, vr, 0.0, 60.0, 0.05)
-    f.terminate()
-    f.freeInstance()
+    fmu_rows = cs_run(built["gear-ramp"], 60.0, 0.05, sets)
     df = run.timeseries.iloc[1:]
-    fmu_rows = {c: rows[:, i] for i, c in enumerate(OUTPUTS)}
     worst = deviation(df, fmu_rows, OUTPUTS, skip=at_events(run, df["time"]))
     assert max(worst.values()) < 1e-6, worst
     default = cstsim.simulate("gear-ramp", rtol=TIGHT).timeseries.iloc[1:]
@@ -583,21 +578,6 @@ def test_model_exchange_refuses_a_parameter_that_removes_a_state(built):
 
 
 # ---- what an importer relies on ---------------------------------------------------------
-
-
-def cs_run(info, t_end, dt, starts=None, logger=None):
-    """A Co-Simulation run with start values set in initialisation mode, as an importer's
-    block parameters are; the outputs after every step."""
-    f, vr, _ = open_fmu(info, logger=logger)
-    f.setupExperiment(tolerance=TIGHT, startTime=0.0)
-    f.enterInitializationMode()
-    for name, value in (starts or {}).items():
-        f.setReal([vr[name]], [value])
-    f.exitInitializationMode()
-    rows = step_to(f, vr, 0.0, t_end, dt)
-    f.terminate()
-    f.freeInstance()
-    return {c: rows[:, i] for i, c in enumerate(OUTPUTS)}
 
 
 @pytest.mark.parametrize(
@@ -627,21 +607,17 @@ def test_an_input_set_by_the_importer_wins_over_its_parameter(built):
     assert np.all(rows["ambient_temperature"] == 30.0)
 
 
-def test_only_the_parameters_the_configuration_uses_are_exposed(tmp_path):
+def test_only_the_parameters_the_configuration_uses_are_exposed(built, variants):
     def names(info):
         return {v.name for v in read_model_description(str(info.path)).modelVariables}
 
-    ramp = names(fmu_export.export(tmp_path / "ramp.fmu", scenario="gear-ramp"))
+    ramp = names(built["gear-ramp"])
     assert "controller.torque_kp" in ramp and "load.torque" in ramp
     assert not {"motor.speed_kp", "load.coulomb_torque", "controller.pressure_kp"} & ramp
-    valve = names(
-        fmu_export.export(
-            tmp_path / "valve.fmu", overrides={"scenario.clutch_control": "pressure-command"}
-        )
-    )
+    valve = names(variants["valve"])
     assert "clutch.piston_area" in valve and "pressure_command_in" in valve
     assert not {"controller.pressure_kp", "controller.ramp_time", "controller.fill_time"} & valve
-    constant = names(fmu_export.export(tmp_path / "c.fmu", overrides={"thermal.htc": 400.0}))
+    constant = names(variants["constant-htc"])
     assert "thermal.htc" in constant and "thermal.htc_map_scaling" not in constant
 
 
@@ -689,14 +665,13 @@ def test_bad_values_are_refused_where_they_are_set(built):
     f.freeInstance()
 
 
-def test_the_table_edge_warning_reaches_the_importer(built, tmp_path):
+def test_the_table_edge_warning_reaches_the_importer(built, variants):
     log = fresh_logger()
     cs_run(built["cst-start"], 20.0, 0.5, logger=log)
-    edge = [m for s, m in log.messages if "read beyond its grid" in m]
+    edge = [m for s, m in log.messages if "the edge of its grid" in m]
     assert len(edge) == 1 and log.messages[0][0] == 1  # once, as fmi2Warning
-    constant = fmu_export.export(tmp_path / "c.fmu", overrides={"thermal.htc": 400.0})
     log = fresh_logger()
-    cs_run(constant, 20.0, 0.5, logger=log)
+    cs_run(variants["constant-htc"], 20.0, 0.5, logger=log)
     assert not log.messages
 
 
@@ -723,12 +698,9 @@ def test_model_structure_declares_the_direct_feedthrough(built):
     assert names["tau_load"].causality == "output"
 
 
-def test_model_exchange_holds_the_ramp_at_zero_without_a_controller(tmp_path):
-    info = fmu_export.export(
-        tmp_path / "valve.fmu", overrides={"scenario.clutch_control": "pressure-command"}
-    )
+def test_model_exchange_holds_the_ramp_at_zero_without_a_controller(variants):
     res = simulate_fmu(
-        str(info.path),
+        str(variants["valve"].path),
         fmi_type="ModelExchange",
         stop_time=120.0,
         output_interval=0.5,

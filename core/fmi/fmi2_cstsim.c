@@ -35,7 +35,7 @@ typedef struct component {
     char *name;
     fmi2CallbackFunctions cb;
     int logging;
-    double start_time, stop_time, rtol;
+    double start_time, rtol;
     double inputs[CST_FMU_N_INPUTS > 0 ? CST_FMU_N_INPUTS : 1];
     int input_set[CST_FMU_N_INPUTS > 0 ? CST_FMU_N_INPUTS : 1]; /* by the importer */
     int dirty;       /* set-up changed since the model was last initialised */
@@ -107,12 +107,17 @@ static const cst_fmu_var *variable(component *c, const char *fn, fmi2ValueRefere
 #define ANY_PHASE 0x7fu
 #define P_(x) (1u << (x))
 
+static int by_vr(const void *key, const void *var)
+{
+    const unsigned a = *(const unsigned *)key, b = ((const cst_fmu_var *)var)->vr;
+    return (a > b) - (a < b);
+}
+
+/* CST_FMU_VARS is written sorted by value reference */
 static const cst_fmu_var *lookup(fmi2ValueReference vr)
 {
-    for (size_t i = 0; i < CST_FMU_N_VARS; i++)
-        if (CST_FMU_VARS[i].vr == vr)
-            return &CST_FMU_VARS[i];
-    return NULL;
+    const unsigned key = (unsigned)vr;
+    return bsearch(&key, CST_FMU_VARS, CST_FMU_N_VARS, sizeof CST_FMU_VARS[0], by_vr);
 }
 
 /* ---- set-up ------------------------------------------------------------------ */
@@ -167,28 +172,28 @@ static fmi2Status prepare_run(component *c)
     return fmi2OK;
 }
 
-/* Warn once if the HTC table is read beyond its grid while the clutch slips:
- * the HTC is then held at the table's edge values, as cstsim run reports. */
+/* Warn once when the HTC table has been read at its grid's edge while the clutch
+ * slips (the core notes the time; the HTC is held at the edge values there). */
 static void check_table_edge(component *c)
 {
-    if (CST_FMU_HTC_NF == 0 || c->warned_edge)
+    if (c->warned_edge || isnan(cst_htc_edge_time(c->m)))
         return;
-    double out[CST_NUM_OUTPUTS];
-    if (cst_get_outputs(c->m, out) != 0)
-        return;
-    const double F = out[CST_OUT_HTC_LOOKUP_FORCE], w = out[CST_OUT_HTC_LOOKUP_SPEED];
-    const double F_end = CST_FMU_HTC_FORCE[CST_FMU_HTC_NF - 1];
-    const double w_end = CST_FMU_HTC_SPEED[CST_FMU_HTC_NN - 1];
-    if (out[CST_OUT_LOCKED] != 0.0 || out[CST_OUT_OMEGA_RING] == 0.0)
-        return;
-    if (F > F_end * (1.0 + 1e-12) || w > w_end * (1.0 + 1e-12)) {
-        c->warned_edge = 1;
-        fmu_log(c, fmi2Warning, "logStatusWarning",
-                "at t = %.6g s the HTC table is read beyond its grid (force %.4g N, slip speed "
-                "%.4g rad/s; the grid ends at %.4g N, %.4g rad/s): the HTC is held at its edge "
-                "values there, and the disc temperature rests on them",
-                cst_get_time(c->m), F, w, F_end, w_end);
-    }
+    c->warned_edge = 1;
+    fmu_log(c, fmi2Warning, "logStatusWarning",
+            "from t = %.6g s the HTC table is read at or beyond the edge of its grid (%.4g N, "
+            "%.4g rad/s) while the clutch slips: the HTC is held at its edge values there, and "
+            "the disc temperature rests on them",
+            cst_htc_edge_time(c->m), CST_FMU_HTC_FORCE[CST_FMU_HTC_NF > 0 ? CST_FMU_HTC_NF - 1 : 0],
+            CST_FMU_HTC_SPEED[CST_FMU_HTC_NN > 0 ? CST_FMU_HTC_NN - 1 : 0]);
+}
+
+/* A failed fmi2Instantiate: say why, free what was allocated. */
+static fmi2Component not_instantiated(component *c, const char *why, const char *detail)
+{
+    fmu_log(c, fmi2Error, "logStatusError", why, detail);
+    free(c->name);
+    free(c);
+    return NULL;
 }
 
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
@@ -212,27 +217,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     c->logging = loggingOn;
     c->type = fmuType;
     c->rtol = CST_FMU_RTOL;
-    if (!fmuGUID || strcmp(fmuGUID, CST_FMU_GUID) != 0) {
-        fmu_log(c, fmi2Error, "logStatusError", "GUID %s does not match this FMU (%s)",
-             fmuGUID ? fmuGUID : "(null)", CST_FMU_GUID);
-        free(c->name);
-        free(c);
-        return NULL;
-    }
+    if (!fmuGUID || strcmp(fmuGUID, CST_FMU_GUID) != 0)
+        return not_instantiated(c, "GUID %s does not match this FMU (" CST_FMU_GUID ")",
+                                fmuGUID ? fmuGUID : "(null)");
     if ((fmuType == fmi2ModelExchange && !CST_FMU_HAS_ME) ||
-        (fmuType == fmi2CoSimulation && !CST_FMU_HAS_CS)) {
-        fmu_log(c, fmi2Error, "logStatusError", "this FMU was exported without %s",
-             fmuType == fmi2ModelExchange ? "Model Exchange" : "Co-Simulation");
-        free(c->name);
-        free(c);
-        return NULL;
-    }
-    if (setup(c) != 0) {
-        fmu_log(c, fmi2Error, "logStatusError", "could not set up the model");
-        free(c->name);
-        free(c);
-        return NULL;
-    }
+        (fmuType == fmi2CoSimulation && !CST_FMU_HAS_CS))
+        return not_instantiated(c, "this FMU was exported without %s",
+                                fmuType == fmi2ModelExchange ? "Model Exchange"
+                                                             : "Co-Simulation");
+    if (setup(c) != 0)
+        return not_instantiated(c, "%s", "could not set up the model");
     c->phase = PH_INSTANTIATED;
     return c;
 }
@@ -266,6 +260,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
+    (void)stopTimeDefined; /* the model runs as far as it is stepped */
+    (void)stopTime;
     component *c = comp;
     if (!allowed(c, "fmi2SetupExperiment", P_(PH_INSTANTIATED)))
         return fmi2Error;
@@ -278,7 +274,6 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
         c->rtol = tolerance;
     }
     c->start_time = startTime;
-    c->stop_time = stopTimeDefined ? stopTime : INFINITY;
     return fmi2OK;
 }
 
@@ -296,7 +291,6 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
     component *c = comp;
     if (!allowed(c, "fmi2ExitInitializationMode", P_(PH_INITIALIZATION)))
         return fmi2Error;
-    c->dirty = 1; /* always from the final set-up */
     if (prepare_run(c) != fmi2OK)
         return fmi2Error;
     if (c->type == fmi2ModelExchange) {
@@ -338,11 +332,23 @@ fmi2Status fmi2Reset(fmi2Component comp)
 
 /* ---- getting and setting ------------------------------------------------------ */
 
-static fmi2Status get_one(component *c, const cst_fmu_var *v, double *value, const double *out)
+/* What one fmi2GetReal call reads, each part computed at most once, and only if
+ * a value reference asks for it. */
+typedef struct readings {
+    int have_out, have_x, have_dx;
+    double out[CST_NUM_OUTPUTS];
+    double x[CST_FMU_N_STATES > 0 ? CST_FMU_N_STATES : 1];
+    double dx[CST_FMU_N_STATES > 0 ? CST_FMU_N_STATES : 1];
+} readings;
+
+static fmi2Status get_one(component *c, const cst_fmu_var *v, double *value, readings *r)
 {
     switch (v->kind) {
     case CST_FMU_OUTPUT:
-        *value = out[v->id];
+        if (!r->have_out && cst_get_outputs(c->m, r->out) != 0)
+            return fmi2Error;
+        r->have_out = 1;
+        *value = r->out[v->id];
         return fmi2OK;
     case CST_FMU_INPUT:
         *value = c->inputs[v->index];
@@ -352,12 +358,15 @@ static fmi2Status get_one(component *c, const cst_fmu_var *v, double *value, con
         return fmi2OK;
     case CST_FMU_STATE:
     case CST_FMU_DERIVATIVE: {
-        const int n = cst_state_count(c->m);
-        double buf[64];
-        if (n <= 0 || n > 64)
+        /* a Co-Simulation instance whose set-up removed a state has fewer */
+        if (v->id >= cst_state_count(c->m))
             return fmi2Error;
-        if (v->kind == CST_FMU_STATE ? cst_get_state(c->m, buf) : cst_get_derivatives(c->m, buf))
+        const int state = v->kind == CST_FMU_STATE;
+        int *have = state ? &r->have_x : &r->have_dx;
+        double *buf = state ? r->x : r->dx;
+        if (!*have && (state ? cst_get_state(c->m, buf) : cst_get_derivatives(c->m, buf)) != 0)
             return fmi2Error;
+        *have = 1;
         *value = buf[v->id];
         return fmi2OK;
     }
@@ -372,14 +381,13 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     component *c = comp;
     if (!allowed(c, "fmi2GetReal", ANY_PHASE))
         return fmi2Error;
-    double out[CST_NUM_OUTPUTS];
-    /* initial values asked for: initialise now (again at the exit, with whatever
-     * is set in between) */
+    /* initial values asked for: initialise now (again at the exit if the set-up
+     * changes in between) */
     if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
         return fmi2Error;
     const int running = c->phase != PH_INSTANTIATED && cst_state_count(c->m) > 0;
-    if (running)
-        cst_get_outputs(c->m, out);
+    readings r;
+    r.have_out = r.have_x = r.have_dx = 0;
     for (size_t i = 0; i < nvr; i++) {
         const cst_fmu_var *v = variable(c, "fmi2GetReal", vr[i], 0);
         if (!v)
@@ -390,7 +398,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
                     "fmi2EnterInitializationMode on", v->name);
             return fmi2Error;
         }
-        if (get_one(c, v, &value[i], out) != fmi2OK)
+        if (get_one(c, v, &value[i], &r) != fmi2OK)
             return fail(c, "fmi2GetReal: %s", cst_last_error(c->m));
     }
     return fmi2OK;
@@ -411,28 +419,29 @@ fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], siz
     return fmi2OK;
 }
 
+/* This FMU has no Boolean or String variables: any value reference is refused. */
+static fmi2Status no_variables(component *c, const char *fn, const char *type,
+                               const fmi2ValueReference vr[], size_t nvr)
+{
+    if (nvr == 0)
+        return fmi2OK;
+    fmu_log(c, fmi2Error, "logStatusError", "%s: no %s variable (value reference %u)", fn, type,
+            (unsigned)vr[0]);
+    return fmi2Error;
+}
+
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[])
 {
     (void)value;
-    component *c = comp;
-    if (nvr == 0)
-        return fmi2OK;
-    fmu_log(c, fmi2Error, "logStatusError", "fmi2GetBoolean: no Boolean variable (value reference "
-         "%u)", nvr ? (unsigned)vr[0] : 0u);
-    return fmi2Error;
+    return no_variables(comp, "fmi2GetBoolean", "Boolean", vr, nvr);
 }
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                         fmi2String value[])
+                          fmi2String value[])
 {
     (void)value;
-    component *c = comp;
-    if (nvr == 0)
-        return fmi2OK;
-    fmu_log(c, fmi2Error, "logStatusError", "fmi2GetString: no String variable (value reference "
-         "%u)", nvr ? (unsigned)vr[0] : 0u);
-    return fmi2Error;
+    return no_variables(comp, "fmi2GetString", "String", vr, nvr);
 }
 
 /* A parameter before the run: its own rule is checked at once, so that a bad
@@ -540,24 +549,14 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
                           const fmi2Boolean value[])
 {
     (void)value;
-    component *c = comp;
-    if (nvr == 0)
-        return fmi2OK;
-    fmu_log(c, fmi2Error, "logStatusError", "fmi2SetBoolean: no Boolean variable (value reference "
-         "%u)", (unsigned)vr[0]);
-    return fmi2Error;
+    return no_variables(comp, "fmi2SetBoolean", "Boolean", vr, nvr);
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
-                         const fmi2String value[])
+                          const fmi2String value[])
 {
     (void)value;
-    component *c = comp;
-    if (nvr == 0)
-        return fmi2OK;
-    fmu_log(c, fmi2Error, "logStatusError", "fmi2SetString: no String variable (value reference "
-         "%u)", (unsigned)vr[0]);
-    return fmi2Error;
+    return no_variables(comp, "fmi2SetString", "String", vr, nvr);
 }
 
 /* ---- FMU state ---------------------------------------------------------------- */
@@ -570,7 +569,7 @@ typedef struct saved {
     size_t size;
     enum phase phase;
     double inputs[CST_FMU_N_INPUTS > 0 ? CST_FMU_N_INPUTS : 1];
-    double rtol, start_time, stop_time;
+    double rtol, start_time;
     unsigned char data[];
 } saved;
 
@@ -595,7 +594,6 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state)
     memcpy(s->inputs, c->inputs, sizeof s->inputs);
     s->rtol = c->rtol;
     s->start_time = c->start_time;
-    s->stop_time = c->stop_time;
     if (cst_state_save(c->m, s->data, n) != 0) {
         free(s);
         *state = NULL;
@@ -620,7 +618,6 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state)
     memcpy(c->inputs, s->inputs, sizeof c->inputs);
     c->rtol = s->rtol;
     c->start_time = s->start_time;
-    c->stop_time = s->stop_time;
     c->phase = s->phase;
     return fmi2OK;
 }
@@ -857,16 +854,31 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
     return fmi2OK;
 }
 
-fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
+/* The preamble of the Model Exchange getters: the right phase (initialising the
+ * model in initialisation mode) and the right number of values. */
+enum { STATES, INDICATORS };
+static fmi2Status me_ready(component *c, const char *fn, size_t n, int what)
 {
-    component *c = comp;
-    if (!allowed(c, "fmi2GetDerivatives",
+    if (!allowed(c, fn,
                  P_(PH_INITIALIZATION) | P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
         return fmi2Error;
     if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
         return fmi2Error;
-    if ((int)nx != cst_state_count(c->m))
-        return fail(c, "%s", "fmi2GetDerivatives: wrong number of states");
+    const size_t expected =
+        (size_t)(what == STATES ? cst_state_count(c->m) : cst_event_indicator_count());
+    if (n != expected) {
+        fmu_log(c, fmi2Error, "logStatusError", "%s: %zu values asked for, the FMU has %zu", fn,
+                n, expected);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
+{
+    component *c = comp;
+    if (me_ready(c, "fmi2GetDerivatives", nx, STATES) != fmi2OK)
+        return fmi2Error;
     if (cst_get_derivatives(c->m, derivatives) != 0)
         return core_error(c, "fmi2GetDerivatives");
     return fmi2OK;
@@ -875,13 +887,8 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
 fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[], size_t ni)
 {
     component *c = comp;
-    if (!allowed(c, "fmi2GetEventIndicators",
-                 P_(PH_INITIALIZATION) | P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+    if (me_ready(c, "fmi2GetEventIndicators", ni, INDICATORS) != fmi2OK)
         return fmi2Error;
-    if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
-        return fmi2Error;
-    if ((int)ni != cst_event_indicator_count())
-        return fail(c, "%s", "fmi2GetEventIndicators: wrong number of indicators");
     if (cst_get_event_indicators(c->m, eventIndicators) != 0)
         return core_error(c, "fmi2GetEventIndicators");
     return fmi2OK;
@@ -890,13 +897,8 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[]
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
 {
     component *c = comp;
-    if (!allowed(c, "fmi2GetContinuousStates",
-                 P_(PH_INITIALIZATION) | P_(PH_EVENT) | P_(PH_CONTINUOUS) | P_(PH_TERMINATED)))
+    if (me_ready(c, "fmi2GetContinuousStates", nx, STATES) != fmi2OK)
         return fmi2Error;
-    if (c->phase == PH_INITIALIZATION && prepare_run(c) != fmi2OK)
-        return fmi2Error;
-    if ((int)nx != cst_state_count(c->m))
-        return fail(c, "%s", "fmi2GetContinuousStates: wrong number of states");
     cst_get_state(c->m, x);
     return fmi2OK;
 }

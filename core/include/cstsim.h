@@ -263,6 +263,11 @@ int cst_state_save(const cst_model *m, void *buf, size_t size);
 /* Replace the model's setup and run state with a saved one. */
 int cst_state_restore(cst_model *m, const void *buf, size_t size);
 
+/* Time the HTC table was first read at or beyond the last force or speed of
+ * its grid while the clutch slipped (the HTC is held at the edge values
+ * there); NaN if it never was, or the HTC is a constant. */
+double cst_htc_edge_time(const cst_model *m);
+
 /* Outputs at the current time. */
 int cst_get_outputs(const cst_model *m, double *out);
 double cst_get_time(const cst_model *m);

@@ -398,7 +398,11 @@ int cst_features(const cst_model *m)
  * and buffer identically, then overwrites the run state. */
 
 #define STATE_MAGIC 0x53545343u /* "CSTS" */
-#define STATE_VERSION 1u
+#define STATE_VERSION 2u
+/* the discrete modes and the running summaries, saved and restored field by field */
+#define STATE_MODES(X) \
+    X(m_ring) X(m_car) X(m_rpi) X(m_mpi) X(m_eng) X(m_lag) X(m_trend) X(m_cell_f) X(m_cell_n)
+#define STATE_BOOK(X) X(T0) X(ke0) X(peak_T) X(peak_t) X(lockup_t) X(breakaway_t) X(edge_t)
 
 typedef struct writer {
     unsigned char *p;
@@ -466,9 +470,8 @@ static void write_state(const cst_model *m, writer *w)
     put(w, &r->stats, sizeof r->stats);
     put(w, &r->zeno_t0, sizeof(double));
     put(w, &r->zeno_count, sizeof(int));
-    const int modes[9] = {m->m_ring, m->m_car, m->m_rpi, m->m_mpi, m->m_eng,
-                          m->m_lag, m->m_trend, m->m_cell_f, m->m_cell_n};
-    put(w, modes, sizeof modes);
+#define PUT(field) put(w, &m->field, sizeof m->field);
+    STATE_MODES(PUT)
     put(w, &m->anchor, sizeof(double));
     put(w, &m->ndbp, sizeof(int));
     put(w, m->dbp, (size_t)m->ndbp * sizeof(double));
@@ -479,9 +482,8 @@ static void write_state(const cst_model *m, writer *w)
         put(w, &m->hist.t[k], sizeof(double));
         put(w, &m->hist.v[k], sizeof(double));
     }
-    const double book[7] = {m->T0, m->ke0, m->peak_T, m->peak_t, m->lockup_t, m->breakaway_t,
-                            0.0};
-    put(w, book, sizeof book);
+    STATE_BOOK(PUT)
+#undef PUT
     put(w, &m->nev, sizeof(int));
     put(w, m->ev_t, (size_t)m->nev * sizeof(double));
     put(w, m->ev_k, (size_t)m->nev * sizeof(int));
@@ -589,17 +591,8 @@ int cst_state_restore(cst_model *m, const void *buf, size_t size)
     get(&r, &w->stats, sizeof w->stats);
     get(&r, &w->zeno_t0, sizeof(double));
     get(&r, &w->zeno_count, sizeof(int));
-    int modes[9];
-    get(&r, modes, sizeof modes);
-    m->m_ring = modes[0];
-    m->m_car = modes[1];
-    m->m_rpi = modes[2];
-    m->m_mpi = modes[3];
-    m->m_eng = modes[4];
-    m->m_lag = modes[5];
-    m->m_trend = modes[6];
-    m->m_cell_f = modes[7];
-    m->m_cell_n = modes[8];
+#define GET(field) get(&r, &m->field, sizeof m->field);
+    STATE_MODES(GET)
     get(&r, &m->anchor, sizeof(double));
     get(&r, &m->ndbp, sizeof(int));
     if (m->ndbp < 0 || m->ndbp > CST_DELAYED_BP_CAP)
@@ -616,14 +609,8 @@ int cst_state_restore(cst_model *m, const void *buf, size_t size)
         get(&r, &m->hist.t[i], sizeof(double));
         get(&r, &m->hist.v[i], sizeof(double));
     }
-    double book[7];
-    get(&r, book, sizeof book);
-    m->T0 = book[0];
-    m->ke0 = book[1];
-    m->peak_T = book[2];
-    m->peak_t = book[3];
-    m->lockup_t = book[4];
-    m->breakaway_t = book[5];
+    STATE_BOOK(GET)
+#undef GET
     get(&r, &m->nev, sizeof(int));
     if (m->nev < 0 || m->nev > CST_EVENT_LOG_CAP)
         return set_error(m, CST_E_PARAM, "saved state is damaged (event log)");

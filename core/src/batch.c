@@ -36,16 +36,14 @@ static void fill_results(const cst_model *m, double *r)
 {
     cst_summary s;
     cst_stats st;
-    double out[CST_NUM_OUTPUTS];
     cst_get_summary(m, &s);
     cst_get_stats(m, &st);
-    cst_get_outputs(m, out);
     r[CST_BATCH_PEAK_DISC_TEMPERATURE] = s.peak_disc_temperature;
     r[CST_BATCH_TIME_OF_PEAK] = s.time_of_peak;
     r[CST_BATCH_CLUTCH_HEAT] = s.clutch_heat;
     r[CST_BATCH_LOCKUP_TIME] = s.lockup_time;
     r[CST_BATCH_BREAKAWAY_TIME] = s.breakaway_time;
-    r[CST_BATCH_FINAL_DISC_TEMPERATURE] = out[CST_OUT_DISC_TEMPERATURE];
+    r[CST_BATCH_FINAL_DISC_TEMPERATURE] = m->w->y[m->ix_T]; /* the state itself */
     r[CST_BATCH_COOLING_HEAT] = s.cooling_heat;
     r[CST_BATCH_INPUT_WORK] = s.input_work;
     r[CST_BATCH_LOAD_WORK] = s.load_work;

@@ -47,7 +47,6 @@ typedef struct cst_signal {
  * on the correct side. */
 double signal_eval(const cst_signal *s, double t, double anchor);
 /* First table time strictly after t (INFINITY if none). */
-double signal_next_time(const cst_signal *s, double t);
 
 /* ---------------------------------------------------------------- thermal */
 typedef struct htc_table {
@@ -55,7 +54,6 @@ typedef struct htc_table {
     double *force, *speed, *values; /* values[i * nn + j] */
 } htc_table;
 
-double htc_table_eval(const htc_table *tab, double force, double speed);
 /* The grid cell is a discrete mode of the model (its edges are kinks of the
  * bilinear map): the cell of v on an axis, the margin to its edges (>= 0
  * inside), and the interpolation within a given cell. */
@@ -73,6 +71,8 @@ typedef struct htc_history {
 void history_reset(htc_history *h, double min_spacing);
 /* Append a sample; force = 1 appends even if closer than min_spacing.
  * Drops samples older than oldest_needed.  Returns -1 if the buffer is full. */
+/* Whether history_append would keep a sample at t (spaced from the last, or forced). */
+int history_wants(const htc_history *h, double t, int force);
 int history_append(htc_history *h, double t, double v, double oldest_needed, int force);
 /* Value at time t; at a jump, the right-hand value if right != 0. */
 double history_eval(const htc_history *h, double t, int right);
@@ -128,12 +128,11 @@ struct ros_work {
     double *scale;   /* nominal magnitude per state: atol_i = rtol * scale_i */
     int *jac_skip;   /* 1 = the column is known to be zero (quadratures) */
     /* work arrays */
-    double *f0, *ft, *ys, *fs, *rhsv, *ynew, *k[6], *dense[2], *yold;
+    double *f0, *ft, *ys, *fs, *ynew, *k[6], *dense[2], *yold;
     double *jac, *lu, *g0, *g1, *gtmp;
     int *piv;
     int n_dyn;      /* leading states that are not quadratures */
     double hgamma;  /* h * gamma of the current iteration matrix */
-    int need_jac;
     double t_step0, h_step; /* the last accepted piece, for ros_dense */
     cst_stats stats;
     double zeno_t0; /* start of the current burst of events */
@@ -174,9 +173,10 @@ enum {
     EV_MOTOR_PI,
     EV_ENGAGE,
     EV_LAG,
-    EV_TREND,
     EV_CELL_F,
     EV_CELL_N,
+    EV_TREND, /* last: it locates the summary's peak only, and is not reported to
+               * importers (cst_event_indicator_count leaves it out) */
     N_EV
 };
 
@@ -190,8 +190,7 @@ struct cst_model {
     /* settings and derived constants, fixed by cst_initialize */
     int kin, ctrl, motor, load, lockup, map_scaling;
     int use_table, has_lag, has_delay, has_friction;
-    double r_S, r_R, alpha, n12; /* n12 = N2 / N1 */
-    double K[3], J[3];
+    double alpha, n12; /* alpha = r_S / r_R, n12 = N2 / N1 */
     gearbox gear;
     double R_e, area, m_cp, beta_v, fric_arm; /* fric_arm = R_e N_f */
     double w_motor, w_ring_free, lockup_pressure, delay;
@@ -216,6 +215,7 @@ struct cst_model {
     /* bookkeeping of the run */
     double t0, T0, ke0;
     double peak_T, peak_t, lockup_t, breakaway_t;
+    double edge_t; /* first time the HTC table is read at its grid's edge in slip */
     double ev_t[CST_EVENT_LOG_CAP];
     int ev_k[CST_EVENT_LOG_CAP];
     int nev;

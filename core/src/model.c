@@ -73,12 +73,9 @@ static double ring_reference(const cst_model *m, double t)
     if (has_sig(m, CST_SIG_RING_SPEED_REFERENCE))
         return sig(m, CST_SIG_RING_SPEED_REFERENCE, t);
     const double t1 = P(m, RAMP_START), T = P(m, RAMP_TIME);
-    /* a controller follows the ramp: its pieces switch at breakpoints (the anchor);
-     * without one the ramp is only an output, and simply follows time */
-    const double at = m->ix_Iring >= 0 ? m->anchor : t;
-    if (!isfinite(t1) || at < t1)
+    if (!isfinite(t1) || m->anchor < t1) /* pieces switch at the ramp's breakpoints */
         return m->w_ring_free;
-    if (T > 0.0 && at < t1 + T)
+    if (T > 0.0 && m->anchor < t1 + T)
         return m->w_ring_free * (1.0 - (t - t1) / T);
     return 0.0; /* ramp_time = 0: a step to zero */
 }
@@ -225,8 +222,8 @@ static int eval(cst_model *m, double t, const double *y, alg *a)
                              t);
         if (m->motor == CST_MOTOR_SPEED_SOURCE)
             a->tau_m = a->tau[0] / m->n12;
-        a->ke = 0.5 * (m->J[0] * a->wS * a->wS + m->J[1] * a->wC * a->wC +
-                       m->J[2] * a->wR * a->wR);
+        a->ke = 0.5 * (m->gear.J[0] * a->wS * a->wS + m->gear.J[1] * a->wC * a->wC +
+                       m->gear.J[2] * a->wR * a->wR);
     }
 
     /* holding capacity, and the force behind a commanded torque */
@@ -341,7 +338,11 @@ static void events_from(const cst_model *m, const alg *a, double *g)
         g[EV_ENGAGE] = m->m_eng ? d : -d;
     }
     if (m->has_lag)
-        g[EV_LAG] = m->m_lag == LAG_RISE ? a->h_in - a->h : a->h - a->h_in;
+        /* the lag settles on a constant input to within rounding, where rise
+         * and fall give the same (zero) rate: it switches only beyond a band of
+         * 1e-10 of the HTC, so that rounding cannot make it chatter */
+        g[EV_LAG] = (m->m_lag == LAG_RISE ? a->h_in - a->h : a->h - a->h_in) +
+                    1e-10 * dmax(fabs(a->h), 1.0);
     g[EV_TREND] = m->m_trend == TREND_UP ? a->dT : -a->dT;
     if (m->use_table) {
         g[EV_CELL_F] = htc_cell_margin(m->htc.force, m->htc.nf, m->m_cell_f, a->F_lk);
@@ -386,6 +387,22 @@ static void add_delayed_breakpoint(cst_model *m, double t)
     }
     m->dbp[i] = tb;
     m->ndbp++;
+}
+
+/* Sample the table HTC at (t, y) into the delay's history: forced at a switch or
+ * a jump (a sample of its own there), otherwise only if spaced from the last
+ * sample, which is decided before the model is evaluated. */
+static int record_htc(cst_model *m, double t, const double *y, int force)
+{
+    if (!m->has_delay || !history_wants(&m->hist, t, force))
+        return 0;
+    alg a;
+    const int rc = eval(m, t, y, &a);
+    if (rc)
+        return rc;
+    if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, force))
+        return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+    return 0;
 }
 
 /* Switch mode k after its event function crossed zero at (t, y). */
@@ -476,12 +493,23 @@ static int switch_mode(cst_model *m, int k, double t, const double *y)
     default:
         break;
     }
+    /* the cells and the ring's mode change only here: note when the table is
+     * first read at (or beyond) its grid's last force or speed while the ring
+     * slips, where the HTC is held at the edge values */
+    if (m->use_table && isnan(m->edge_t) && m->m_ring != RING_LOCKED &&
+        ((m->htc.nf > 1 && m->m_cell_f == m->htc.nf - 1) ||
+         (m->htc.nn > 1 && m->m_cell_n == m->htc.nn - 1)))
+        m->edge_t = t;
     return 0;
 }
 
-/* Bring every mode in line with the state at (t, y): used at the start and
- * after time breakpoints, where inputs may have jumped. */
-static int settle_modes(cst_model *m, double t, const double *y)
+static int on_event(void *ctx, int k, double t, double *y);
+
+/* Bring every mode in line with the state at (t, y): at the start, after time
+ * breakpoints and input changes (where inputs may have jumped), and with
+ * `located` for events an integrator has located (Model Exchange's event mode),
+ * which get the snaps of the state and the history samples of on_event. */
+static int settle_modes(cst_model *m, double t, double *y, int located)
 {
     for (int pass = 0; pass < 4; pass++) {
         alg a;
@@ -493,7 +521,7 @@ static int settle_modes(cst_model *m, double t, const double *y)
         int changed = 0;
         for (int k = 0; k < N_EV; k++) {
             if (g[k] < 0.0) {
-                if ((rc = switch_mode(m, k, t, y)))
+                if ((rc = located ? on_event(m, k, t, y) : switch_mode(m, k, t, y)))
                     return rc;
                 changed = 1;
             }
@@ -525,14 +553,7 @@ static int on_event(void *ctx, int k, double t, double *y)
     }
     if (k != EV_TREND && k != EV_LAG)
         add_delayed_breakpoint(m, t);
-    if (m->has_delay) {
-        alg a;
-        if ((rc = eval(m, t, y, &a)))
-            return rc;
-        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
-            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
-    }
-    return 0;
+    return record_htc(m, t, y, 1);
 }
 
 /* ---- breakpoints ---------------------------------------------------------------- */
@@ -569,17 +590,8 @@ static double next_breakpoint(void *ctx, double t)
 static int on_breakpoint(void *ctx, double t, double *y)
 {
     cst_model *m = ctx;
-    int rc = settle_modes(m, t, y);
-    if (rc)
-        return rc;
-    if (m->has_delay) {
-        alg a;
-        if ((rc = eval(m, t, y, &a)))
-            return rc;
-        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
-            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
-    }
-    return 0;
+    const int rc = settle_modes(m, t, y, 0);
+    return rc ? rc : record_htc(m, t, y, 1);
 }
 
 static void set_anchor(void *ctx, double t)
@@ -599,27 +611,20 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
 {
     cst_model *m = ctx;
     double *y = m->scratch;
-    alg a;
     int rc;
     if (m->has_delay) {
         /* samples at most h/4 and delay/16 apart, so that the interpolated
          * history refines with the steps; kinks and jumps of the table value
          * are events and get a sample of their own */
-        const double oldest = t1 - m->delay - m->hist.min_spacing;
         const int n_in = (int)dmin(16.0, dmax(4.0, ceil((t1 - t0) / (m->delay / 16.0))));
-        for (int i = 1; i < n_in; i++) {
-            const double s = t0 + (t1 - t0) * i / n_in;
+        for (int i = 1; i <= n_in; i++) {
+            const double s = i == n_in ? t1 : t0 + (t1 - t0) * i / n_in;
+            if (!history_wants(&m->hist, s, 0))
+                continue;
             ros_dense(w, s, y);
-            if ((rc = eval(m, s, y, &a)))
+            if ((rc = record_htc(m, s, y, 0)))
                 return rc;
-            if (history_append(&m->hist, s, a.h_now, oldest, 0))
-                return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", s);
         }
-        ros_dense(w, t1, y);
-        if ((rc = eval(m, t1, y, &a)))
-            return rc;
-        if (history_append(&m->hist, t1, a.h_now, oldest, 0))
-            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t1);
     }
     if (m->rows) {
         /* rows strictly inside the piece; a row at its end belongs to the next
@@ -656,7 +661,7 @@ static const char *event_name(void *ctx, int k)
     static const char *const names[N_EV] = {
         "clutch lockup / breakaway", "belt stick / slip", "ring-speed controller limit",
         "motor controller limit", "piston touch point", "HTC rise / fall",
-        "disc temperature peak", "HTC table cell (force)", "HTC table cell (speed)"};
+        "HTC table cell (force)", "HTC table cell (speed)", "disc temperature peak"};
     return k >= 0 && k < N_EV ? names[k] : "?";
 }
 
@@ -801,6 +806,22 @@ static void check_value(problems *pr, int i, double v)
         problem(pr, key, "must be one of 0..%d (got %g)", c - 101, v);
 }
 
+/* The first line of a cst_validate report, "key<TAB>reason", as "key reason". */
+static const char *first_problem(char *report)
+{
+    char *nl = strchr(report, '\n'), *tab = strchr(report, '\t');
+    if (nl)
+        *nl = '\0';
+    if (tab)
+        *tab = ' ';
+    return report;
+}
+
+double cst_htc_edge_time(const cst_model *m)
+{
+    return m->initialized ? m->edge_t : NAN;
+}
+
 int cst_check_value(int id, double value, char *buf, int size)
 {
     problems pr = {buf, size, 0, 0};
@@ -929,8 +950,7 @@ static int build_breakpoints(cst_model *m)
         n = add_bp(m->bp, n, P(m, FILL_TIME));
         n = add_bp(m->bp, n, P(m, RELEASE_TIME));
     }
-    if ((m->ctrl == CST_CTRL_PRESSURE_PI || m->ctrl == CST_CTRL_TORQUE_PI) &&
-        !has_sig(m, CST_SIG_RING_SPEED_REFERENCE)) {
+    if (!has_sig(m, CST_SIG_RING_SPEED_REFERENCE)) { /* the ramp, a controller's or an output's */
         n = add_bp(m->bp, n, P(m, RAMP_START));
         n = add_bp(m->bp, n, P(m, RAMP_START) + P(m, RAMP_TIME));
     }
@@ -976,16 +996,12 @@ static void derive(cst_model *m)
         isnan(P(m, LOCKUP_PRESSURE)) ? P(m, SUPPLY_PRESSURE) : P(m, LOCKUP_PRESSURE);
     if (m->kin == CST_KIN_GEARBOX) {
         m->n12 = P(m, SECONDARY_GEAR_TEETH) / P(m, INPUT_GEAR_TEETH);
-        m->r_R = P(m, RING_RADIUS);
-        m->r_S = m->r_R * P(m, SUN_TEETH) / P(m, RING_TEETH);
-        m->alpha = m->r_S / m->r_R; /* Eq. 3.3 */
-        m->K[0] = -m->r_S;
-        m->K[1] = m->r_S + m->r_R;
-        m->K[2] = -m->r_R;
-        m->J[0] = P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12;
-        m->J[1] = P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA);
-        m->J[2] = P(m, RING_INERTIA);
-        gearbox_setup(&m->gear, m->J, m->r_S, m->r_R);
+        const double r_R = P(m, RING_RADIUS);
+        const double r_S = r_R * P(m, SUN_TEETH) / P(m, RING_TEETH);
+        m->alpha = r_S / r_R; /* Eq. 3.3 */
+        const double J[3] = {P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12,
+                             P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA), P(m, RING_INERTIA)};
+        gearbox_setup(&m->gear, J, r_S, r_R);
         m->w_motor = P(m, MOTOR_SPEED);
         m->w_ring_free = m->alpha * m->w_motor / m->n12; /* Eq. 3.1 with omega_C = 0 */
     } else {
@@ -1046,14 +1062,8 @@ int model_initialize(cst_model *m, double t0)
     m->lockup = (int)P(m, LOCKUP_MODEL);
     m->map_scaling = (int)P(m, HTC_MAP_SCALING);
     char first[CST_ERR_SIZE];
-    if (cst_validate(m, 0, first, (int)sizeof first) > 0) {
-        char *tab = strchr(first, '\t'), *nl = strchr(first, '\n');
-        if (nl)
-            *nl = '\0';
-        if (tab)
-            *tab = ' ';
-        return set_error(m, CST_E_PARAM, "%s", first);
-    }
+    if (cst_validate(m, 0, first, (int)sizeof first) > 0)
+        return set_error(m, CST_E_PARAM, "%s", first_problem(first));
     derive(m);
     const int gear = m->kin == CST_KIN_GEARBOX;
     int rc;
@@ -1142,12 +1152,12 @@ int model_initialize(cst_model *m, double t0)
     m->m_trend = TREND_UP;
     m->m_cell_f = m->m_cell_n = 0;
     m->nev = 0;
-    m->lockup_t = m->breakaway_t = NAN;
+    m->lockup_t = m->breakaway_t = m->edge_t = NAN;
 
     alg a;
     if ((rc = seed_htc(m, t0, y)))
         return rc;
-    if ((rc = settle_modes(m, t0, y)))
+    if ((rc = settle_modes(m, t0, y, 0)))
         return rc;
 
     /* bumpless start: integrators hold the torques of the initial state */
@@ -1165,7 +1175,7 @@ int model_initialize(cst_model *m, double t0)
         if (m->ctrl == CST_CTRL_TORQUE_PI)
             y[m->ix_Iring] = a.tau[2] - P(m, TORQUE_KP) * a.e_ring;
         /* the torques changed, and with them the force behind the HTC */
-        if ((rc = seed_htc(m, t0, y)) || (rc = settle_modes(m, t0, y)))
+        if ((rc = seed_htc(m, t0, y)) || (rc = settle_modes(m, t0, y, 0)))
             return rc;
     }
 
@@ -1249,7 +1259,7 @@ int model_advance(cst_model *m, double t_target)
 
 int cst_event_indicator_count(void)
 {
-    return N_EV;
+    return N_EV - 1; /* all but EV_TREND, the last */
 }
 
 int cst_get_event_indicators(cst_model *m, double *g)
@@ -1260,20 +1270,13 @@ int cst_get_event_indicators(cst_model *m, double *g)
     const int rc = eval(m, m->w->t, m->w->y, &a);
     if (rc)
         return rc;
-    events_from(m, &a, g);
-    /* An importer's root finder takes an indicator that sits at zero for a
-     * root at every step.  The HTC lag settles on a constant input to within
-     * rounding, where rise and fall give the same (zero) rate: it switches
-     * only beyond a band of 1e-10 of the HTC.  The temperature trend serves
-     * the summary's peak only and is not reported.  And an indicator at
-     * exactly zero is reported as the smallest positive number, the sign of
-     * a mode that holds. */
-    g[EV_TREND] = 1.0;
-    if (m->has_lag)
-        g[EV_LAG] += 1e-10 * dmax(fabs(a.h), 1.0);
-    for (int k = 0; k < N_EV; k++)
-        if (g[k] == 0.0)
-            g[k] = DBL_MIN;
+    double all[N_EV];
+    events_from(m, &a, all);
+    /* an importer's root finder takes an indicator that sits at exactly zero
+     * for a root at every step: zero, the sign of a mode that holds, is
+     * reported as the smallest positive number */
+    for (int k = 0; k < N_EV - 1; k++)
+        g[k] = all[k] == 0.0 ? DBL_MIN : all[k];
     return 0;
 }
 
@@ -1317,14 +1320,9 @@ int cst_completed_step(cst_model *m)
         return set_error(m, CST_E_STATE, "cst_completed_step called before cst_initialize");
     const double t = m->w->t;
     const double *y = m->w->y;
-    if (m->has_delay) {
-        alg a;
-        const int rc = eval(m, t, y, &a);
-        if (rc)
-            return rc;
-        if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 0))
-            return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
-    }
+    const int rc = record_htc(m, t, y, 0);
+    if (rc)
+        return rc;
     if (y[m->ix_T] > m->peak_T) {
         m->peak_T = y[m->ix_T];
         m->peak_t = t;
@@ -1351,23 +1349,8 @@ int cst_update_discrete(cst_model *m, int *state_changed)
     m->anchor = at_breakpoint ? dmax(t, tb) : t;
     if (at_breakpoint && (rc = on_breakpoint(m, t, y)))
         return rc;
-    for (int pass = 0; pass < 4; pass++) {
-        alg a;
-        double g[N_EV];
-        if ((rc = eval(m, t, y, &a)))
-            return rc;
-        events_from(m, &a, g);
-        int any = 0;
-        for (int k = 0; k < N_EV; k++) {
-            if (g[k] < 0.0) {
-                if ((rc = on_event(m, k, t, y)))
-                    return rc;
-                any = 1;
-            }
-        }
-        if (!any)
-            break;
-    }
+    if ((rc = settle_modes(m, t, y, 1)))
+        return rc;
     *state_changed = memcmp(before, y, (size_t)m->n * sizeof(double)) != 0;
     return cst_completed_step(m);
 }
@@ -1411,15 +1394,14 @@ int cst_set_input(cst_model *m, int signal, double value, int flags)
      * and a jump of the table HTC is remembered for the delay */
     const double t = m->w->t;
     m->anchor = t;
-    if ((rc = settle_modes(m, t, m->w->y)))
+    if ((rc = settle_modes(m, t, m->w->y, 0)))
         return rc;
     if (m->has_delay) {
         if ((rc = eval(m, t, m->w->y, &a)))
             return rc;
-        if (a.h_now != h_before) {
-            if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, 1))
-                return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
+        if (a.h_now != h_before) { /* a jump: rare, so evaluated again in record_htc */
             add_delayed_breakpoint(m, t);
+            return record_htc(m, t, m->w->y, 1);
         }
     }
     return 0;
@@ -1519,19 +1501,14 @@ int cst_tune_param(cst_model *m, int id, double value)
     char msg[CST_ERR_SIZE];
     if (cst_validate(m, 0, msg, (int)sizeof msg) > 0) {
         m->p[id] = old;
-        char *nl = strchr(msg, '\n'), *tab = strchr(msg, '\t');
-        if (nl)
-            *nl = '\0';
-        if (tab)
-            *tab = ' ';
-        return set_error(m, CST_E_PARAM, "%s", msg);
+        return set_error(m, CST_E_PARAM, "%s", first_problem(msg));
     }
     derive(m);
     int rc = build_breakpoints(m);
     if (rc)
         return rc;
     m->anchor = m->w->t;
-    return settle_modes(m, m->w->t, m->w->y);
+    return settle_modes(m, m->w->t, m->w->y, 0);
 }
 
 const char *cst_state_name(const cst_model *m, int i)

@@ -10,7 +10,6 @@
 typedef struct gear_ratio {
     double n12;   /* N2 / N1 */
     double alpha; /* N_S / N_R = r_S / r_R */
-    double r_S, r_R;
 } gear_ratio;
 
 static int ratios(const cst_model *m, gear_ratio *g)
@@ -21,8 +20,6 @@ static int ratios(const cst_model *m, gear_ratio *g)
         return CST_E_PARAM;
     g->n12 = n2 / n1;
     g->alpha = ns / nr;
-    g->r_R = rr;
-    g->r_S = rr * g->alpha;
     return 0;
 }
 

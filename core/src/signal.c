@@ -35,16 +35,3 @@ double signal_eval(const cst_signal *s, double t, double anchor)
         return s->v[i + 1];
     return s->v[i] + (s->v[i + 1] - s->v[i]) * (t - s->t[i]) / dt;
 }
-
-double signal_next_time(const cst_signal *s, double t)
-{
-    int lo = 0, hi = s->n;
-    while (lo < hi) { /* first index with s->t[i] > t */
-        const int mid = (lo + hi) / 2;
-        if (s->t[mid] > t)
-            hi = mid;
-        else
-            lo = mid + 1;
-    }
-    return lo < s->n ? s->t[lo] : INFINITY;
-}

@@ -122,7 +122,7 @@ ros_work *ros_create(int n, int n_events)
     if (!w)
         return NULL;
     w->n = n;
-    const size_t nv = 17; /* vectors of length n */
+    const size_t nv = 16; /* vectors of length n */
     const size_t ne = n_events > 0 ? (size_t)n_events : 1;
     w->y = calloc((size_t)n * nv + 3 * ne + 2 * (size_t)n * (size_t)n, sizeof(double));
     w->jac_skip = calloc((size_t)n + 1, sizeof(int));
@@ -137,7 +137,6 @@ ros_work *ros_create(int n, int n_events)
     w->ft = p, p += n;
     w->ys = p, p += n;
     w->fs = p, p += n;
-    w->rhsv = p, p += n;
     w->ynew = p, p += n;
     for (int i = 0; i < 6; i++)
         w->k[i] = p, p += n;
@@ -225,7 +224,7 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
             continue;
         }
         const double yj = w->y[j];
-        double d = sq * fmax(fabs(yj), 1e-3 * w->scale[j]);
+        double d = sq * dmax(fabs(yj), 1e-3 * w->scale[j]);
         if (!(d > 0.0))
             d = sq;
         w->y[j] = yj + d;
@@ -237,7 +236,7 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
         for (int i = 0; i < n; i++)
             w->jac[i * n + j] = (w->fs[i] - w->f0[i]) / d;
     }
-    const double tp = w->t + sq * fmax(fabs(w->t), 1.0);
+    const double tp = w->t + sq * dmax(fabs(w->t), 1.0);
     const double dt = tp - w->t;
     rc = eval(w, cb, tp, w->y, w->fs);
     if (rc)
@@ -359,7 +358,7 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
     for (int i = 0; i < n; i++) {
         w->ynew[i] = w->ys[i] + k[5][i];
         const double sk =
-            w->rtol * (w->scale[i] + fmax(fabs(w->y[i]), fabs(w->ynew[i])));
+            w->rtol * (w->scale[i] + dmax(fabs(w->y[i]), fabs(w->ynew[i])));
         const double e = k[5][i] / sk;
         s += e * e;
     }
@@ -405,7 +404,7 @@ static double locate(ros_work *w, const ros_callbacks *cb, int k, double ta, dou
                      double tb, double gb)
 {
     int side = 0;
-    const double tol = 1e-12 * fmax(1.0, fabs(tb));
+    const double tol = 1e-12 * dmax(1.0, fabs(tb));
     for (int it = 0; it < 200 && tb - ta > tol; it++) {
         double tm = ta + ga * (tb - ta) / (ga - gb);
         if (!(tm > ta && tm < tb))
@@ -465,7 +464,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
     if (!(t_target > w->t))
         return 0;
     if (!(w->h > 0.0))
-        w->h = fmin(1e-3, 1e-3 * (t_target - w->t));
+        w->h = dmin(1e-3, 1e-3 * (t_target - w->t));
     cb->set_anchor(cb->ctx, w->t);
     fresh_events(w, cb);
 
@@ -476,13 +475,13 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
         }
         const double t = w->t;
         const double t_bp = cb->next_breakpoint(cb->ctx, t);
-        const double t_stop = fmin(t_bp, t_target);
+        const double t_stop = dmin(t_bp, t_target);
         double hmax = t_stop - t;
         if (w->max_step > 0.0)
-            hmax = fmin(hmax, w->max_step);
+            hmax = dmin(hmax, w->max_step);
         double h = w->fixed_step > 0.0 ? w->fixed_step : w->h;
         if (h >= hmax || t + 1.05 * h >= t_stop)
-            h = fmin(hmax, h * 1.05);
+            h = dmin(hmax, h * 1.05);
 
         cb->set_anchor(cb->ctx, t);
         if ((rc = linearize(w, cb)))
@@ -509,9 +508,9 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             if (err <= 1.0)
                 break;
             w->stats.rejected++;
-            const double f = isfinite(err) ? fmax(0.2, 0.9 * pow(err, -0.25)) : 0.25;
+            const double f = isfinite(err) ? dmax(0.2, 0.9 * pow(err, -0.25)) : 0.25;
             h *= f;
-            if (++tries > 60 || h < 16.0 * DBL_EPSILON * fmax(1.0, fabs(t))) {
+            if (++tries > 60 || h < 16.0 * DBL_EPSILON * dmax(1.0, fabs(t))) {
                 if (!isfinite(err)) {
                     rc = check_finite(w, cb, w->ynew, t + h);
                     if (rc)
@@ -532,9 +531,9 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
         double hnew = h;
         if (w->fixed_step <= 0.0) {
             const double f = err > 0.0 ? 0.9 * pow(err, -0.25) : 6.0;
-            hnew = h * fmin(6.0, fmax(0.2, f));
+            hnew = h * dmin(6.0, dmax(0.2, f));
             if (tries > 0)
-                hnew = fmin(hnew, h);
+                hnew = dmin(hnew, h);
         }
         const int land = (h >= t_stop - t);
         const double t1 = land ? t_stop : t + h;
@@ -559,7 +558,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             /* an event a hair before a breakpoint is moved onto it; else the
              * breakpoint would lie inside the tolerance of the restart time
              * and be passed over */
-            const int at_bp = isfinite(t_bp) && t_bp - tev <= 1e-10 * fmax(1.0, fabs(t_bp));
+            const int at_bp = isfinite(t_bp) && t_bp - tev <= 1e-10 * dmax(1.0, fabs(t_bp));
             if (at_bp)
                 tev = t_bp;
             if ((rc = cb->on_step(cb->ctx, w, t, tev)))
@@ -570,7 +569,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             w->stats.events++;
             /* a mode that flips back and forth without time passing has no
              * consistent solution (a Zeno sequence): stop and say which */
-            if (tev - w->zeno_t0 > 1e-6 * fmax(1.0, fabs(tev))) {
+            if (tev - w->zeno_t0 > 1e-6 * dmax(1.0, fabs(tev))) {
                 w->zeno_t0 = tev;
                 w->zeno_count = 0;
             }
@@ -592,7 +591,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
                     break;
             }
             fresh_events(w, cb);
-            w->h = fmax(hnew, 1e-6 * fmax(1.0, fabs(tev)));
+            w->h = dmax(hnew, 1e-6 * dmax(1.0, fabs(tev)));
             continue;
         }
 
@@ -611,7 +610,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
         }
         /* a step that was cut short by a breakpoint says little about the
          * step size the error allows */
-        w->h = land ? fmax(hnew, w->h) : hnew;
+        w->h = land ? dmax(hnew, w->h) : hnew;
     }
 done:
     w->stats.wall_time += now_seconds() - wall0;

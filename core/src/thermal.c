@@ -71,12 +71,6 @@ double htc_table_eval_cell(const htc_table *tab, int cf, int cn, double force, d
     return (1.0 - wf) * ((1.0 - wn) * v00 + wn * v01) + wf * ((1.0 - wn) * v10 + wn * v11);
 }
 
-/* Bilinear interpolation, clamped at the edges of the grid. */
-double htc_table_eval(const htc_table *tab, double force, double speed)
-{
-    return htc_table_eval_cell(tab, htc_cell(tab->force, tab->nf, force),
-                               htc_cell(tab->speed, tab->nn, speed), force, speed);
-}
 
 /* ---- history ring buffer ------------------------------------------------ */
 
@@ -96,9 +90,14 @@ void history_reset(htc_history *h, double min_spacing)
     h->min_spacing = min_spacing;
 }
 
+int history_wants(const htc_history *h, double t, int force)
+{
+    return force || h->count == 0 || t - HT(h, h->count - 1) >= h->min_spacing;
+}
+
 int history_append(htc_history *h, double t, double v, double oldest_needed, int force)
 {
-    if (h->count > 0 && !force && t - HT(h, h->count - 1) < h->min_spacing)
+    if (!history_wants(h, t, force))
         return 0;
     /* drop samples no query can reach any more, keeping one before the
      * oldest time still needed so that it can be interpolated */

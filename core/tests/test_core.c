@@ -1082,8 +1082,13 @@ static void test_nonfinite(void)
           r.rc);
     check(names_state && isfinite(t_fail) && t_fail > 0.0 && t_fail <= s->t_end,
           "nonfinite: the message names the time and the state: \"%s\"", e);
-    check(r.n_rows >= 1 && r.n_rows < rows_needed(s),
-          "nonfinite: the rows before the failure are kept (%d rows)", r.n_rows);
+    /* the rows up to the failure, and none after it: the first row is at t = 0 */
+    const int rows_before = isfinite(t_fail) ? (int)floor(t_fail / s->dt_out + 1e-9) + 1 : -1;
+    const double last_t = r.n_rows > 0 ? r.rows[(size_t)(r.n_rows - 1) * NOUT + CST_OUT_TIME] : NAN;
+    check(r.n_rows >= 1 && r.n_rows <= rows_before && last_t <= t_fail,
+          "nonfinite: the rows before the failure are kept, none after it (%d rows, the last "
+          "at %g s, failure at %g s)",
+          r.n_rows, last_t, t_fail);
     free(r.rows);
     cst_free(m);
 }

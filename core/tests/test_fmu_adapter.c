@@ -105,6 +105,10 @@ static void test_initialisation_mode(void)
     check(n_logged_errors == logged + 2, "both refusals logged");
     check(fmi2SetReal(c, &scale, 1, &half) == fmi2OK, "a good value is taken");
     check(fmi2GetReal(c, vr, nv, again) == fmi2OK, "read again after the change");
+    /* outputs come in id order without time: the HTC's is at CST_OUT_HTC - 1 */
+    const int htc = CST_OUT_HTC - 1;
+    check(out[htc] > 0.0 && fabs(again[htc] - 0.5 * out[htc]) <= 1e-12 * out[htc],
+          "the new HTC multiplier reached the model: the initial HTC halved");
     check(fmi2ExitInitializationMode(c) == fmi2OK, "exit initialisation mode");
     check(steps(c, 0.0, 4, 0.5, out) == 0, "steps after initialisation mode");
     fmi2FreeInstance(c);
@@ -121,7 +125,9 @@ static void test_co_simulation(void)
     check(steps(c, 0.0, 40, 0.5, a) == 0, "co-simulation: 40 steps of 0.5 s");
     fmi2FMUstate s = NULL;
     check(fmi2GetFMUstate(c, &s) == fmi2OK && s, "get FMU state at 20 s");
-    check(fmi2GetFMUstate(c, &s) == fmi2OK, "get FMU state again into the same memory");
+    const fmi2FMUstate first = s;
+    check(fmi2GetFMUstate(c, &s) == fmi2OK && s == first,
+          "get FMU state again into the same memory");
     size_t size = 0;
     check(fmi2SerializedFMUstateSize(c, s, &size) == fmi2OK && size > 0, "serialised size");
     fmi2Byte *bytes = malloc(size);
@@ -215,12 +221,14 @@ static void test_model_exchange(void)
     check(ok, "10 s of explicit Euler with event handling");
     check(fmi2SetTime(c, NAN) == fmi2Error, "a NaN time is refused");
     check(fmi2SetTime(c, t) == fmi2OK, "and the instance goes on");
-    check(n_events >= 1, "events were handled (the fill and the engagement)");
+    /* within 10 s of cst-start: the fill at 1 s, the engagement near 5.3 s and the
+     * belt's breakaway near 8.5 s, besides the HTC lag's switches */
+    check(n_events >= 3, "events were handled (fill, engagement, breakaway, ...)");
+    /* an output's value reference is its id */
+    const fmi2ValueReference temp = (fmi2ValueReference)CST_OUT_DISC_TEMPERATURE;
     double T = NAN;
-    for (size_t i = 0; i < CST_FMU_N_VARS; i++)
-        if (CST_FMU_VARS[i].kind == CST_FMU_OUTPUT && CST_FMU_VARS[i].id == CST_OUT_DISC_TEMPERATURE)
-            check(fmi2GetReal(c, &CST_FMU_VARS[i].vr, 1, &T) == fmi2OK && isfinite(T),
-                  "the disc temperature is readable and finite");
+    check(fmi2GetReal(c, &temp, 1, &T) == fmi2OK && T > 40.0 && T < 200.0,
+          "the disc temperature is readable and has risen above the oil's 40 degC");
     fmi2FMUstate s = NULL;
     check(fmi2GetFMUstate(c, &s) == fmi2OK, "get the ME state");
     check(fmi2SetFMUstate(c, s) == fmi2OK, "set the ME state");

@@ -1,6 +1,7 @@
 """cffi build script for the cstsim C core (API mode, run by ``pip install``)."""
 
 import os
+import shlex
 import subprocess
 from pathlib import Path
 
@@ -14,10 +15,10 @@ SOURCES = sorted(str(p.relative_to(ROOT)) for p in (CORE / "src").glob("*.c"))
 def declarations() -> str:
     """The public header, preprocessed: its declarations are the binding's cdef, so the
     two cannot drift apart."""
-    cc = os.environ.get("CC", "cc")
+    cc = shlex.split(os.environ.get("CC", "cc"))  # CC may carry flags, as it often does
     proc = subprocess.run(
         [
-            cc,
+            *cc,
             "-E",
             "-P",
             "-DCST_DECLARATIONS_ONLY",
@@ -30,7 +31,7 @@ def declarations() -> str:
         check=False,
     )
     if proc.returncode != 0:
-        raise RuntimeError(f"cannot preprocess cstsim.h with {cc}:\n{proc.stderr}")
+        raise RuntimeError(f"cannot preprocess cstsim.h with {' '.join(cc)}:\n{proc.stderr}")
     return proc.stdout
 
 

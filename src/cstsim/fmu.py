@@ -345,7 +345,7 @@ def config_header(
         "",
         "static const cst_fmu_var CST_FMU_VARS[] = {",
     ]
-    for v in vars_:
+    for v in sorted(vars_, key=lambda v: v.vr):  # the adapter looks them up by bisection
         lines.append(
             f"    {{{v.vr}u, {kinds[v.kind]}, {v.id}, {v.index}, {int(v.integer)}, "
             f'{int(v.settable)}, {int(v.tunable)}, "{v.name}"}},'
