@@ -8,7 +8,6 @@ a fit of 3 parameters on the shipped example log in under 10 s.
 
 import tempfile
 import time
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +16,7 @@ import pandas as pd
 from cstsim import fit as F
 from cstsim import replay as R
 from cstsim.logs import load_map, read_log
+from cstsim.params import builtin_path
 from cstsim.synthlog import Plant, SensorModel, map_text, record, simulate_site
 
 
@@ -33,7 +33,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         true, _ = simulate_site(Plant(), 0.1, hold_b=2500.0)  # over 3600 s at 10 Hz
-        log = record(true, SensorModel(sample_interval=0.1), np.random.default_rng(1))
+        log = record(true, SensorModel(), np.random.default_rng(1))
         log.to_csv(tmp / "hour.csv", index=False, float_format="%.6g")
         (tmp / "hour.map.toml").write_text(map_text("hour"))
         n, span = len(log), float(log["time_s"].iloc[-1])
@@ -54,10 +54,7 @@ def main():
     total = t_read + t_replay
     print(f"  read + replay {total:.3f} s; target < 1 s: {'met' if total < 1 else 'NOT met'}\n")
 
-    shipped = Path(str(resources.files("cstsim") / "data" / "logs"))
-    site = read_log(
-        shipped / "site-log-synthetic.csv", load_map(shipped / "site-log-synthetic.map.toml")
-    )
+    site = read_log(builtin_path("logs", "site-log-synthetic", ".csv"))  # its map next to it
     t_one, rep = best(lambda: R.replay(site, "cst-example"))
     free = ["F_spring", "C2", "htc_scale"]
     t_fit, res = best(lambda: F.fit(rep, free), repeat=2)

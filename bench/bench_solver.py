@@ -35,9 +35,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import reference_model as ref  # noqa: E402
 
 import cstsim  # noqa: E402
-from cstsim.params import load_parameter_set  # noqa: E402
-from cstsim.scenario import load_scenario  # noqa: E402
-from cstsim.simulation import build_model  # noqa: E402
+from cstsim.simulation import build_model, prepare  # noqa: E402
 
 SCENARIOS = ["gear-ramp", "cst-start"]
 RTOL = 1e-6
@@ -58,7 +56,7 @@ def timed(fn, repeats):
 
 
 def bench_scenario(name, repeats, scipy_repeats):
-    scn = load_scenario(name)
+    scn, pset = prepare(name, None, None)  # as cstsim.simulate() resolves it
     duration = scn.duration
     base, _ = ref.simulate(name, method="Radau", rtol=TIGHT)
     rows = []
@@ -77,7 +75,6 @@ def bench_scenario(name, repeats, scipy_repeats):
 
     # cstsim, lowest overhead: the model is built once, each repetition re-initialises it
     # and integrates to the end with a single output row
-    pset = load_parameter_set(scn.params).with_overrides(scn.overrides, scn.name)
     model = build_model(scn, pset, RTOL)
 
     wall, c_times = [], []

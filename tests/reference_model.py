@@ -356,6 +356,21 @@ class Event:
     changes_table_input: bool = True  # if so, t_event + delay becomes a breakpoint
 
 
+def limit_events(sat, u, low, high, names):
+    """Events of an output u(t, y) limited to [low, high]: in mode ``sat`` 0 (inside) the
+    crossings of either limit, at a limit (``sat`` 1 high, -1 low) the return inside.
+    ``names``: (at the high limit, at the low limit, off the limit)."""
+    at_high, at_low, off = names
+    if sat == 0:
+        return [
+            Event(at_high, lambda t, y: u(t, y) - high, 1.0),
+            Event(at_low, lambda t, y: u(t, y) - low, -1.0),
+        ]
+    if sat > 0:
+        return [Event(off, lambda t, y: u(t, y) - high, -1.0)]
+    return [Event(off, lambda t, y: u(t, y) - low, 1.0)]
+
+
 @dataclass
 class Segment:
     t0: float
@@ -841,13 +856,13 @@ class GearRamp(Gearbox):
         else:
             ev.append(Event("lockup", lambda t, y: y[2], -1.0))
             u = lambda t, y: self.kp * (y[2] - self.w_ref(t)) + y[3]  # noqa: E731
-            if modes["sat"] == 0:
-                ev.append(Event("PI at upper limit", lambda t, y: u(t, y) - self.tau_max, 1.0))
-                ev.append(Event("PI at lower limit", lambda t, y: u(t, y), -1.0))
-            elif modes["sat"] > 0:
-                ev.append(Event("PI off limit", lambda t, y: u(t, y) - self.tau_max, -1.0))
-            else:
-                ev.append(Event("PI off limit", lambda t, y: u(t, y), 1.0))
+            ev += limit_events(
+                modes["sat"],
+                u,
+                0.0,
+                self.tau_max,
+                ("PI at upper limit", "PI at lower limit", "PI off limit"),
+            )
         return ev
 
     def on_event(self, name, t, y, modes):
@@ -1089,23 +1104,19 @@ class CstStart(Gearbox):
         # motor PI torque limit (a mode, so the solver never steps across the corner)
         lim = self.tau_m_max
         um = lambda t, y: alg(t, y)["u_m"]  # noqa: E731
-        if modes["msat"] == 0:
-            ev.append(Event("motor at limit+", lambda t, y: um(t, y) - lim, 1.0))
-            ev.append(Event("motor at limit-", lambda t, y: um(t, y) + lim, -1.0))
-        elif modes["msat"] > 0:
-            ev.append(Event("motor off limit", lambda t, y: um(t, y) - lim, -1.0))
-        else:
-            ev.append(Event("motor off limit", lambda t, y: um(t, y) + lim, 1.0))
+        ev += limit_events(
+            modes["msat"], um, -lim, lim, ("motor at limit+", "motor at limit-", "motor off limit")
+        )
         # pressure PI command limits [0, p_supply], only while the PI acts
         if modes["phase"] == 2 and not modes["locked"]:
             up = lambda t, y: alg(t, y)["u_p"]  # noqa: E731
-            if modes["psat"] == 0:
-                ev.append(Event("valve at limit+", lambda t, y: up(t, y) - self.p_supply, 1.0))
-                ev.append(Event("valve at limit-", lambda t, y: up(t, y), -1.0))
-            elif modes["psat"] > 0:
-                ev.append(Event("valve off limit", lambda t, y: up(t, y) - self.p_supply, -1.0))
-            else:
-                ev.append(Event("valve off limit", lambda t, y: up(t, y), 1.0))
+            ev += limit_events(
+                modes["psat"],
+                up,
+                0.0,
+                self.p_supply,
+                ("valve at limit+", "valve at limit-", "valve off limit"),
+            )
         return ev
 
     def on_event(self, name, t, y, modes):

@@ -7,6 +7,7 @@ import pytest
 
 import cstsim
 from cstsim.core import effective_radius
+from cstsim.validation import thermal_step_closed_form
 
 SCENARIOS = ["thermal-step", "torque-step", "gear-ramp", "cst-start"]
 GEARBOX = ["gear-ramp", "cst-start"]
@@ -18,13 +19,31 @@ def runs():
     return {name: cstsim.simulate(name, output_interval=0.01) for name in SCENARIOS}
 
 
+def trapezoid(t, p):
+    return float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))
+
+
 @pytest.mark.parametrize("name", GEARBOX)
 def test_energy_balance(runs, name):
     # the issue's requirement at the default tolerance
     e = runs[name].summary["energy"]
     assert abs(e["relative_residual"]) <= 1e-6, e
-    resid = e["input_work"] - e["load_work"] - e["clutch_heat"] - e["kinetic_energy_change"]
-    assert resid == pytest.approx(e["residual"], abs=1e-9 * abs(e["input_work"]))
+    # the same balance from the timeseries alone: the powers at the sun, the carrier and
+    # the clutch integrated by trapezoid on the 10 ms grid, against the change of the
+    # kinetic energy of the speeds (a function of the state, not an integral)
+    df = runs[name].timeseries
+    t = df["time"].to_numpy()
+    w_in = trapezoid(t, -(df["tau_sun"] * df["omega_sun"]).to_numpy())
+    w_load = trapezoid(t, -(df["tau_load"] * df["omega_carrier"]).to_numpy())
+    q = trapezoid(t, df["clutch_power"].to_numpy())
+    dke = float(df["kinetic_energy"].iloc[-1] - df["kinetic_energy"].iloc[0])
+    # the trapezoid's O(dt^2) error and O(dt * jump) at the events: below 1e-4 (as for the
+    # clutch heat below)
+    assert w_in == pytest.approx(e["input_work"], rel=1e-4)
+    assert w_load == pytest.approx(e["load_work"], rel=1e-4)
+    assert dke == pytest.approx(e["kinetic_energy_change"], rel=1e-9, abs=1e-9 * abs(w_in))
+    scale = max(abs(w_in), abs(w_load), abs(q), abs(dke))
+    assert abs(w_in - w_load - q - dke) <= 1e-4 * scale
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
@@ -38,7 +57,7 @@ def test_heat_balance(runs, name):
 def test_clutch_heat_is_the_integral_of_clutch_power(runs, name):
     df = runs[name].timeseries
     t, p = df["time"].to_numpy(), df["clutch_power"].to_numpy()
-    trapz = float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))
+    trapz = trapezoid(t, p)
     # trapezoid on a 10 ms grid: O(dt^2) error plus O(dt * jump) at the few events
     # where clutch_power has a corner or a jump (slip step, breakaway, lockup):
     # below 1e-4 of the total for these runs
@@ -68,19 +87,11 @@ def test_steady_torque_ratios_eqs_318_319(runs, name, t):
     assert row["tau_clutch"] / row["tau_load"] == pytest.approx(1 / (1 + r_s / r_r), rel=1e-5)
 
 
-def constant_htc_step(t, htc, torque=130.0, slip=25 * RPM, n_sep=2, t_amb=32.0):
-    """Closed-form disc temperature for a constant HTC (Eq. 4.13 with constant terms)."""
-    area = math.pi * (0.0628**2 - 0.0318**2)
-    mcp = 7850 * area * 0.002 * 450
-    gain = torque * slip / n_sep / (htc * area)
-    return t_amb + gain * (1 - np.exp(-t * htc * area / mcp))
-
-
 @pytest.mark.parametrize(("rtol", "tol"), [(1e-6, 1e-3), (1e-9, 1e-6)])
 def test_constant_htc_thermal_step_matches_closed_form(rtol, tol):
     r = cstsim.simulate("thermal-step", overrides={"thermal.htc": 375}, rtol=rtol)
     df = r.timeseries[r.timeseries["time"] <= 120.0]
-    expected = constant_htc_step(df["time"].to_numpy(), 375.0)
+    expected = thermal_step_closed_form(df["time"].to_numpy(), 375.0)
     # local errors are held to rtol on a 100 K scale, i.e. 1e-4 K at rtol 1e-6; the
     # tolerance leaves a factor 10 for accumulation over 120 s (and 1e3 at rtol 1e-9)
     assert np.max(np.abs(df["disc_temperature"].to_numpy() - expected)) <= tol

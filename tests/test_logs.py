@@ -325,8 +325,8 @@ def test_short_line_inside_is_an_error(tmp_path):
     [
         ("bar", "expected a rotational speed (rad/s)"),
         ("rpmm", "unknown unit 'rpmm'"),
-        ("1/min", "ambiguous for a rotational speed"),
-        ("Hz", "ambiguous for a rotational speed"),
+        ("1/min", "ambiguous unit '1/min' for a rotational speed"),
+        ("Hz", "ambiguous unit 'Hz' for a rotational speed"),
     ],
 )
 def test_bad_speed_unit(tmp_path, unit, fragment):

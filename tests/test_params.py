@@ -7,7 +7,7 @@ import pytest
 
 import cstsim
 from cstsim.errors import ParameterError
-from cstsim.params import load_parameter_set
+from cstsim.params import builtin_path, load_parameter_set, resolve_builtin
 from cstsim.units import UnitError, to_unit
 
 
@@ -153,7 +153,7 @@ def test_problems_of_every_stage_are_reported_together():
         )
     text = "\n".join(err.value.problems)
     assert len(err.value.problems) == 3, text
-    assert "'Hz' names no angle" in text and "did you mean" in text
+    assert "ambiguous unit 'Hz' for a rotational speed" in text and "did you mean" in text
 
 
 @pytest.mark.parametrize(
@@ -203,3 +203,31 @@ def test_scenario_file_with_a_table_input(tmp_path):
     before = df[df["time"] < 10]["applied_force"]
     after = df[df["time"] > 10]["applied_force"]
     assert (before == 6e3).all() and (after == 12e3).all()
+
+
+def test_builtin_names_and_paths_resolve_alike(tmp_path):
+    path, label = resolve_builtin("params", "cst-example", "parameter set", "sets")
+    assert path == builtin_path("params", "cst-example") and label == "cst-example.toml"
+    own = tmp_path / "my.toml"
+    own.write_text("[motor]\nspeed = '1000 rpm'\n")
+    assert resolve_builtin("params", own, "parameter set", "sets") == (own, str(own))
+    with pytest.raises(ParameterError) as err:
+        resolve_builtin("params", "cst-exampel", "parameter set", "sets")
+    assert str(err.value) == (
+        "cst-exampel: no such parameter set; built-in sets are cst-example, ivanovic2009"
+        " (did you mean 'cst-example'?), or give a path to a .toml file"
+    )
+    with pytest.raises(cstsim.ScenarioError, match="no such scenario; built-in scenarios are"):
+        cstsim.simulate("cst-strat")
+
+
+def test_a_set_records_its_file(tmp_path, monkeypatch):
+    builtin = load_parameter_set("cst-example")
+    assert builtin.builtin and builtin.ref == "cst-example"
+    (tmp_path / "my.toml").write_text('[set]\nbase = "cst-example"\n[motor]\nspeed = 150\n')
+    monkeypatch.chdir(tmp_path)
+    own = load_parameter_set("my.toml")  # a relative path
+    assert not own.builtin and own.ref == str((tmp_path / "my.toml").resolve())
+    # a copy with overrides still names the file, and does not share its tables
+    changed = own.with_overrides({"motor.speed": 140}, "--set")
+    assert changed.ref == own.ref and own.values["motor.speed"] == 150

@@ -219,7 +219,7 @@ def switching_times(out, run):
     return np.array(times)
 
 
-def compare_series(result, out, run, name):
+def compare_series(result, out, run):
     """max |cstsim - reference| / max |reference| per channel, away from switching times."""
     df = result.timeseries
     t = df["time"].to_numpy()
@@ -239,22 +239,18 @@ def compare_series(result, out, run, name):
     return errors
 
 
-@pytest.mark.parametrize("name", SCENARIOS)
-def test_timeseries_default(default_runs, reference, name):
-    out, run = reference[name]
-    errors = compare_series(default_runs[name], out, run, name)
-    # 2e-4 of each channel's range at rtol 1e-6: the local error is controlled to rtol on
-    # (nominal + |y|); the largest observed (htc, 5e-5; torques at breakaway, 3e-5) leave
-    # a factor four
-    bad = {k: v for k, v in errors.items() if v[0] > 2e-4}
-    assert not bad, bad
+# per run: the largest error allowed, as a share of each channel's range
+#  - default (rtol 1e-6): 2e-4; the local error is controlled to rtol on (nominal + |y|);
+#    the largest observed (htc, 5e-5; torques at breakaway, 3e-5) leave a factor four
+#  - tight (rtol 1e-10): 1e-6 (observed <= 1.5e-8, applied force in cst-start; the
+#    delayed HTC, whose table kinks are located as events, 4e-9)
+SERIES_TOLERANCE = {"default_runs": 2e-4, "tight_runs": 1e-6}
 
 
+@pytest.mark.parametrize("runs", sorted(SERIES_TOLERANCE))
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_timeseries_tight(tight_runs, reference, name):
+def test_timeseries(request, reference, runs, name):
     out, run = reference[name]
-    errors = compare_series(tight_runs[name], out, run, name)
-    # 1e-6 of each channel's range at rtol 1e-10 (observed <= 1.5e-8, applied force in
-    # cst-start; the delayed HTC, whose table kinks are located as events, 4e-9)
-    bad = {k: v for k, v in errors.items() if v[0] > 1e-6}
+    errors = compare_series(request.getfixturevalue(runs)[name], out, run)
+    bad = {k: v for k, v in errors.items() if v[0] > SERIES_TOLERANCE[runs]}
     assert not bad, bad

@@ -7,17 +7,17 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import ROOT
 
 import cstsim
 from cstsim import fit as F
 from cstsim import replay as R
 from cstsim.errors import CstError
 from cstsim.logs import LogFormatError, load_map, read_log
-from cstsim.params import load_parameter_set
-from cstsim.synthlog import write_site_log
+from cstsim.params import builtin_path, load_parameter_set
+from cstsim.synthlog import NOMINALS, Plant, write_site_log
+from cstsim.units import RPM_PER_RAD_S
 
-SHIPPED = ROOT / "src" / "cstsim" / "data" / "logs"
+SHIPPED = builtin_path("logs", "site-log-synthetic", ".csv").parent
 FREE = ["clutch.return_spring_force", "clutch.friction_offset", "thermal.htc_scale"]
 
 
@@ -35,7 +35,7 @@ def replay_of(paths, **kw):
     return R.replay(read_log(paths["log"], load_map(paths["map"])), "cst-example", **kw)
 
 
-OUT_NOMINAL_RPM = 9.875470578 * 30 / math.pi  # 1.0 in the shipped log's n_out column
+OUT_NOMINAL_RPM = NOMINALS["output_speed"] * RPM_PER_RAD_S  # 1.0 in the shipped log's n_out
 
 
 def shipped_variant(tmp_path, name, edit):
@@ -106,7 +106,10 @@ def test_replay_gives_back_a_cstsim_run(tmp_path):
     true_heat = np.interp(e["lockup"], t, q) - np.interp(e["start"], t, q)
     assert e["heat_model"] == pytest.approx(true_heat, rel=5e-3)
     assert e["heat_static"] == pytest.approx(true_heat, rel=5e-3)
-    assert e["duration"] == pytest.approx(e["lockup"] - e["start"])
+    # the run's own engagement, from the valve's step to the ring's 2 %: within the sum of
+    # the start's and the lockup's tolerances above
+    assert e["duration"] == pytest.approx(below - fill, abs=0.31)
+    assert e["end"] == e["lockup"]
     assert rep.warnings == []
     # without the idle torque given, the 1 s of idle running before the fill is too short
     # to measure it: refused, with the way out
@@ -214,12 +217,19 @@ def test_fit_bounds_and_start_take_aliases(clean):
     # every parameter on a bound says so next to its interval in fitted.toml
     line = next(
         ln
-        for ln in F.fitted_toml(rep, res.values(), res, "x.csv").splitlines()
+        for ln in F.fitted_toml(rep, res.values(), res).splitlines()
         if ln.startswith("return_spring_force")
     )
     assert "95 % interval" in line and "at a bound" in line
-    started = F.fit(rep, ["F_spring"], bounds={"F_spring": (1e4, 1.6e4)}, start={"F_spring": 1.2e4})
-    assert started.start[0] == 1.2e4
+    # a start value is where the fit starts: from either side of the optimum (near 21 kN)
+    # it ends at the same estimate, and a start outside the bounds is refused
+    low = F.fit(rep, ["F_spring"], start={"F_spring": 1.2e4})
+    high = F.fit(rep, ["F_spring"], start={"F_spring": 3e4})
+    assert low.start[0] == 1.2e4 and high.start[0] == 3e4
+    assert low.estimates[0] == pytest.approx(high.estimates[0], rel=1e-4)
+    assert low.estimates[0] == pytest.approx(2.1e4, rel=0.05)
+    with pytest.raises(CstError, match="start values lie outside the bounds"):
+        F.fit(rep, ["F_spring"], bounds={"F_spring": (1e4, 1.6e4)}, start={"F_spring": 2e4})
     with pytest.raises(CstError, match="bounds 'F_sprng': not a parameter or alias"):
         F.fit(rep, ["F_spring"], bounds={"F_sprng": (1e4, 2e4)})
     with pytest.raises(CstError, match="bounds 'C2': not one of the free parameters"):
@@ -459,7 +469,7 @@ def test_cli_column_options_instead_of_a_map(cli, tmp_path):
         "--motor-speed",
         "n_motor:nominal=1490 rpm",
         "--output-speed",
-        "n_out:nominal=9.875470578 rad/s",
+        f"n_out:nominal={NOMINALS['output_speed']:.10g} rad/s",
         "--clutch-pressure",
         "p_clutch:nominal=69 bar",
         "--out",
@@ -477,3 +487,73 @@ def test_cli_column_options_instead_of_a_map(cli, tmp_path):
         str(tmp_path / "r2"),
     )
     assert res.returncode == 2 and "Traceback" not in res.stderr
+
+
+def test_fitted_toml_names_its_base_from_anywhere(tmp_path, monkeypatch):
+    log = read_log(SHIPPED / "site-log-synthetic.csv")
+    # a built-in set by name
+    text = F.fitted_toml(R.replay(log, "cst-example"), {"clutch.return_spring_force": 2e4}, None)
+    assert 'base = "cst-example"' in text
+    # a set of one's own, given by a relative path: by its absolute path, so that the
+    # fitted file loads from another directory (it used to say base = "my")
+    (tmp_path / "my.toml").write_text('[set]\nbase = "cst-example"\n[thermal]\nhtc_scale = 0.9\n')
+    monkeypatch.chdir(tmp_path)
+    rep = R.replay(log, "my.toml")
+    fitted = tmp_path / "out" / "fitted.toml"
+    fitted.parent.mkdir()
+    fitted.write_text(F.fitted_toml(rep, {"clutch.return_spring_force": 2e4}, None))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    pset = load_parameter_set(fitted)
+    assert pset.values["thermal.htc_scale"] == 0.9
+    assert pset.values["clutch.return_spring_force"] == 2e4
+
+
+def test_the_replay_scenario_runs_again_as_the_replay_ran_it(clean):
+    _, _, rep = clean
+    # the measured pressure drives the clutch without a valve lag: the scenario says so,
+    # so a plain re-run of it (as the fit, batches and studies make) is the replay's run
+    again = cstsim.simulate(rep.model.scenario, rep.params, rtol=1e-6)
+    np.testing.assert_array_equal(
+        again.timeseries["tau_clutch"].to_numpy(), rep.model.timeseries["tau_clutch"].to_numpy()
+    )
+    # and the fit's model, built once and re-run, gives back the replay's columns at the
+    # replay's values (the same solver tolerance)
+    runs = F.ModelRuns(rep)
+    np.testing.assert_array_equal(
+        F.model_torque(rep, {}, runs), rep.signals["model_tau_clutch"].to_numpy()
+    )
+    f = rep.params.resolved()["clutch.return_spring_force"]
+    np.testing.assert_array_equal(
+        F.model_torque(rep, {"clutch.return_spring_force": f}, runs),
+        rep.signals["model_tau_clutch"].to_numpy(),
+    )
+
+
+def test_an_engagement_ends_at_lockup_else_release_else_the_log():
+    t = np.arange(100.0)
+    pressure = np.where((t >= 20) & (t < 60), 50e5, 0.0) + np.where(t >= 80, 50e5, 0.0)
+    ring = np.full_like(t, 100.0)
+    ring[(t >= 40) & (t < 60)] = 0.0  # the first locks at 40 s; the second never locks
+    found = R.find_engagements(t, pressure, ring, 100.0, R.ReplayOptions())
+    assert [(e["lockup"], e["release"], e["end"]) for e in found] == [
+        (40.0, 60.0, 40.0),
+        (None, None, 99.0),
+    ]
+    ring[(t >= 40) & (t < 60)] = 50.0  # now the first never locks, released at 60 s
+    found = R.find_engagements(t, pressure, ring, 100.0, R.ReplayOptions())
+    assert found[0]["end"] == 60.0
+
+
+def test_truth_json_has_null_for_a_start_that_never_locks(tmp_path):
+    # a return spring stronger than the piston at full supply pressure: the clutch
+    # never closes, neither start locks up, its lockup time is NaN
+    paths = write_site_log(tmp_path, noise=False, plant=Plant(return_spring_force=2e6))
+
+    def refuse(constant):
+        raise ValueError(f"bare {constant} in the truth file")
+
+    truth = json.loads(paths["truth"].read_text(), parse_constant=refuse)
+    assert [e["lockup"] for e in truth["engagements"]] == [None, None]
+    assert truth["sensors"]["sample_interval"] == 1.0

@@ -1,8 +1,9 @@
 """Sensitivity studies: the physics of the one-at-a-time tables, the global machinery
 on a function with known indices, reproducibility across executors and Dask."""
 
-import json
+import base64
 import math
+import re
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -47,14 +48,17 @@ def test_r_comp_quadruples_from_10_to_20_percent_where_linear(oat_rig):
     assert row["+10 %"] / row["-10 %"] == pytest.approx(1.0, rel=1e-6)
 
 
-def test_r_comp_of_a_weakly_nonlinear_factor():
-    # torque-step: C2 scales the torque, the temperature rise follows almost linearly
-    # (mu(T) feeds back weakly through C1 T, 4 % of C2 at 80 degC)
+def test_r_comp_of_the_friction_level_under_a_prescribed_force():
+    # torque-step: mu(T) = C1 T + C2 at a prescribed force and slip, so the disc
+    # temperature obeys an ODE linear in T in which C2 is an additive forcing: the
+    # deviation from the nominal curve is exactly linear in the change of C2, although
+    # mu(T) feeds back through C1 T. Measured ratios 4.0000000001, 3.99999999996 and
+    # 1.00000000002: linear to the solver tolerance, as for the ambient temperature above
     res = sensitivity.run_oat(load_study(DATA / "oat_torque_step.toml"))
     row = res.tables["r_comp"].loc["Friction coefficient 2 (C2)"]
-    assert row["+20 %"] / row["+10 %"] == pytest.approx(4.0, rel=0.02)
-    assert row["-20 %"] / row["-10 %"] == pytest.approx(4.0, rel=0.02)
-    assert row["+10 %"] / row["-10 %"] == pytest.approx(1.0, rel=0.03)
+    assert row["+20 %"] / row["+10 %"] == pytest.approx(4.0, rel=1e-6)
+    assert row["-20 %"] / row["-10 %"] == pytest.approx(4.0, rel=1e-6)
+    assert row["+10 %"] / row["-10 %"] == pytest.approx(1.0, rel=1e-6)
 
 
 def test_htc_scale_reduces_temperature(oat_rig):
@@ -135,14 +139,25 @@ def test_failed_runs_are_recorded_and_do_not_stop_the_batch():
     assert np.isfinite(t["peak_disc_temperature"][[0, 2]]).all()
 
 
-def test_monte_carlo_bands_are_ordered():
+def test_monte_carlo_bands_open_from_a_common_start():
+    # without the ambient temperature among the factors every run starts at the same
+    # disc temperature (the initial temperature defaults to the ambient one): the band
+    # has no width at t = 0 and opens with the heating (measured 40 K at the peak)
     study = load_study("cst-start-uncertainty")
+    study.factors = [f for f in study.factors if f.name != "thermal.ambient_temperature"]
     study.settings["mc"]["n"] = 60
     res = sensitivity.run_mc(study)
     bands = res.tables["temperature_bands"]
-    assert (bands["p5"] <= bands["p50"] + 1e-12).all()
-    assert (bands["p50"] <= bands["p95"] + 1e-12).all()
+    width = bands["p95"] - bands["p5"]
+    assert width.iloc[0] == 0.0
+    assert width[bands["p50"].idxmax()] > 10.0
     assert any("fewer than 100 runs" in w for w in res.warnings)
+    # the percentiles of the outputs are those of the completed runs
+    ok = res.runs[res.runs["status"] == 0]
+    out = res.tables["outputs"].set_index("output")
+    for o in study.outputs:
+        y = ok[o].dropna().to_numpy()
+        assert out.loc[o, "p95"] == pytest.approx(np.percentile(y, 95))
 
 
 def test_morris_ranks_cooling_above_delay():
@@ -225,12 +240,25 @@ def test_cli_sensitivity_bad_study(cli, tmp_path):
     assert "needs 'std'" in err
 
 
-def test_report_json_free_of_nan_in_tables(tmp_path, oat_rig):
+def test_save_draws_each_figure_once_and_embeds_the_file_written(tmp_path, oat_rig, monkeypatch):
+    from matplotlib.figure import Figure
+
+    calls = []
+    savefig = Figure.savefig
+    monkeypatch.setattr(
+        Figure, "savefig", lambda self, *a, **k: calls.append(a) or savefig(self, *a, **k)
+    )
     files = sensitivity.save(oat_rig, tmp_path)
     assert (tmp_path / "report.html") in files
     md = (tmp_path / "r_comp.md").read_text()
     assert md.startswith("|") and "+20 %" in md
-    json.dumps(oat_rig.tables["r_comp"].to_dict())
+    # one rendering per figure: the PNG file, whose bytes the report embeds
+    assert len(calls) == len(oat_rig.figures)
+    html = (tmp_path / "report.html").read_text()
+    shown = re.findall(r"<h2>([^<]*)</h2><img src='data:image/png;base64,([^']*)'>", html)
+    assert [name for name, _ in shown] == ["curves", "tornado"]  # not the curves_* panels
+    for name, data in shown:
+        assert base64.b64decode(data) == (tmp_path / f"{name}.png").read_bytes()
 
 
 def test_log_driven_ranking_has_the_thesis_structure():
@@ -310,10 +338,9 @@ def test_a_parameter_name_in_a_study_is_that_parameter_in_its_unit(tmp_path):
     )
     study = load_study(f)
     assert study.factors[0].nominal == 375.0
-    assert study.parameter_names() == ["thermal.htc"]
-    assert study.parameter_values(np.array([[300.0]]))[0, 0] == 300.0
     study.settings["mc"] = {"n": 8}
     res = sensitivity.run_mc(study)
+    assert res.runs["thermal.htc"].equals(res.runs["factor:thermal.htc"])
     row = res.runs.iloc[0]
     ref = cstsim.simulate(
         "cst-start", duration=200.0, overrides={"thermal.htc": row["factor:thermal.htc"]}
@@ -402,22 +429,23 @@ def test_thesis_ch6_lockup_time_is_smooth_in_gamma():
     assert not any("crept" in w for w in res.warnings), res.warnings
 
 
+def _oat_of_one_factor(tmp_path, name, relative, overrides, steps):
+    """One-at-a-time of the single factor ``name`` on cst-start with ``overrides``."""
+    f = _study_file(tmp_path, f'[[factor]]\nname = "{name}"\nrelative = {relative}\n', overrides)
+    return sensitivity.run_oat(load_study(f), steps=steps)
+
+
 def test_a_study_warns_when_its_gamma_range_reaches_the_creep_speed(tmp_path):
-    f = _study_file(
-        tmp_path,
-        '[[factor]]\nname = "clutch.slip_smoothing"\nrelative = 0.2\n',
-        '"clutch.lockup_model" = "switch"\n"clutch.lockup_tolerance" = "0.05 rad/s"',
+    switch = '"clutch.lockup_model" = "switch"\n"clutch.lockup_tolerance" = '
+    res = _oat_of_one_factor(
+        tmp_path, "clutch.slip_smoothing", 0.2, switch + '"0.05 rad/s"', (0.1, -0.1)
     )
-    res = sensitivity.run_oat(load_study(f), steps=(0.1, -0.1))
     hits = [w for w in res.warnings if "crept" in w]
     assert len(hits) == 1 and "largest clutch.slip_smoothing" in hits[0], res.warnings
     # the same corner with a tolerance clearly above the creep speed: silent
-    f = _study_file(
-        tmp_path,
-        '[[factor]]\nname = "clutch.slip_smoothing"\nrelative = 0.2\n',
-        '"clutch.lockup_model" = "switch"\n"clutch.lockup_tolerance" = "0.1 rad/s"',
+    res = _oat_of_one_factor(
+        tmp_path, "clutch.slip_smoothing", 0.2, switch + '"0.1 rad/s"', (0.1, -0.1)
     )
-    res = sensitivity.run_oat(load_study(f), steps=(0.1, -0.1))
     assert not any("crept" in w for w in res.warnings), res.warnings
 
 
@@ -443,14 +471,20 @@ def test_unfinished_starts_are_counted_and_warned(tmp_path, method):
 
 
 def test_oat_names_the_runs_that_did_not_complete_the_start(tmp_path):
-    f = _study_file(
+    res = _oat_of_one_factor(
         tmp_path,
-        '[[factor]]\nname = "clutch.return_spring_force"\nrelative = 0.1\n',
+        "clutch.return_spring_force",
+        0.1,
         '"clutch.return_spring_force" = "60 kN"\n"clutch.piston_area" = "0.011 m^2"',
+        (0.2, -0.2),
     )
-    res = sensitivity.run_oat(load_study(f), steps=(0.2, -0.2))
     hits = [w for w in res.warnings if "did not complete the start" in w]
     assert len(hits) == 1 and "clutch.return_spring_force +20 %" in hits[0], res.warnings
+    # with steps of ±20 % only, the ranking is at ±20 % and says so
+    rank = res.tables["ranking"]
+    assert list(rank["factor"]) == ["Return spring force"]
+    assert list(rank.columns) == ["factor", "mean R_comp at ±20 % [K²]"]
+    assert any(n.startswith("The ranking orders the factors by R_comp at ±20 %") for n in res.notes)
 
 
 # ---- Sobol: the spread behind the indices ----------------------------------------------------
@@ -538,3 +572,114 @@ def test_mc_probability_of_exceeding_a_temperature_limit():
     assert 0 < k < len(peaks)  # the law's 5-95 % band of the peak spans about 100-150 degC
     assert e["runs above"] == k and e["P(peak > limit)"] == pytest.approx(k / len(peaks))
     assert e["95 % interval low"] < k / len(peaks) < e["95 % interval high"]
+
+
+# ---- review fixes -----------------------------------------------------------------------------
+
+
+def test_series_need_two_samples_at_least(tmp_path):
+    # the C core samples a series at t0 + i (t_end - t0) / (n_samples - 1): one sample
+    # has no spacing, and the buffer used to be one sample short of what C wrote
+    from cstsim.batch import run_chunk
+
+    spec = RunSpec.create("thermal-step", duration=20.0)
+    series = ["disc_temperature"]
+    for n in (0, 1):
+        with pytest.raises(ValueError, match="n_samples"):
+            run_batch(spec, ["thermal.htc_scale"], [[1.0]], series=series, n_samples=n)
+        with pytest.raises(ValueError, match="n_samples"):
+            run_chunk(spec, ["thermal.htc_scale"], np.array([[1.0]]), series=series, n_samples=n)
+    res = run_batch(spec, ["thermal.htc_scale"], [[1.0]], series=series, n_samples=2)
+    assert res.series.shape == (1, 2, 1) and list(res.times) == [0.0, 20.0]
+    for section, value in (("oat", 1), ("mc", 0), ("oat", 2.5), ("mc", '"601"'), ("oat", "true")):
+        f = _study_file(
+            tmp_path,
+            '[[factor]]\nname = "clutch.piston_area"\nrelative = 0.1\n',
+            extra=f"[{section}]\nseries_points = {value}\n",
+        )
+        with pytest.raises(ParameterError, match=rf"{section}\.series_points: .*integer >= 2"):
+            load_study(f)
+
+
+def test_a_parameter_set_twice_by_the_factors_is_refused(tmp_path):
+    # a radius set directly and through the area multiplier: one of the two used to be
+    # ignored without a word (which one depended on the code path)
+    radius = '[[factor]]\nname = "clutch.outer_radius"\nrelative = 0.05\n'
+    area = '[[factor]]\nname = "clutch.area_scale"\nrelative = 0.1\n'
+    with pytest.raises(ParameterError, match="clutch.outer_radius") as exc:
+        load_study(_study_file(tmp_path, radius + area))
+    assert "clutch.area_scale" in str(exc.value) and "factor 2" in str(exc.value)
+    with pytest.raises(ParameterError, match="twice"):
+        load_study(_study_file(tmp_path, area + area))
+    # the multiplier alone: the radii of each run are those run_batch gives
+    study = load_study(_study_file(tmp_path, area))
+    study.settings["mc"] = {"n": 4}
+    runs = sensitivity.run_mc(study).runs
+    ref = run_batch(study.spec, ["clutch.area_scale"], runs[["factor:clutch.area_scale"]]).table
+    assert runs["factor:clutch.area_scale"].equals(ref["clutch.area_scale"])
+    for col in ("clutch.outer_radius", "clutch.inner_radius"):
+        assert runs[col].equals(ref[col]), col
+    assert runs["peak_disc_temperature"].equals(ref["peak_disc_temperature"])
+
+
+def test_nominal_values_of_the_nan_rules_are_those_the_model_uses(tmp_path):
+    # every parameter whose NaN stands for a rule ("from-oil", "supply", "ambient"):
+    # running with the nominal value set explicitly gives the very run of the rule
+    from cstsim.params import SPECIAL_WORDS, load_parameter_set
+    from cstsim.study import model_value
+
+    pset = load_parameter_set("cst-example")
+    base = pset.resolved()
+    nominal = cstsim.simulate("cst-start", pset, duration=100.0).summary
+    for name, word in SPECIAL_WORDS.items():
+        assert math.isnan(base[name]), name  # cst-example leaves them to their rule
+        value = model_value(name, base)
+        assert math.isfinite(value), (name, word)
+        run = cstsim.simulate("cst-start", pset, duration=100.0, overrides={name: value})
+        for key in ("peak_disc_temperature", "clutch_heat", "lockup_time"):
+            assert run.summary[key] == nominal[key], (name, key)
+    # controller.lockup_pressure = "supply" used to have "no nominal value"
+    f = _study_file(tmp_path, '[[factor]]\nname = "controller.lockup_pressure"\nrelative = 0.1\n')
+    assert load_study(f).factors[0].nominal == base["actuator.supply_pressure"]
+
+
+def test_a_temperature_spread_is_read_as_a_difference(tmp_path):
+    def factor(std_line):
+        body = (
+            '[[factor]]\nname = "thermal.ambient_temperature"\ndistribution = "normal"\n'
+            f'mean = "40 degC"\n{std_line}'
+        )
+        return load_study(_study_file(tmp_path, body)).factors[0]
+
+    assert factor('std = "2 K"\n').args == (40.0, 2.0)
+    assert factor('std = "1500 mK"\n').args == (40.0, 1.5)
+    assert factor("std = 2\n").args == (40.0, 2.0)
+    with pytest.raises(ParameterError, match="needs 'std'"):
+        factor("")
+    with pytest.raises(ParameterError, match=r"std: .*temperature difference.*\"2 K\""):
+        factor('std = "2 degC"\n')
+    with pytest.raises(ParameterError, match="needs std > 0"):
+        factor('std = "0 K"\n')
+
+
+def test_run_spec_reports_every_problem_of_its_overrides():
+    with pytest.raises(ParameterError) as exc:
+        RunSpec.create("cst-start", overrides={"scenario.bogus": 1, "clutch.bogus": 2})
+    assert "scenario.bogus" in str(exc.value) and "clutch.bogus" in str(exc.value)
+
+
+def test_morris_and_monte_carlo_leave_no_figure_open():
+    import matplotlib.pyplot as plt
+
+    study = load_study("cst-start-uncertainty")
+    study.factors = study.factors[:2]
+    study.settings["morris"]["trajectories"] = 2
+    study.settings["mc"].update(n=6, temperature_limit="140 degC")
+    plt.close("all")
+    for method in ("morris", "mc"):
+        res = sensitivity.ANALYSES[method](study)
+        assert plt.get_fignums() == [], method  # drawn when saved, as OAT and Sobol
+        assert res.figures and all(callable(f) for f in res.figures.values()), method
+        for build in res.figures.values():
+            plt.close(build())
+    assert "exceedance" in res.tables

@@ -34,11 +34,11 @@ import pandas as pd
 
 from ._core import ffi, lib
 from .core import OUTPUT_NAMES, PARAMETERS, CoreModel
-from .derived import check_names, expand
+from .derived import SCALES, check_names, expand, to_parameters
 from .errors import ParameterError
-from .params import ParameterSet, load_parameter_set
-from .scenario import Scenario, load_scenario
-from .simulation import DEFAULT_RTOL, build_model
+from .params import ParameterSet
+from .scenario import Scenario
+from .simulation import DEFAULT_RTOL, build_model, prepare
 
 RESULT_NAMES = [ffi.string(lib.cst_batch_name(i)).decode() for i in range(lib.cst_batch_count())]
 RESULT_UNITS = {
@@ -69,16 +69,24 @@ class RunSpec:
         rtol=DEFAULT_RTOL,
         max_step=0.0,
         fixed_step=0.0,
+        scales=None,
+        scales_origin="override",
     ) -> RunSpec:
-        """Resolve names and overrides (as :func:`cstsim.simulate` does) into a spec."""
-        scn = load_scenario(scenario)
-        overrides = dict(overrides or {})
-        scn = scn.with_settings({k: v for k, v in overrides.items() if k.startswith("scenario.")})
-        pset = load_parameter_set(params if params is not None else scn.params)
-        pset = pset.with_overrides(scn.overrides, scn.path or scn.name)
-        pset = pset.with_overrides(
-            {k: v for k, v in overrides.items() if not k.startswith("scenario.")}, "override"
-        )
+        """Resolve names and overrides (as :func:`cstsim.simulate` does, every problem at
+        once) into a spec.
+
+        ``scales``: multipliers of :mod:`cstsim.derived` (``{"clutch.area_scale": 1.2}``),
+        applied on the set as overridden; ``scales_origin`` names them in messages."""
+        scn, pset = prepare(scenario, params, overrides)
+        if scales:
+            unknown = [k for k in scales if k not in SCALES]
+            if unknown:
+                raise ParameterError([f"{scales_origin}: {k}: not a multiplier" for k in unknown])
+            base = pset.resolved()
+            values: dict[str, float] = {}
+            for k, x in scales.items():
+                values.update({p: float(v) for p, v in to_parameters(k, x, base).items()})
+            pset = pset.with_overrides(values, scales_origin)
         spec = cls(
             scn,
             pset,
@@ -108,10 +116,6 @@ class RunSpec:
                 _TEMPLATES[key] = model
         return model
 
-    def nominal(self, name: str) -> float:
-        """The value of parameter ``name`` in this spec (SI)."""
-        return self.params.resolved()[name]
-
 
 _TEMPLATES: dict[str, CoreModel] = {}
 _LOCK = threading.Lock()
@@ -126,6 +130,14 @@ class ChunkResult:
     series: np.ndarray | None
 
 
+def check_samples(n_samples) -> None:
+    """Refuse a number of series samples the C core cannot space (it needs two)."""
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
+        raise ParameterError(
+            f"n_samples: a series needs an integer number of samples >= 2, got {n_samples!r}"
+        )
+
+
 def run_chunk(
     spec: RunSpec,
     names: Sequence[str],
@@ -134,7 +146,10 @@ def run_chunk(
     series: Sequence[str] = (),
     n_samples: int = 0,
 ) -> ChunkResult:
-    """Run the rows of ``values`` (runs x len(names), SI) in the C core."""
+    """Run the rows of ``values`` (runs x len(names), SI) in the C core; with ``series``
+    (output names), each sampled at ``n_samples`` >= 2 times from 0 to the duration."""
+    if series:
+        check_samples(n_samples)
     model = spec.template()
     values = np.ascontiguousarray(values, dtype=np.float64)
     n = values.shape[0]
@@ -158,7 +173,7 @@ def run_chunk(
         ERROR_WIDTH,
         len(sids),
         ffi.new("int[]", sids or [0]),
-        max(n_samples, 2) if sids else 0,
+        n_samples if sids else 0,
         ffi.from_buffer("double[]", ser),
         ffi.NULL,
     )
@@ -244,12 +259,15 @@ def run_batch(
     ``names`` are dotted parameter names, each in its own unit (``thermal.htc`` is
     the constant HTC in W/m^2/K), or the multipliers of :mod:`cstsim.derived`
     (``clutch.area_scale``, ``thermal.separator_volume_scale``), as in a study.
-    Options as :func:`run_task`."""
+    ``series``: output names to sample at ``n_samples`` (>= 2) times from 0 to the
+    duration. Options as :func:`run_task`."""
     names = list(names)
     check_names(names, "batch")
     bad_series = [c for c in series if c not in OUTPUT_NAMES]
     if bad_series:
         raise ParameterError([f"batch: {c}: unknown output" for c in bad_series])
+    if series:
+        check_samples(n_samples)
     values = np.atleast_2d(np.asarray(values, dtype=np.float64))
     if values.shape[1] != len(names):
         raise ValueError(f"values have {values.shape[1]} columns for {len(names)} names")

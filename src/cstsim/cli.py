@@ -11,9 +11,11 @@ from pathlib import Path
 from . import __version__
 from .core import PARAMETERS
 from .errors import CstError
+from .logs import SIGNALS as LOG_SIGNALS
 from .params import (
     ENUMS,
     SPECIAL_WORDS,
+    builtin_names,
     builtin_path,
     builtin_sets,
     describe_parameter,
@@ -170,7 +172,7 @@ def cmd_sensitivity(args) -> int:
     )
     for w in result.warnings:
         print(f"  warning: {w}")
-    for name in ("r_comp", "dT_max"):
+    for name in sensitivity.WIDE_TABLES:
         if name in result.tables:
             print(f"\n{sensitivity.title(name)}")
             print(result.tables[name].to_string(float_format=lambda v: f"{v:.4g}"))
@@ -185,26 +187,21 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
-COLUMN_OPTIONS = (
-    "time",
-    "input_power",
-    "motor_speed",
-    "output_speed",
-    "clutch_pressure",
-    "oil_temperature",
-)
+COLUMN_OPTIONS = ("time", *LOG_SIGNALS)
 
 
 def _read_log(args):
-    from .logs import default_map_path, load_map, map_from_options, read_log
+    from .logs import default_map_path, find_map, load_map, map_from_options, read_log
 
     log_path = Path(args.log)
     columns = {k: getattr(args, k) for k in COLUMN_OPTIONS if getattr(args, k, None)}
     if not log_path.exists():
         shipped = builtin_path("logs", args.log, ".csv")
         if shipped is None:
+            names = builtin_names("logs", ".csv")
             raise CstError(
-                f"{args.log}: no such file (nor a shipped log: site-log-synthetic is one)"
+                f"{args.log}: no such file (nor a shipped log: {', '.join(names)} "
+                f"{'is one' if len(names) == 1 else 'are'})"
             )
         log_path = shipped
     map_ref = args.map
@@ -213,14 +210,21 @@ def _read_log(args):
             raise CstError("give the columns either with --map or with column options, not both")
         return read_log(log_path, map_from_options(**columns))
     if map_ref is None:
-        guess = default_map_path(log_path)
-        if not guess.is_file():
+        map_ref = find_map(log_path)
+        if map_ref is None:
             raise CstError(
                 f"{log_path}: no column map: give --map MAP.toml (or put "
-                f"{guess.name} next to the log)"
+                f"{default_map_path(log_path).name} next to the log)"
             )
-        map_ref = guess
     return read_log(log_path, load_map(map_ref))
+
+
+def _replay(args):
+    """The log of ``args`` read and replayed, as cstsim replay and fit do it."""
+    from . import replay as rp
+
+    log = _read_log(args)
+    return rp.replay(log, args.params, _replay_options(args), overrides=parse_assignments(args.set))
 
 
 def _replay_options(args):
@@ -248,12 +252,11 @@ def _print_diagnostics(res) -> None:
 def cmd_replay(args) -> int:
     from . import replay as rp
 
-    log = _read_log(args)
-    res = rp.replay(log, args.params, _replay_options(args), overrides=parse_assignments(args.set))
+    res = _replay(args)
     out = Path(args.out)
     files = _write(out, lambda: rp.save(res, out))
     print(
-        f"cstsim replay: {log.source}, {len(res.signals)} samples, "
+        f"cstsim replay: {res.log.source}, {len(res.signals)} samples, "
         f"{len(res.engagements)} engagement(s), parameter set {res.params.name}"
     )
     for e in res.engagements:
@@ -277,10 +280,8 @@ def cmd_replay(args) -> int:
 
 def cmd_fit(args) -> int:
     from . import fit as ft
-    from . import replay as rp
 
-    log = _read_log(args)
-    res = rp.replay(log, args.params, _replay_options(args), overrides=parse_assignments(args.set))
+    res = _replay(args)
     out = Path(args.out)
     free = [n.strip() for n in args.free.split(",") if n.strip()]
     engagements = [int(x) for x in args.engagements.split(",")] if args.engagements else None
@@ -297,10 +298,10 @@ def cmd_fit(args) -> int:
     else:
         fitted = ft.fit(res, free, engagements=engagements)
         values = fitted.values()
-    files = _write(out, lambda: ft.save(res, fitted, values, out, log_source=log.source))
+    files = _write(out, lambda: ft.save(res, fitted, values, out))
     if fitted is not None:
         print(
-            f"cstsim fit: {len(fitted.names)} parameter(s) from {log.source}, "
+            f"cstsim fit: {len(fitted.names)} parameter(s) from {res.log.source}, "
             f"{fitted.dof + len(fitted.names)} samples, {fitted.nfev} model runs, "
             f"{fitted.wall_time:.2f} s"
         )

@@ -133,9 +133,6 @@ class CoreModel:
         if lib.cst_set_solver(self._m, rtol, max_step, fixed_step) != 0:
             raise ParameterError(f"solver settings: {self.error()}")
 
-    def features(self) -> int:
-        return int(lib.cst_features(self._m))
-
     def validate(self, values_only: bool = False) -> list[tuple[str, str]]:
         """Every problem of the current setup, as (key, reason) pairs.
 

@@ -19,17 +19,12 @@ cannot mean the constant HTC (a parameter set that uses an HTC table).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .core import PARAMETERS
 from .errors import ParameterError
-
-
-def _area(base: Mapping[str, float]) -> float:
-    return math.pi * (base["clutch.outer_radius"] ** 2 - base["clutch.inner_radius"] ** 2)
 
 
 def _area_scale(x: np.ndarray, base: Mapping[str, float]) -> dict[str, np.ndarray]:
@@ -128,7 +123,7 @@ def expand(
     return params, out
 
 
-def check_names(names: Sequence[str], where: str, known_hint: str = "") -> None:
+def check_names(names: Sequence[str], where: str) -> None:
     """Refuse names that are neither parameters nor scale factors, all at once."""
     from .params import suggest
 
@@ -138,7 +133,7 @@ def check_names(names: Sequence[str], where: str, known_hint: str = "") -> None:
         if why is None:
             continue
         if not why:
-            why = f"{k}: unknown parameter{suggest(k, [*PARAMETERS, *SCALES])}{known_hint}"
+            why = f"{k}: unknown parameter{suggest(k, [*PARAMETERS, *SCALES])}"
         problems.append(f"{where}: {why}")
     if problems:
         raise ParameterError(problems)

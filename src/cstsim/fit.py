@@ -17,6 +17,7 @@ a message saying so, not reported.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from collections.abc import Mapping
@@ -27,11 +28,11 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from .core import PARAMETERS
+from .core import OUTPUT_NAMES, PARAMETERS
 from .errors import CstError
 from .params import ParameterSet, suggest
 from .replay import ReplayResult
-from .simulation import json_ready, simulate
+from .simulation import build_model, check_finite_rows, write_json
 
 ALIASES = {
     "F_spring": "clutch.return_spring_force",
@@ -100,18 +101,44 @@ def _by_name(what: str, given, names: list[str]) -> dict:
 
 
 def nominal_value(pset: ParameterSet, name: str) -> float:
-    from .study import nominal_parameter
+    from .study import model_value
 
-    return float(nominal_parameter(None, name, pset.resolved()))
+    return float(model_value(name, pset.resolved()))
 
 
-def model_torque(rep: ReplayResult, values: dict[str, float]) -> np.ndarray:
+class ModelRuns:
+    """The replay's clutch model, built once, run again with other values of parameters.
+
+    A fit runs the model tens of times with only its free parameters changed, so the C
+    model is set up once (:func:`~cstsim.simulation.build_model`, as the replay's own run
+    was) and each evaluation sets the values, initialises and runs; the core checks the
+    values when it initialises. The solver tolerance is the replay's: a fit compares with
+    the model the replay ran, and at the replay's values gives back its ``model_*``
+    columns (which :func:`onset_times` uses for the measured side)."""
+
+    def __init__(self, rep: ReplayResult):
+        res = rep.model
+        self.scenario = res.scenario
+        self.model = build_model(res.scenario, res.params, res.summary["solver"]["rtol"])
+        t = rep.signals["time"].to_numpy()
+        self.t_rel = t - t[0]
+
+    def run(self, values: Mapping[str, float], *columns: str) -> list[np.ndarray]:
+        """``columns`` of the model's outputs at the log's samples, with ``values`` set."""
+        for name, value in values.items():
+            self.model.set_param(name, value)
+        self.model.initialize(0.0)
+        rows = self.model.run(self.scenario.duration, self.scenario.output_interval)
+        check_finite_rows(rows)
+        time = rows[:, OUTPUT_NAMES.index("time")]
+        return [np.interp(self.t_rel, time, rows[:, OUTPUT_NAMES.index(c)]) for c in columns]
+
+
+def model_torque(
+    rep: ReplayResult, values: dict[str, float], runs: ModelRuns | None = None
+) -> np.ndarray:
     """Modelled clutch torque at the log's samples, with ``values`` in place."""
-    scn = rep.model.scenario
-    res = simulate(scn, rep.params, overrides={"actuator.time_constant": 0.0, **values}, rtol=1e-7)
-    m = res.timeseries
-    t = rep.signals["time"].to_numpy()
-    return np.interp(t - t[0], m["time"].to_numpy(), m["tau_clutch"].to_numpy())
+    return (runs or ModelRuns(rep)).run(values, "tau_clutch")[0]
 
 
 def slip_samples(rep: ReplayResult, engagements=None) -> np.ndarray:
@@ -127,8 +154,7 @@ def slip_samples(rep: ReplayResult, engagements=None) -> np.ndarray:
         have = [e["index"] for e in rep.engagements]
         raise CstError(f"engagements {list(engagements)}: the log has engagements {have}")
     for e in chosen:
-        end = e["lockup"] if e["lockup"] is not None else (e["release"] or t[-1])
-        mask |= (t >= e["start"]) & (t <= end)
+        mask |= (t >= e["start"]) & (t <= e["end"])
     return mask
 
 
@@ -205,10 +231,11 @@ def fit(
     if ok.sum() <= len(names):
         raise FitError(f"only {int(ok.sum())} usable samples for {len(names)} parameters")
     tscale = float(np.max(np.abs(target[ok]))) or 1.0
+    runs = ModelRuns(rep)
 
     def resid(u):
         values = dict(zip(names, u * scale, strict=True))
-        tau = model_torque(rep, values)[mask][ok]
+        tau = model_torque(rep, values, runs)[mask][ok]
         return (tau - target[ok]) / tscale
 
     try:
@@ -348,27 +375,33 @@ def _bounds(names, x0, user):
 # ---- thesis 7.1.2: F_spring from the onset of power ---------------------------------------
 
 
-def onset_times(rep: ReplayResult, values: dict[str, float] | None = None) -> list[tuple]:
+def onset_times(
+    rep: ReplayResult, values: dict[str, float] | None = None, runs: ModelRuns | None = None
+) -> list[tuple]:
     """Per engagement: (onset of measured-power clutch estimate, onset of model power)."""
-    s = rep.signals
-    t = s["time"].to_numpy()
-    if values:
-        scn = rep.model.scenario
-        res = simulate(scn, rep.params, overrides={"actuator.time_constant": 0.0, **values})
-        p_model = np.interp(t - t[0], res.timeseries["time"], res.timeseries["clutch_power"])
-    else:
-        p_model = s["model_clutch_power"].to_numpy()
-    p_meas = s["clutch_power_static"].to_numpy()
-    out = []
-    for e in rep.engagements:
-        end = e["lockup"] or e["release"] or t[-1]
-        sel = (t >= e["start"]) & (t <= end)
-        tt, pm, pp = t[sel], p_meas[sel], p_model[sel]
-        # one absolute threshold for both: a tenth of the way from the idle drag to the
-        # peak of the power derived from the measurements
-        thr = pm[0] + 0.1 * (np.max(pm) - pm[0])
-        out.append((_first_above(tt, pm, thr), _first_above(tt, pp, thr)))
-    return out
+    p_model = _model_power(rep, values, runs)
+    return [_onsets(rep, k, p_model) for k in range(len(rep.engagements))]
+
+
+def _model_power(rep: ReplayResult, values, runs: ModelRuns | None) -> np.ndarray:
+    """The modelled clutch power at the log's samples: the replay's, or with ``values``."""
+    if not values:
+        return rep.signals["model_clutch_power"].to_numpy()
+    return (runs or ModelRuns(rep)).run(values, "clutch_power")[0]
+
+
+def _onsets(rep: ReplayResult, k: int, p_model: np.ndarray | None) -> tuple[float, float]:
+    """(measured onset, model onset) of engagement ``k`` (0-based); the model's is inf
+    when ``p_model`` is None."""
+    e = rep.engagements[k]
+    t = rep.signals["time"].to_numpy()
+    sel = (t >= e["start"]) & (t <= e["end"])
+    tt, pm = t[sel], rep.signals["clutch_power_static"].to_numpy()[sel]
+    # one absolute threshold for both: a tenth of the way from the idle drag to the
+    # peak of the power derived from the measurements
+    thr = pm[0] + 0.1 * (np.max(pm) - pm[0])
+    model = _first_above(tt, p_model[sel], thr) if p_model is not None else math.inf
+    return _first_above(tt, pm, thr), model
 
 
 def _first_above(t, p, thr) -> float:
@@ -391,10 +424,15 @@ def fit_spring_onset(rep: ReplayResult, engagement: int = 1) -> dict:
     values = rep.params.resolved()
     p_max = float(np.max(rep.signals["measured_clutch_pressure"]))
     upper = 0.95 * values["clutch.piston_area"] * p_max
+    runs = ModelRuns(rep)
+    meas = _onsets(rep, k, None)[0]  # the measured onset does not depend on the spring
+    onsets: dict[float, float] = {}  # model onset per spring force tried
 
     def gap(f):
-        meas, model = onset_times(rep, {name: f})[k]
-        return model - meas
+        if f not in onsets:
+            p_model = runs.run({name: f}, "clutch_power")[0]
+            onsets[f] = _onsets(rep, k, p_model)[1]
+        return onsets[f] - meas
 
     lo_gap, hi_gap = gap(0.0), gap(upper)
     if not lo_gap < 0 < hi_gap:
@@ -403,7 +441,7 @@ def fit_spring_onset(rep: ReplayResult, engagement: int = 1) -> dict:
             "the modelled onset onto the measured one"
         )
     f = optimize.brentq(gap, 0.0, upper, xtol=0.1)
-    meas, model = onset_times(rep, {name: f})[k]
+    model = onsets[f] if f in onsets else gap(f) + meas  # brentq returns a point it tried
     return {
         "parameter": name,
         "estimate": f,
@@ -416,20 +454,20 @@ def fit_spring_onset(rep: ReplayResult, engagement: int = 1) -> dict:
 # ---- output -----------------------------------------------------------------------------
 
 
-def fitted_toml(
-    rep: ReplayResult, values: dict[str, float], fitted: FitResult | None, log_source: str
-) -> str:
-    """A parameter file: the replay's set with the fitted values, for cstsim run --params."""
-    base = rep.params.files[-1] if rep.params.files else rep.params.name
-    if base.endswith(".toml") and "/" not in base:
-        base = base[:-5]  # a built-in set
+def fitted_toml(rep: ReplayResult, values: dict[str, float], fitted: FitResult | None) -> str:
+    """A parameter file: the replay's set with the fitted values, for cstsim run --params.
+
+    Its base is the replay's set by built-in name or absolute path, so that the file
+    loads from any directory."""
+    log_source = rep.log.source
+    base = rep.params.ref or rep.params.name  # a set made in Python has no file
     lines = [
         f"# Parameters fitted by cstsim fit on {log_source}.",
         "# Pass this file to cstsim run --params, or use it as a base of your own.",
         "",
         "[set]",
         f'name = "{rep.params.name}-fitted"',
-        f'base = "{base}"',
+        f"base = {json.dumps(base)}",
         f'description = "{rep.params.name} with values fitted to {Path(log_source).name}"',
     ]
     by_section: dict[str, list[str]] = {}
@@ -452,28 +490,18 @@ def fitted_toml(
 
 
 def save(
-    rep: ReplayResult,
-    fitted: FitResult | None,
-    values: dict[str, float],
-    directory,
-    *,
-    log_source: str = "",
+    rep: ReplayResult, fitted: FitResult | None, values: dict[str, float], directory
 ) -> list[Path]:
-    import json
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plotting import plt
 
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     files = []
     p = out / "fitted.toml"
-    p.write_text(fitted_toml(rep, values, fitted, log_source or rep.log.source))
+    p.write_text(fitted_toml(rep, values, fitted))
     files.append(p)
     summary = {
-        "log": log_source or rep.log.source,
+        "log": rep.log.source,
         "parameter_set": rep.params.name,
         "values": values,
         **rep.diagnostics(),
@@ -526,6 +554,6 @@ def save(
         plt.close(fig)
         files.append(p)
     p = out / "summary.json"
-    p.write_text(json.dumps(json_ready(summary), indent=2, allow_nan=False) + "\n")
+    write_json(p, summary)
     files.append(p)
     return files

@@ -116,7 +116,6 @@ from __future__ import annotations
 import csv
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -125,8 +124,9 @@ import numpy as np
 import pandas as pd
 
 from .errors import ParameterError
-from .params import suggest
-from .units import UnitError, _conversion, describe, registry, to_unit
+from .params import read_toml, suggest
+from .units import _NUMBER as _QUANTITY
+from .units import UnitError, _conversion, describe, to_unit
 
 SIGNALS: dict[str, tuple[str, bool]] = {
     "input_power": ("W", True),  # motor electrical power P_in
@@ -154,7 +154,6 @@ _SNIFF_ROWS = 50
 _COLUMN_KEYS = ("column", "unit", "nominal", "offset")
 _REPAIR_KEYS = ("max_gap", "max_nan_run")
 _COMMA_NUMBER = r"[-+]?\d*,\d+(?:[eE][-+]?\d+)?"
-_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 _ISO_DATE = re.compile(r"^\d{4}-\d{2}-\d{2}")
 # dates or clock times in other forms: 01.03.2024 06:00:00, 3/1/2024, 2024/03/01, 06:00:00
 _OTHER_DATE = re.compile(r"^(?:\d{1,4}[./-]\d{1,2}[./-]\d{1,4}(?!\d)|\d{1,2}:\d{2}(?!\d))")
@@ -204,39 +203,16 @@ def _fmt(x: float) -> str:
     return f"{round(x, 3):.12g}"
 
 
-def _check_angle(text: str, target: str) -> None:
-    """Refuse 1/time units for rotational speeds: pint takes 1/min as 1 rad/min."""
-    if target != "rad/s":
-        return
-    ureg = registry()
-    try:
-        q = ureg.Quantity(1.0, text)
-        per_time = q.dimensionality == ureg.Quantity(1.0, "1/s").dimensionality
-        root = str(q.to_root_units().units)
-    except Exception:  # reported by the conversion
-        return
-    if per_time and "radian" not in root:
-        raise UnitError(
-            f"{text!r} is ambiguous for a rotational speed (pint reads it as radians, not "
-            "revolutions, per time): write 'rpm', 'revolution/s' or 'rad/s'"
-        )
-
-
 def _linear(unit: str, target: str) -> tuple[float, float]:
-    """(a, b) with value_in_target = a * value_in_unit + b."""
+    """(a, b) with value_in_target = a * value_in_unit + b (speeds must name an angle)."""
     unit = unit.strip()
     if not unit:
         return 1.0, 0.0
-    _check_angle(unit, target)
     return _conversion(unit, target)
 
 
 def _quantity(value: object, target: str) -> float:
     """A number (already in ``target``) or a string with a unit, as a float in ``target``."""
-    if isinstance(value, str):
-        match = _QUANTITY.match(value)
-        if match and match.group(2):
-            _check_angle(match.group(2), target)
     x = to_unit(value, target)
     if not math.isfinite(x):
         raise UnitError(f"{value!r} is not a finite value")
@@ -405,13 +381,7 @@ def load_map(ref: str | Path | Mapping) -> LogMap:
         doc, src = ref, "mapping"
     else:
         src = str(ref)
-        try:
-            with open(ref, "rb") as fh:
-                doc = tomllib.load(fh)
-        except tomllib.TOMLDecodeError as exc:
-            raise LogFormatError(f"{src}: not valid TOML: {exc}") from None
-        except OSError as exc:
-            raise LogFormatError(f"{src}: cannot read: {exc.strerror or exc}") from None
+        doc = read_toml(ref, error=LogFormatError)
     problems: list[str] = []
     for key in doc:
         if key not in ("log", "repair"):
@@ -878,6 +848,12 @@ def default_map_path(path: str | Path) -> Path:
     return path.with_name(path.stem + ".map.toml")
 
 
+def find_map(path: str | Path) -> Path | None:
+    """The log's own column map (:func:`default_map_path`) if it exists, else None."""
+    guess = default_map_path(path)
+    return guess if guess.is_file() else None
+
+
 def read_log(path: str | Path, log_map: LogMap | str | Path | Mapping | None = None) -> Log:
     """Read a CSV or Parquet log, convert it to SI and check it (see the module doc).
 
@@ -890,13 +866,12 @@ def read_log(path: str | Path, log_map: LogMap | str | Path | Mapping | None = N
         if not path.is_file():
             raise LogFormatError(f"{name}: no such file")
         if log_map is None:
-            guess = default_map_path(path)
-            if not guess.is_file():
+            log_map = find_map(path)
+            if log_map is None:
                 raise LogFormatError(
                     f"{name}: no column map: pass log_map (a LogMap, a map file or a mapping) "
-                    f"or put {guess.name} next to the log"
+                    f"or put {default_map_path(path).name} next to the log"
                 )
-            log_map = guess
         if not isinstance(log_map, (str, Path, Mapping)):
             raise TypeError(
                 f"log_map must be a LogMap, a map file or a mapping, not {type(log_map).__name__}"

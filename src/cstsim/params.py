@@ -91,6 +91,25 @@ class ParameterSet:
     text: dict[str, object] = field(default_factory=dict)
     htc_table: HtcTable | None = None
     files: list[str] = field(default_factory=list)
+    path: Path | None = None  # the file the set was loaded from, absolute; None if built here
+    builtin: bool = False  # the file is a built-in set (cstsim/data/params)
+
+    @property
+    def ref(self) -> str | None:
+        """How to name the set's file from anywhere: the built-in name or the absolute path."""
+        if self.path is None:
+            return None
+        return self.path.stem if self.builtin else str(self.path)
+
+    def copy(self) -> ParameterSet:
+        """A copy whose values, origins, texts and files can change without touching this one."""
+        return replace(
+            self,
+            values=dict(self.values),
+            origin=dict(self.origin),
+            text=dict(self.text),
+            files=list(self.files),
+        )
 
     def resolved(self) -> dict[str, float]:
         """All parameters, the given values over the core's defaults."""
@@ -111,13 +130,7 @@ class ParameterSet:
         """A copy with the valid ``overrides`` applied, and the problems of the others."""
         if not overrides:
             return self, []
-        new = replace(
-            self,
-            values=dict(self.values),
-            origin=dict(self.origin),
-            text=dict(self.text),
-            files=list(self.files),
-        )
+        new = self.copy()
         problems: list[str] = []
         for key, value in overrides.items():
             if key.startswith("scenario."):
@@ -138,7 +151,7 @@ class ParameterSet:
 
     def display(self, key: str) -> object:
         """The value of ``key`` for a person: words for enumerations, SI otherwise."""
-        value = self.resolved()[key]
+        value = self.values.get(key, PARAMETERS[key].default)
         if key in ENUMS and not math.isnan(value):
             for word, code in ENUMS[key].items():
                 if code == int(value):
@@ -298,29 +311,48 @@ def _flatten(table: Mapping, prefix: str = "") -> dict[str, object]:
     return out
 
 
-def read_toml(path: Path) -> dict:
+def read_toml(path: str | Path, error: type[ParameterError] = ParameterError) -> dict:
+    """The parsed TOML file; a bad or unreadable file raises ``error`` naming it."""
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML: {exc}") from None
+        raise error(f"{path}: not valid TOML: {exc}") from None
     except OSError as exc:
-        raise ParameterError(f"{path}: cannot read: {exc.strerror}") from None
+        raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+
+
+def resolve_builtin(
+    kind: str,
+    ref: str | Path,
+    what: str,
+    plural: str,
+    suffix: str = ".toml",
+    error: type[ParameterError] = ParameterError,
+) -> tuple[Path, str]:
+    """(path, label) of a file given by built-in name (``cstsim/data/<kind>``) or path.
+
+    The label names the file in messages: ``<name><suffix>`` for a built-in one, the
+    path as given otherwise. A reference that is neither raises ``error`` listing the
+    built-in ``plural`` (``what``: the kind of file, for the message) with a suggestion.
+    """
+    ref_s = str(ref)
+    path = builtin_path(kind, ref_s, suffix)
+    if path is not None:
+        return path, path.name
+    path = Path(ref_s)
+    if path.is_file():
+        return path, str(path)
+    names = builtin_names(kind, suffix)
+    raise error(
+        f"{ref_s}: no such {what}; built-in {plural} are {', '.join(names)}"
+        f"{suggest(ref_s, names)}, or give a path to a {suffix} file"
+    )
 
 
 def resolve_set_path(ref: str | Path) -> Path:
     """Path of a parameter set given by built-in name or file path."""
-    ref_s = str(ref)
-    builtin = builtin_path("params", ref_s, ".toml")
-    if builtin is not None and not ref_s.endswith(".toml"):
-        return builtin
-    path = Path(ref_s)
-    if path.is_file():
-        return path
-    raise ParameterError(
-        f"{ref_s}: no such parameter set; built-in sets are {', '.join(builtin_sets())}"
-        f"{suggest(ref_s, builtin_sets())}, or give a path to a .toml file"
-    )
+    return resolve_builtin("params", ref, "parameter set", "sets")[0]
 
 
 def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> ParameterSet:
@@ -334,9 +366,11 @@ def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> Param
         return ref
     if _depth > 8:
         raise ParameterError(f"{ref}: 'base' sets nest too deeply (a loop?)")
-    path = resolve_set_path(ref)
+    path, label = resolve_builtin("params", ref, "parameter set", "sets")
+    builtin = builtin_path("params", path.stem) == path
+    if builtin:
+        label = path.name  # also when given by its path inside cstsim/data
     data = read_toml(path)
-    label = path.name if builtin_path("params", path.stem, ".toml") == path else str(path)
     meta = data.pop("set", {})
     problems: list[str] = []
     if not isinstance(meta, Mapping):
@@ -351,16 +385,10 @@ def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> Param
         local = path.parent / str(base)
         if local.is_file():
             base_ref = str(local)
-        pset = load_parameter_set(base_ref, _depth + 1)
-        pset = replace(
-            pset,
-            values=dict(pset.values),
-            origin=dict(pset.origin),
-            text=dict(pset.text),
-            files=list(pset.files),
-        )
+        pset = load_parameter_set(base_ref, _depth + 1).copy()
     else:
         pset = ParameterSet(name=path.stem)
+    pset.path, pset.builtin = path.resolve(), builtin
     pset.name = str(meta.get("name", path.stem))
     if "description" in meta:
         pset.description = str(meta["description"])

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
+matplotlib.use("Agg")  # figures are written to files; set once here, for every module
 import matplotlib.pyplot as plt  # noqa: E402
 
-RPM = 60.0 / (2.0 * math.pi)
+from .units import RPM_PER_RAD_S as RPM  # noqa: E402
 
 
 def _mark_events(ax, result):
@@ -67,13 +66,13 @@ def overview(result, path: str | Path | None = None):
         ax.plot(t, df["tau_load"] / scale, label="load on carrier")
         ax.plot(t, df["tau_sun"] / scale, label="sun")
     ax.plot(t, df["tau_clutch"] / scale, label="clutch")
-    if result.scenario.clutch_control not in ("prescribed-torque", "torque-pi"):
+    if not result.scenario.torque_driven:
         ax.plot(t, df["clutch_capacity"] / scale, ":", lw=0.9, label="clutch capacity")
     ax.set_ylabel(f"torque [{unit}]")
     ax.legend(fontsize=7, loc="best")
 
     ax = axes[2]
-    if result.scenario.clutch_control in ("pressure-pi", "pressure-command"):
+    if result.scenario.pressure_driven:
         ax.plot(t, df["pressure"] / 1e5, label="clutch pressure")
         ax.plot(t, df["pressure_command"] / 1e5, "--", lw=0.9, label="valve command")
         ax.set_ylabel("pressure [bar]")
@@ -86,7 +85,7 @@ def overview(result, path: str | Path | None = None):
         if "applied_force" in result.scenario.inputs:
             if result.scenario.clutch_control == "prescribed-torque":
                 label += " (prescribed, for the HTC look-up only)"
-        elif result.scenario.clutch_control in ("prescribed-torque", "torque-pi"):
+        elif result.scenario.torque_driven:
             label += " (behind the commanded torque, for the HTC)"
         ax.plot(t, df["applied_force"] / 1e3, color="C3", label=label)
         ax.set_ylabel("applied force [kN]")

@@ -21,7 +21,6 @@ arrays and finds the engagements.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,12 +34,14 @@ from .errors import CstError
 from .logs import NEGATIVE_TOLERANCE, Log, LogFormatError, _fmt, _more, _runs, _span, read_log
 from .params import ParameterSet, load_parameter_set
 from .scenario import Scenario, Signal
-from .simulation import Result, json_ready, simulate
+from .simulation import Result, simulate, write_json
+from .units import RPM_PER_RAD_S as RPM
 
 _trapezoid = getattr(np, "trapezoid", None) or np.trapz
 
 FREE_RUNNING = 0.9  # ring speed above this fraction of its free speed: clutch open, belt at rest
-RPM = 30.0 / math.pi  # rad/s to rpm
+IDLE_WINDOW_GAP = 2.0  # s between the end of the idle window and the start of the engagement
+RELEASE_SETTLE = 10.0  # s after a release before the next idle window may begin
 
 
 @dataclass
@@ -58,7 +59,6 @@ class ReplayOptions:
 class ReplayResult:
     log: Log
     params: ParameterSet
-    options: ReplayOptions
     signals: pd.DataFrame
     engagements: list[dict]
     model: Result
@@ -93,13 +93,18 @@ def _arr(a) -> tuple[np.ndarray, object]:
     return x, ffi.from_buffer("double[]", x)
 
 
-def gear_model(pset: ParameterSet) -> CoreModel:
+def gear_model(pset: ParameterSet | CoreModel) -> CoreModel:
+    """A C model holding the set's values, for the replay relations (no need to initialise).
+
+    A model is passed through, so that one replay builds it once."""
+    if isinstance(pset, CoreModel):
+        return pset
     model = CoreModel()
     pset.apply_to(model)
     return model
 
 
-def kinematics(pset: ParameterSet, motor_speed, output_speed):
+def kinematics(pset: ParameterSet | CoreModel, motor_speed, output_speed):
     """(omega_sun, omega_carrier, omega_ring) from the measured speeds (Eqs. 3.2, 6.1)."""
     model = gear_model(pset)
     wm, pm = _arr(motor_speed)
@@ -111,21 +116,34 @@ def kinematics(pset: ParameterSet, motor_speed, output_speed):
     return tuple(outs)
 
 
-def static_torques(pset: ParameterSet, input_power, motor_speed, bias=None, ring_accel=None):
-    """(tau_in, tau_clutch, tau_load) from the input power (Eqs. 7.1-7.5, 3.8)."""
+def static_torques(
+    pset: ParameterSet | CoreModel, input_power, motor_speed, bias=None, ring_accel=None
+):
+    """(tau_in, tau_clutch, tau_load, tau_clutch_dynamic) from the input power.
+
+    Eqs. 7.1-7.5 for a steadily running gearbox; ``tau_clutch_dynamic`` adds the ring's
+    acceleration term of Eq. 3.8 (None without ``ring_accel``)."""
     model = gear_model(pset)
     p, pp = _arr(input_power)
     w, pw = _arr(motor_speed)
     pb = _arr(bias)[1] if bias is not None else ffi.NULL
-    pa = _arr(ring_accel)[1] if ring_accel is not None else ffi.NULL
-    outs = [np.empty_like(p) for _ in range(3)]
-    ptrs = [ffi.from_buffer("double[]", o) for o in outs]
-    if lib.cst_replay_torques(model._m, len(p), pp, pw, pb, pa, *ptrs) != 0:
-        raise CstError("replay needs the gearbox parameters (teeth, ring radius) in the set")
-    return tuple(outs)
+
+    def torques(accel):
+        outs = [np.empty_like(p) for _ in range(3)]
+        ptrs = [ffi.from_buffer("double[]", o) for o in outs]
+        if lib.cst_replay_torques(model._m, len(p), pp, pw, pb, accel, *ptrs) != 0:
+            raise CstError("replay needs the gearbox parameters (teeth, ring radius) in the set")
+        return outs
+
+    tau_in, tau_clutch, tau_load = torques(ffi.NULL)
+    dynamic = None
+    if ring_accel is not None:
+        # the C call gives one clutch torque: here the one with the acceleration term
+        dynamic = torques(_arr(ring_accel)[1])[1]
+    return tau_in, tau_clutch, tau_load, dynamic
 
 
-def viscous_input_torque(pset: ParameterSet) -> float:
+def viscous_input_torque(pset: ParameterSet | CoreModel) -> float:
     """tau_visc,max at the motor (Eqs. 7.6, 7.7)."""
     return float(lib.cst_replay_viscous_input_torque(gear_model(pset)._m))
 
@@ -190,12 +208,17 @@ def find_engagements(
                 i_lock = j - opts.lock_samples + 1
                 break
             j += 1
+        lockup = float(t[i_lock]) if i_lock is not None else None
+        release = float(t[i_end]) if i_end < len(p) else None
         out.append(
             {
                 "index": k + 1,
                 "start": float(t[i]),
-                "lockup": float(t[i_lock]) if i_lock is not None else None,
-                "release": float(t[i_end]) if i_end < len(p) else None,
+                "lockup": lockup,
+                "release": release,
+                # the end of the engagement: lockup, or the release of one that never
+                # locked, or the end of the log
+                "end": next((x for x in (lockup, release) if x is not None), float(t[-1])),
                 "i_start": int(i),
                 "i_lock": i_lock,
                 "i_end": int(i_end),
@@ -237,12 +260,14 @@ def replay(
     pressure = d["clutch_pressure"].to_numpy(dtype=float)
     warnings: list[str] = []
 
-    w_sun, w_car, w_ring = kinematics(pset, w_motor, w_out)
+    gear = gear_model(pset)
+    w_sun, w_car, w_ring = kinematics(gear, w_motor, w_out)
     values = pset.resolved()
-    alpha = values["gearbox.sun_teeth"] / values["gearbox.ring_teeth"]
-    n12 = values["gearbox.secondary_gear_teeth"] / values["gearbox.input_gear_teeth"]
-    ring_free = alpha * values["motor.speed"] / n12
-    _check_ring_speed(log.source, t, w_motor, w_out, w_ring, ring_free, alpha / (1 + alpha) / n12)
+    # the ring speed per motor speed with the output at rest, and per output speed
+    per_motor, per_output = kinematics(gear, [1.0, 0.0], [0.0, 1.0])[2]
+    ring_free = per_motor * values["motor.speed"]  # clutch open, belt at rest
+    ratio = -per_motor / per_output  # output per motor speed with the ring held
+    _check_ring_speed(log.source, t, w_motor, w_out, w_ring, ring_free, ratio)
     min_rise = 0.02 * values["actuator.supply_pressure"]
     found = find_engagements(t, pressure, w_ring, ring_free, opts, min_rise)
     if not found:
@@ -277,7 +302,7 @@ def replay(
 
     # idle bias, measured before each engagement (Eqs. 7.5-7.7)
     tau0 = np.where(w_motor > 0, power / np.where(w_motor > 0, w_motor, 1.0), np.nan)
-    tau_visc = viscous_input_torque(pset)
+    tau_visc = viscous_input_torque(gear)
     bias = np.zeros_like(t)
     prev_end = t[0]
     for k, e in enumerate(engagements):
@@ -285,7 +310,7 @@ def replay(
             tau_comp = float(opts.tau_comp)
             e["idle_window"] = None
         else:
-            w1 = e["start"] - 2.0
+            w1 = e["start"] - IDLE_WINDOW_GAP
             w0 = max(w1 - opts.idle_window, prev_end)
             sel = (t >= w0) & (t <= w1)
             if sel.sum() < 3:
@@ -298,8 +323,9 @@ def replay(
                 why = (
                     f"the log starts at {t[0]:.1f} s"
                     if prev_end == t[0]
-                    else f"the previous engagement was released at {prev_end - 10.0:.1f} s "
-                    "(the window begins 10 s after a release)"
+                    else f"the previous engagement was released at "
+                    f"{prev_end - RELEASE_SETTLE:.1f} s (the window begins "
+                    f"{RELEASE_SETTLE:g} s after a release)"
                 )
                 warnings.append(
                     f"engagement {e['index']}: the idle torque is measured over "
@@ -317,19 +343,18 @@ def replay(
         )
         bias[first:] = e["idle_bias"]
         if e["release"] is not None:
-            prev_end = e["release"] + 10.0
+            prev_end = e["release"] + RELEASE_SETTLE
         if e["lockup"] is None:
             warnings.append(f"engagement {e['index']} (t = {e['start']:.1f} s) never locks up")
         for g0, g1 in getattr(log, "gaps", []):
-            if g1 > e["start"] and g0 < (e["lockup"] or t[-1]):
+            if g1 > e["start"] and g0 < e["end"]:
                 warnings.append(
                     f"engagement {e['index']} has a gap in the log from {g0:.1f} to "
                     f"{g1:.1f} s: its values there are interpolated"
                 )
 
     accel = derivative(t, w_ring, opts.derivative, opts.smooth_window)
-    tau_in, tau_cl_static, tau_load = static_torques(pset, power, w_motor, bias)
-    _, tau_cl_dyn, _ = static_torques(pset, power, w_motor, bias, accel)
+    tau_in, tau_cl_static, tau_load, tau_cl_dyn = static_torques(gear, power, w_motor, bias, accel)
 
     # the ring stands still while locked; measured ring speed there is sensor noise
     slip = w_ring.copy()
@@ -362,9 +387,12 @@ def replay(
         kinematics="prescribed-slip",
         clutch_control="pressure-command",
         inputs=inputs,
+        # the measured pressure is the clutch pressure: no valve lag behind it; in the
+        # scenario, so that every re-run of it (fit, studies) has it too
+        overrides={"actuator.time_constant": 0.0},
         path=log.source,
     )
-    model = simulate(scn, pset, overrides={"actuator.time_constant": 0.0}, rtol=rtol)
+    model = simulate(scn, pset, rtol=rtol)
     m = model.timeseries
     mt = m["time"].to_numpy()
 
@@ -400,7 +428,7 @@ def replay(
         e.update(engagement_metrics(t, sig, e))
         for key in ("i_start", "i_lock", "i_end"):
             e.pop(key)
-    return ReplayResult(log, pset, opts, sig, engagements, model, warnings, tau_visc)
+    return ReplayResult(log, pset, sig, engagements, model, warnings, tau_visc)
 
 
 def _check_ring_speed(source, t, w_motor, w_out, w_ring, ring_free, ratio) -> None:
@@ -472,10 +500,7 @@ def engagement_metrics(t, sig: pd.DataFrame, e: dict) -> dict:
 
 
 def figures(res: ReplayResult) -> dict[str, object]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .plotting import plt
 
     s = res.signals
     t = s["time"]
@@ -483,10 +508,10 @@ def figures(res: ReplayResult) -> dict[str, object]:
     fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True, constrained_layout=True)
     axes[0].plot(t, s["measured_input_power"] / 1e3, lw=0.8)
     axes[0].set_ylabel("input power [kW]")
-    axes[1].plot(t, s["measured_motor_speed"] * 30 / math.pi, lw=0.8, label="motor")
+    axes[1].plot(t, s["measured_motor_speed"] * RPM, lw=0.8, label="motor")
     axes[1].set_ylabel("motor speed [rpm]")
     ax = axes[1].twinx()
-    ax.plot(t, s["measured_output_speed"] * 30 / math.pi, lw=0.8, color="C1")
+    ax.plot(t, s["measured_output_speed"] * RPM, lw=0.8, color="C1")
     ax.set_ylabel("output speed [rpm]", color="C1")
     axes[2].plot(t, s["measured_clutch_pressure"] / 1e5, lw=0.8)
     axes[2].set_ylabel("clutch pressure [bar]")
@@ -496,16 +521,14 @@ def figures(res: ReplayResult) -> dict[str, object]:
     for a in axes:
         a.grid(alpha=0.3)
         for e in res.engagements:
-            a.axvspan(
-                e["start"], e["lockup"] or e["release"] or t.iloc[-1], color="0.85", alpha=0.5, lw=0
-            )
+            a.axvspan(e["start"], e["end"], color="0.85", alpha=0.5, lw=0)
     fig.suptitle(
         f"{Path(res.log.source).name}: measurements, engagements shaded (thesis Fig. 7.4)",
         fontsize=10,
     )
     figs["overview"] = fig
     for e in res.engagements:
-        end = (e["lockup"] or e["release"] or float(t.iloc[-1])) + 30.0
+        end = e["end"] + 30.0
         sel = (t >= e["start"] - 20.0) & (t <= end)
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True, constrained_layout=True)
         a1.plot(t[sel], s["model_clutch_power"][sel] / 1e3, label="model (pressure, Eq. 4.4)")
@@ -537,8 +560,8 @@ def save(res: ReplayResult, directory: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "derived.csv", out / "summary.json"]
     res.signals.to_csv(files[0], index=False, float_format="%.9g")
-    files[1].write_text(json.dumps(json_ready(res.summary()), indent=2, allow_nan=False) + "\n")
-    import matplotlib.pyplot as plt
+    write_json(files[1], res.summary())
+    from .plotting import plt
 
     for name, fig in figures(res).items():
         p = out / f"{name}.png"

@@ -23,7 +23,7 @@ import numpy as np
 
 from .core import SIGNALS
 from .errors import ScenarioError
-from .params import ENUMS, _flatten, builtin_names, builtin_path, read_toml, suggest
+from .params import ENUMS, _flatten, builtin_names, read_toml, resolve_builtin, suggest
 from .units import UnitError, to_unit
 
 SCENARIO_KEYS = {
@@ -59,6 +59,21 @@ class Scenario:
     overrides: dict[str, object] = field(default_factory=dict)
     thesis: str = ""
     path: str = ""
+
+    @property
+    def pressure_driven(self) -> bool:
+        """The clutch is driven by a pressure (a pressure PI or a pressure command)."""
+        return self.clutch_control in ("pressure-pi", "pressure-command")
+
+    @property
+    def torque_driven(self) -> bool:
+        """The clutch torque is given (prescribed, or by the torque PI)."""
+        return self.clutch_control in ("prescribed-torque", "torque-pi")
+
+    @property
+    def closed_loop(self) -> bool:
+        """A PI controller drives the clutch to the ring speed reference."""
+        return self.clutch_control in ("pressure-pi", "torque-pi")
 
     def settings(self) -> dict[str, float]:
         """The scenario.* parameters of the C core."""
@@ -163,19 +178,7 @@ def load_scenario(ref: str | Path | Scenario = DEFAULT_SCENARIO) -> Scenario:
     """Load a scenario by built-in name or path, reporting every problem at once."""
     if isinstance(ref, Scenario):
         return ref
-    ref_s = str(ref)
-    path = builtin_path("scenarios", ref_s)
-    if path is not None:
-        label = path.name
-    else:
-        path = Path(ref_s)
-        label = str(path)
-        if not path.is_file():
-            names = builtin_scenarios()
-            raise ScenarioError(
-                f"{ref_s}: no such scenario; built-in scenarios are {', '.join(names)}"
-                f"{suggest(ref_s, names)}, or give a path to a .toml file"
-            )
+    path, label = resolve_builtin("scenarios", ref, "scenario", "scenarios", error=ScenarioError)
     data = read_toml(path)
     problems: list[str] = []
     scn = Scenario(name=path.stem, path=str(path))

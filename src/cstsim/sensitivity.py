@@ -9,7 +9,7 @@
   temperature and the distribution of the outputs.
 
 All of them sample centrally from the study's seed, evaluate through
-:func:`cstsim.batch.run_task` (any executor, or a Dask cluster) and return an
+:func:`cstsim.batch.run_batch` (any executor, or a Dask cluster) and return an
 :class:`Analysis` that :func:`save` writes as CSV and Markdown tables, PNG figures
 and a self-contained HTML report.
 
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import base64
 import html
-import io
 import math
 import time
 import warnings
@@ -45,7 +44,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from .batch import RESULT_UNITS, BatchResult, SimulationTask, run_task  # noqa: E402
+from .batch import RESULT_UNITS, BatchResult, run_batch  # noqa: E402
+from .derived import SCALES  # noqa: E402
 from .errors import CstError  # noqa: E402
 from .simulation import simulate  # noqa: E402
 from .study import MORRIS_QUANTILES, Factor, Study, label  # noqa: E402
@@ -69,6 +69,7 @@ class Analysis:
     warnings: list[str] = field(default_factory=list)
     runs: pd.DataFrame | None = None
     wall_time: float = 0.0
+    started: float = field(default_factory=time.perf_counter, init=False, repr=False, compare=False)
 
     @property
     def n_runs(self) -> int:
@@ -79,17 +80,17 @@ class Analysis:
         return 0 if self.runs is None else int((self.runs["status"] != 0).sum())
 
 
-def _evaluate(study: Study, x: np.ndarray, *, series: bool, points: int, **options) -> BatchResult:
-    names = study.parameter_names()
-    task = SimulationTask(
-        study.spec, tuple(names), ("disc_temperature",) if series else (), points if series else 0
-    )
-    res = run_task(task, names, study.parameter_values(x), **options)
+def _evaluate(study: Study, x: np.ndarray, *, series_points=None, **options) -> BatchResult:
+    """The runs of ``study`` at the factor values ``x`` (runs x factors) by
+    :func:`cstsim.batch.run_batch`, with the factor values first (``factor:<name>``) and,
+    given ``series_points``, the disc temperature at that many times."""
+    names = [f.name for f in study.factors]
+    series = ("disc_temperature",) if series_points is not None else ()
+    res = run_batch(study.spec, names, x, series=series, n_samples=series_points, **options)
+    # a multiplier's value is in its factor column, the parameters it sets in theirs
+    res.table = res.table.drop(columns=[k for k in names if k in SCALES])
     for j, f in enumerate(study.factors):
         res.table.insert(j, f"factor:{f.name}", x[:, j])
-    if series:
-        res.times = np.linspace(0.0, study.spec.duration, points)
-        res.channels = ["disc_temperature"]
     return res
 
 
@@ -102,10 +103,9 @@ def _pct(step: float) -> str:
 
 def run_oat(study: Study, *, steps=None, **options) -> Analysis:
     """Thesis Ch. 6: each factor alone moved by the relative ``steps``."""
-    t0 = time.perf_counter()
+    out = _begin("oat", study)
     steps = tuple(steps or study.setting("oat", "steps", DEFAULT_STEPS))
-    points = int(study.setting("oat", "series_points", 601))
-    out = Analysis("oat", study)
+    points = study.setting("oat", "series_points", 601)
     nominal = np.array([f.nominal for f in study.factors])
     rows, labels = [nominal.copy()], [("nominal", 0.0)]
     for j, f in enumerate(study.factors):
@@ -119,7 +119,7 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
             x[j] = f.nominal * (1.0 + s)
             rows.append(x)
             labels.append((f.name, s))
-    res = _evaluate(study, np.array(rows), series=True, points=points, label="OAT", **options)
+    res = _evaluate(study, np.array(rows), series_points=points, label="OAT", **options)
     res.table.insert(0, "factor", [lab[0] for lab in labels])
     res.table.insert(1, "step", [lab[1] for lab in labels])
     out.runs = res.table
@@ -160,9 +160,11 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
         wide.index = [labels_by.get(k, k) for k in wide.index]
         order = [labels_by[f.name] for f in study.factors if labels_by[f.name] in wide.index]
         out.tables[title] = wide.loc[order]
-    if not m.empty:
+    if not m.empty:  # ranked at the smallest step (the thesis's ±10 %)
+        small = float(m["step"].abs().min())
+        at = f"±{small * 100:.3g} %"
         rank = (
-            m[m["step"].abs() == 0.1]
+            m[np.isclose(m["step"].abs(), small)]
             .groupby("factor")["R_comp"]
             .mean()
             .sort_values(ascending=False)
@@ -170,7 +172,7 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
         out.tables["ranking"] = pd.DataFrame(
             {
                 "factor": [labels_by.get(k, k) for k in rank.index],
-                "mean R_comp at ±10 % [K²]": rank.to_numpy(),
+                f"mean R_comp at {at} [K²]": rank.to_numpy(),
             }
         )
     out.tables["nominal"] = pd.DataFrame(
@@ -196,14 +198,13 @@ def run_oat(study: Study, *, steps=None, **options) -> Analysis:
     )
     if not m.empty:
         out.notes.append(
-            "The ranking orders the factors by R_comp at ±10 %, a measure of the whole "
+            f"The ranking orders the factors by R_comp at {at}, a measure of the whole "
             "temperature curve; the tornado chart orders them by the largest change of the "
             "peak temperature over all steps. A factor that moves the curve away from its "
             "peak (the cooling after lockup, a lockup that comes later) ranks higher in the "
             "first; one that moves only the peak ranks higher in the second."
         )
-    _finish(out, t0)
-    return out
+    return _finish(out)
 
 
 def _oat_curves(study, labels, t, temp, steps, only=None):
@@ -354,14 +355,12 @@ def sobol_indices(
 
 
 def run_sobol(study: Study, **options) -> Analysis:
-    t0 = time.perf_counter()
-    out = Analysis("sobol", study)
+    out = _begin("sobol", study)
     n = int(study.setting("sobol", "n", 1024))
     so = bool(study.setting("sobol", "second_order", False))
-    _need_distributions(study)
 
     def evaluate(x):
-        return _evaluate(study, x, series=False, points=0, label="Sobol", **options).table
+        return _evaluate(study, x, label="Sobol", **options).table
 
     tables, runs, notes = sobol_indices(
         study.factors,
@@ -405,17 +404,17 @@ def run_sobol(study: Study, **options) -> Analysis:
         "Indices are fractions of each output's variance: read them with its spread "
         "(outputs table)."
     )
-    _finish(out, t0)
-    return out
+    return _finish(out)
 
 
 NEGLIGIBLE_CV = 0.01  # an output whose coefficient of variation is below 1 %
 
 
-def output_variation(study: Study, runs: pd.DataFrame) -> pd.DataFrame:
-    """Mean, standard deviation and coefficient of variation of each output over the
-    completed runs. For a temperature [degC] the CV is of the rise above the nominal
-    ambient temperature (a CV of degrees Celsius would depend on where 0 °C is)."""
+def output_variation(study: Study, runs: pd.DataFrame, percentiles=()) -> pd.DataFrame:
+    """Mean, standard deviation, coefficient of variation and ``percentiles`` (columns
+    ``p5``, ...) of each output over the completed runs that have it. For a temperature
+    [degC] the CV is of the rise above the nominal ambient temperature (a CV of degrees
+    Celsius would depend on where 0 °C is)."""
     t_amb = study.spec.params.resolved()["thermal.ambient_temperature"]
     ok = runs["status"].to_numpy() == 0
     rows = []
@@ -427,18 +426,19 @@ def output_variation(study: Study, runs: pd.DataFrame) -> pd.DataFrame:
         std = float(np.std(y, ddof=1)) if len(y) > 1 else math.nan
         ref, of = (mean - t_amb, "the rise above ambient") if unit == "degC" else (mean, "mean")
         cv = std / abs(ref) if ref else math.nan
-        rows.append(
-            {
-                "output": o,
-                "unit": unit,
-                "runs with a value": len(y),
-                "mean": mean,
-                "std": std,
-                "CV [%]": 100 * cv,
-                "CV of": of,
-                "negligible": bool(cv < NEGLIGIBLE_CV),
-            }
-        )
+        row = {
+            "output": o,
+            "unit": unit,
+            "runs with a value": len(y),
+            "mean": mean,
+            "std": std,
+            "CV [%]": 100 * cv,
+            "CV of": of,
+            "negligible": bool(cv < NEGLIGIBLE_CV),
+        }
+        for p in percentiles:
+            row[f"p{p:g}"] = float(np.percentile(y, p)) if len(y) else math.nan
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -472,9 +472,7 @@ def run_morris(study: Study, **options) -> Analysis:
     from SALib.analyze import morris as analyze
     from SALib.sample import morris as sample
 
-    t0 = time.perf_counter()
-    out = Analysis("morris", study)
-    _need_distributions(study)
+    out = _begin("morris", study)
     r = int(study.setting("morris", "trajectories", 20))
     levels = int(study.setting("morris", "levels", 4))
     q = study.setting("morris", "quantiles", MORRIS_QUANTILES)
@@ -489,7 +487,7 @@ def run_morris(study: Study, **options) -> Analysis:
     problem = _problem(study.factors)
     u = sample.sample(problem, r, num_levels=levels, seed=study.seed)
     x = np.column_stack([f.grid_ppf(u[:, j], q) for j, f in enumerate(study.factors)])
-    res = _evaluate(study, x, series=False, points=0, label="Morris", **options)
+    res = _evaluate(study, x, label="Morris", **options)
     out.runs = res.table
     if r < 10:
         out.warnings.append(f"{r} trajectories: too few for mu* intervals to mean much (>= 10)")
@@ -523,25 +521,7 @@ def run_morris(study: Study, **options) -> Analysis:
         tables[o] = t.sort_values(t.columns[2], ascending=False)
         out.tables[f"morris_{o}"] = tables[o]
     if tables:
-        fig, axes = plt.subplots(
-            1, len(tables), figsize=(4.6 * len(tables), 3.8), squeeze=False, constrained_layout=True
-        )
-        for ax, (o, t) in zip(axes[0], tables.items(), strict=False):
-            ax.errorbar(t.iloc[:, 2], t.iloc[:, 4], xerr=t["mu_star_conf"], fmt="o", ms=4)
-            for _, row in t.iterrows():
-                ax.annotate(
-                    row["label"],
-                    (row.iloc[2], row.iloc[4]),
-                    fontsize=6,
-                    xytext=(3, 2),
-                    textcoords="offset points",
-                )
-            ax.set_xlabel("mu* (mean |elementary effect| over the range)")
-            ax.set_ylabel("sigma")
-            ax.set_title(o, fontsize=9)
-            ax.grid(alpha=0.3)
-        fig.suptitle(f"{study.name}: Morris screening", fontsize=10)
-        out.figures["morris"] = fig
+        out.figures["morris"] = partial(_morris_chart, study, tables)
     unbounded = [f.name for f in study.factors if not f.bounded]
     out.notes.append(
         f"Morris, {r} trajectories on a {levels}-level grid ({len(res.table)} runs); "
@@ -556,23 +536,42 @@ def run_morris(study: Study, **options) -> Analysis:
         )
         + "; the sampled ranges are in the factors table."
     )
-    _finish(out, t0)
-    return out
+    return _finish(out)
+
+
+def _morris_chart(study, tables):
+    fig, axes = plt.subplots(
+        1, len(tables), figsize=(4.6 * len(tables), 3.8), squeeze=False, constrained_layout=True
+    )
+    for ax, (o, t) in zip(axes[0], tables.items(), strict=False):
+        ax.errorbar(t.iloc[:, 2], t.iloc[:, 4], xerr=t["mu_star_conf"], fmt="o", ms=4)
+        for _, row in t.iterrows():
+            ax.annotate(
+                row["label"],
+                (row.iloc[2], row.iloc[4]),
+                fontsize=6,
+                xytext=(3, 2),
+                textcoords="offset points",
+            )
+        ax.set_xlabel("mu* (mean |elementary effect| over the range)")
+        ax.set_ylabel("sigma")
+        ax.set_title(o, fontsize=9)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{study.name}: Morris screening", fontsize=10)
+    return fig
 
 
 # ---- Monte Carlo ---------------------------------------------------------------------------
 
 
 def run_mc(study: Study, **options) -> Analysis:
-    t0 = time.perf_counter()
-    out = Analysis("mc", study)
-    _need_distributions(study)
+    out = _begin("mc", study)
     n = int(study.setting("mc", "n", 500))
     pcts = list(study.setting("mc", "percentiles", [5, 50, 95]))
-    points = int(study.setting("mc", "series_points", 601))
+    points = study.setting("mc", "series_points", 601)
     rng = np.random.default_rng(study.seed)
     x = to_values(study.factors, rng.random((n, len(study.factors))))
-    res = _evaluate(study, x, series=True, points=points, label="Monte Carlo", **options)
+    res = _evaluate(study, x, series_points=points, label="Monte Carlo", **options)
     out.runs = res.table
     ok = res.table["status"].to_numpy() == 0
     temp = res.series[ok, :, 0]
@@ -581,37 +580,22 @@ def run_mc(study: Study, **options) -> Analysis:
             f"every Monte Carlo run failed; first reason: {res.table['error'].iloc[0]}"
         )
     bands = np.percentile(temp, pcts, axis=0)
-    band_table = pd.DataFrame(
+    out.tables["temperature_bands"] = pd.DataFrame(
         {"time": res.times, **{f"p{p:g}": b for p, b in zip(pcts, bands, strict=True)}}
     )
-    out.tables["temperature_bands"] = band_table
-    stats = output_variation(study, res.table)
-    for p in pcts:
-        stats[f"p{p:g}"] = [
-            np.percentile(y, p) if len(y) else math.nan
-            for y in (_finite(res.table[o].to_numpy(dtype=float)[ok]) for o in study.outputs)
-        ]
+    stats = output_variation(study, res.table, pcts)
     out.tables["outputs"] = stats
     if n < 100:
         out.warnings.append(f"n = {n}: percentile bands from fewer than 100 runs are rough")
-    fig, (ax1, ax2) = plt.subplots(
-        1, 2, figsize=(11, 4), constrained_layout=True, gridspec_kw={"width_ratios": [2, 1]}
-    )
-    lo, hi = bands[0], bands[-1]
-    ax1.fill_between(res.times, lo, hi, color="C3", alpha=0.25, label=f"p{pcts[0]:g}-p{pcts[-1]:g}")
-    if len(pcts) >= 3:
-        mid = bands[len(pcts) // 2]
-        ax1.plot(res.times, mid, color="C3", lw=1.4, label=f"p{pcts[len(pcts) // 2]:g}")
-    ax1.set_xlabel("time [s]")
-    ax1.set_ylabel("T_SD [°C]")
-    ax1.grid(alpha=0.3)
-    ax1.legend(fontsize=8)
     peak = res.table["peak_disc_temperature"].to_numpy()[ok]
-    ax2.hist(peak, bins=min(40, max(10, len(peak) // 10)), color="C3", alpha=0.8)
-    for p, ls in ((pcts[0], "--"), (pcts[-1], ":")):
-        v = np.percentile(peak, p)
-        ax2.axvline(v, color="k", lw=0.9, ls=ls, label=f"p{p:g} = {v:.1f} °C")
+    ends = (pcts[0], pcts[-1])
+    if "peak_disc_temperature" in study.outputs:  # the outputs table has them
+        row = stats.set_index("output").loc["peak_disc_temperature"]
+        marks = [float(row[f"p{p:g}"]) for p in ends]
+    else:
+        marks = [float(v) for v in np.percentile(peak, ends)]
     limit = study.setting("mc", "temperature_limit", None)
+    exceed = None
     if limit is not None:
         try:
             t_lim = float(to_unit(limit, "degC"))
@@ -633,19 +617,41 @@ def run_mc(study: Study, **options) -> Analysis:
             f"P(peak disc temperature > {t_lim:g} °C) = {k}/{len(peak)} = {k / len(peak):.3g} "
             f"(95 % Wilson interval {lo:.3g} to {hi:.3g})."
         )
-        ax2.axvline(t_lim, color="C0", lw=1.2, label=f"limit {t_lim:g} °C: P = {k / len(peak):.2g}")
+        exceed = (t_lim, k / len(peak))
+    out.figures["bands"] = partial(
+        _mc_chart, study, res.times, bands, pcts, peak, list(zip(ends, marks, strict=True)), exceed
+    )
+    out.notes.append(f"{n} samples drawn with seed {study.seed} from the factors' laws.")
+    return _finish(out)
+
+
+def _mc_chart(study, times, bands, pcts, peak, marks, exceed):
+    """Percentile bands of T_SD(t) and the histogram of the peak with the outer
+    percentiles ``marks`` ((percentile, value) pairs) and the limit (value, probability)."""
+    fig, (ax1, ax2) = plt.subplots(
+        1, 2, figsize=(11, 4), constrained_layout=True, gridspec_kw={"width_ratios": [2, 1]}
+    )
+    ax1.fill_between(
+        times, bands[0], bands[-1], color="C3", alpha=0.25, label=f"p{pcts[0]:g}-p{pcts[-1]:g}"
+    )
+    if len(pcts) >= 3:
+        mid = bands[len(pcts) // 2]
+        ax1.plot(times, mid, color="C3", lw=1.4, label=f"p{pcts[len(pcts) // 2]:g}")
+    ax1.set_xlabel("time [s]")
+    ax1.set_ylabel("T_SD [°C]")
+    ax1.grid(alpha=0.3)
+    ax1.legend(fontsize=8)
+    ax2.hist(peak, bins=min(40, max(10, len(peak) // 10)), color="C3", alpha=0.8)
+    for (p, v), ls in zip(marks, ("--", ":"), strict=True):
+        ax2.axvline(v, color="k", lw=0.9, ls=ls, label=f"p{p:g} = {v:.1f} °C")
+    if exceed is not None:
+        t_lim, share = exceed
+        ax2.axvline(t_lim, color="C0", lw=1.2, label=f"limit {t_lim:g} °C: P = {share:.2g}")
     ax2.set_xlabel("peak disc temperature [°C]")
     ax2.set_ylabel("runs")
     ax2.legend(fontsize=7, loc="best", framealpha=0.9)
-    fig.suptitle(f"{study.name}: Monte Carlo, {int(ok.sum())} runs", fontsize=10)
-    out.figures["bands"] = fig
-    out.notes.append(f"{n} samples drawn with seed {study.seed} from the factors' laws.")
-    _finish(out, t0)
-    return out
-
-
-def _finite(y: np.ndarray) -> np.ndarray:
-    return y[np.isfinite(y)]
+    fig.suptitle(f"{study.name}: Monte Carlo, {len(peak)} runs", fontsize=10)
+    return fig
 
 
 def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -659,6 +665,14 @@ def _wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 
 # ---- common -----------------------------------------------------------------------------------
+
+
+def _begin(kind: str, study: Study) -> Analysis:
+    """The analysis of ``kind`` on ``study``, its clock started; the global methods
+    need a law for every factor."""
+    if kind != "oat":
+        _need_distributions(study)
+    return Analysis(kind, study)
 
 
 def _need_distributions(study: Study) -> None:
@@ -677,16 +691,17 @@ def _add_failures(out: Analysis) -> None:
         out.warnings.append(f"{out.n_failed} of {out.n_runs} runs failed; first reason: {first}")
 
 
-def _finish(out: Analysis, t0: float) -> None:
+def _finish(out: Analysis) -> Analysis:
     """What every analysis reports besides its own tables: failed runs, unfinished
     starts, the factors' sampled ranges, the nominal run's own warnings and the notes of
-    a log-driven study."""
+    a log-driven study; and the time it took."""
     _add_failures(out)
     _add_unfinished_starts(out)
     if out.runs is not None:
         out.tables["factors"] = _factors_table(out)
     _nominal_checks(out)
-    out.wall_time = time.perf_counter() - t0
+    out.wall_time = time.perf_counter() - out.started
+    return out
 
 
 def _output_meaning(study: Study, o: str) -> str:
@@ -743,10 +758,8 @@ def _add_unfinished_starts(out: Analysis) -> None:
         ]
     for f in study.factors if out.kind != "oat" else ():
         # factors whose range among these runs is narrow: the likely cause
-        col = f"factor:{f.name}"
-        if col not in t:
-            continue
-        x, xb = t[col].to_numpy(), t[col].to_numpy()[bad]
+        x = t[f"factor:{f.name}"].to_numpy()
+        xb = x[bad]
         span = np.ptp(x)
         if span > 0 and np.ptp(xb) < 0.5 * span:
             u = f" {f.unit}" if f.unit else ""
@@ -772,8 +785,7 @@ def _factors_table(out: Analysis) -> pd.DataFrame:
     t = out.runs
     rows = []
     for f in out.study.factors:
-        col = f"factor:{f.name}"
-        x = t[col].to_numpy() if col in t else np.array([f.nominal])
+        x = t[f"factor:{f.name}"].to_numpy()
         rows.append(
             {
                 "factor": f.name,
@@ -874,6 +886,8 @@ def _log_notes(out: Analysis, nominal) -> None:
 
 
 ANALYSES = {"oat": run_oat, "sobol": run_sobol, "morris": run_morris, "mc": run_mc}
+# the tables laid out factor x step (thesis Tables 6.1, 6.2), indexed by the factor
+WIDE_TABLES = ("r_comp", "r_norm", "dT_max")
 
 
 def save(result: Analysis, directory: str | Path) -> list[Path]:
@@ -882,24 +896,23 @@ def save(result: Analysis, directory: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     files = []
     for name, table in result.tables.items():
-        index = name in ("r_comp", "r_norm", "dT_max")
+        index = name in WIDE_TABLES
         p = out / f"{name}.csv"
         table.to_csv(p, index=index, float_format="%.6g")
         files.append(p)
         p = out / f"{name}.md"
         p.write_text(_markdown(display_table(name, table), index) + "\n")
         files.append(p)
-    images = {}
+    images = {}  # the figures the report shows, as the PNG files written
     for name, fig in result.figures.items():
         if callable(fig):
             fig = fig()  # figures are drawn when saved
         p = out / f"{name}.png"
         fig.savefig(p, dpi=110)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=90)
-        images[name] = base64.b64encode(buf.getvalue()).decode()
         plt.close(fig)
         files.append(p)
+        if not name.startswith("curves_"):  # the per-factor files repeat the panels of "curves"
+            images[name] = base64.b64encode(p.read_bytes()).decode()
     if result.runs is not None:
         p = out / "runs.csv"
         result.runs.to_csv(p, index=False, float_format="%.9g")
@@ -953,7 +966,7 @@ TITLES = {
     "r_comp": "Table 6.1 analogue: R_comp [K²]",
     "r_norm": "R_norm = sqrt(R_comp) / nominal rise [-]",
     "dT_max": "Table 6.2 analogue: largest temperature difference [K]",
-    "ranking": "Ranking by mean R_comp at ±10 %",
+    "ranking": "Ranking by mean R_comp at the smallest step",
     "nominal": "Nominal run",
     "metrics": "All one-at-a-time results",
     "temperature_bands": "Disc temperature percentiles over time",
@@ -996,8 +1009,6 @@ def _html(result: Analysis, images: dict[str, str]) -> str:
     for n in result.notes:
         parts.append(f"<p>{e(n)}</p>")
     for name, img in images.items():
-        if name.startswith("curves_"):
-            continue  # the per-factor files repeat the panels of "curves"
         parts.append(f"<h2>{e(name)}</h2><img src='data:image/png;base64,{img}'>")
     for name, table in result.tables.items():
         if name == "temperature_bands":
@@ -1005,7 +1016,7 @@ def _html(result: Analysis, images: dict[str, str]) -> str:
         parts.append(f"<h2>{e(title(name))}</h2>")
         parts.append(
             display_table(name, table).to_html(
-                index=name in ("r_comp", "r_norm", "dT_max"),
+                index=name in WIDE_TABLES,
                 float_format=lambda v: f"{v:.4g}",
                 border=0,
             )

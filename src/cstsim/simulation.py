@@ -15,6 +15,7 @@ from .core import OUTPUT_NAMES, OUTPUTS, CoreModel
 from .errors import ParameterError, SolverError
 from .params import ParameterSet, load_parameter_set, other_origins
 from .scenario import Scenario, load_scenario
+from .units import RPM_PER_RAD_S
 
 DEFAULT_RTOL = 1e-6
 VERSION = "0.1.0"
@@ -52,7 +53,7 @@ class Result:
         out.mkdir(parents=True, exist_ok=True)
         files = [out / "timeseries.csv", out / "summary.json"]
         self.to_csv(files[0])
-        files[1].write_text(json.dumps(self.summary, indent=2, allow_nan=False) + "\n")
+        write_json(files[1], self.summary)
         if plot:
             files.append(out / "overview.png")
             self.plot(files[-1])
@@ -77,6 +78,11 @@ def json_ready(obj):
     if isinstance(obj, (float, np.floating)):
         return _json_number(float(obj))
     return obj
+
+
+def write_json(path: str | Path, obj) -> None:
+    """Write ``obj`` as indented JSON, NaN and infinite numbers as null (:func:`json_ready`)."""
+    Path(path).write_text(json.dumps(json_ready(obj), indent=2, allow_nan=False) + "\n")
 
 
 def build_model(
@@ -254,13 +260,13 @@ def assess(
             "write '313 K' for kelvin)"
         )
     if gear:
-        rpm = values["motor.speed"] * 30 / math.pi
+        rpm = values["motor.speed"] * RPM_PER_RAD_S
         if not 100.0 <= rpm <= 4000.0:
             out.append(
                 f"the motor speed {rpm:.0f} rpm is unusual (plain numbers are rad/s; "
                 "write '1490 rpm')"
             )
-    if scn.clutch_control in ("pressure-pi", "pressure-command"):
+    if scn.pressure_driven:
         touch = values["clutch.return_spring_force"] / values["clutch.piston_area"]
         if values["actuator.supply_pressure"] <= touch:
             out.append(
@@ -274,8 +280,7 @@ def assess(
             "the belt never broke away: the drive torque at the carrier stayed below "
             "load.breakaway_torque"
         )
-    controlled = scn.clutch_control in ("pressure-pi", "torque-pi")
-    if gear and controlled and summary["lockup_time"] is None:
+    if gear and scn.closed_loop and summary["lockup_time"] is None:
         hint = ""
         if pset.display("clutch.lockup_model") == "switch":
             hint = (
@@ -302,8 +307,8 @@ def assess(
         w_end = abs(float(df["omega_motor"].iloc[-1]))
         if w_end < 0.5 * w_nom:
             out.append(
-                f"the motor slowed to {w_end * 30 / math.pi:.0f} rpm of "
-                f"{w_nom * 30 / math.pi:.0f} rpm (motor.torque_limit too low?)"
+                f"the motor slowed to {w_end * RPM_PER_RAD_S:.0f} rpm of "
+                f"{w_nom * RPM_PER_RAD_S:.0f} rpm (motor.torque_limit too low?)"
             )
         back = df["omega_carrier"] > 1e-3 * w_nom
         if back.any():
@@ -415,8 +420,4 @@ def make_summary(
     }
 
 
-def timeseries_units() -> dict[str, str]:
-    return {c.name: c.unit for c in OUTPUTS}
-
-
-__all__ = ["simulate", "Result", "build_model"]
+__all__ = ["simulate", "Result", "build_model", "write_json"]

@@ -58,11 +58,10 @@ from scipy import stats
 
 from .batch import RESULT_NAMES, RunSpec
 from .core import PARAMETERS, viscous_drag_from_oil
-from .derived import BARE, SCALES, htc_table_message, name_problem
-from .derived import targets as targets
-from .derived import to_parameters as _to_parameters
+from .derived import BARE, SCALES, htc_table_message, name_problem, targets
 from .errors import ParameterError
-from .params import builtin_names, builtin_path, read_toml, suggest
+from .params import builtin_names, builtin_path, read_toml, resolve_builtin, suggest
+from .simulation import DEFAULT_RTOL
 from .units import UnitError, to_unit
 
 LABELS = {
@@ -150,11 +149,6 @@ class Factor:
         lo, hi = quantiles
         return self.ppf(lo + u * (hi - lo))
 
-    def bounds(self) -> tuple[float, float]:
-        """A range for plots: the support, or the 0.1 % and 99.9 % quantiles."""
-        lo, hi = self.ppf(np.array([1e-3, 1 - 1e-3]))
-        return float(lo), float(hi)
-
     def describe(self) -> str:
         """The law in words, in the factor's unit."""
         u = f" {self.unit}" if self.unit else ""
@@ -198,48 +192,39 @@ class Study:
     def setting(self, section: str, key: str, default):
         return self.settings.get(section, {}).get(key, default)
 
-    # -- from factor values to parameter values ---------------------------------
-    def parameter_names(self) -> list[str]:
-        names: list[str] = []
-        for f in self.factors:
-            for p in targets(f.name):
-                if p not in names:
-                    names.append(p)
-        return names
 
-    def parameter_values(self, x: np.ndarray) -> np.ndarray:
-        """Rows of factor values (runs x factors) -> rows of parameter values (SI)."""
-        x = np.atleast_2d(x)
-        names = self.parameter_names()
-        base = self.spec.params.resolved()
-        nominal = np.array([nominal_parameter(self.spec, p, base) for p in names])
-        out = np.tile(nominal, (x.shape[0], 1))
-        col = {p: i for i, p in enumerate(names)}
-        for j, f in enumerate(self.factors):
-            for p, v in factor_to_parameters(self.spec, f, x[:, j], base).items():
-                out[:, col[p]] = v
-        return out
-
-
-def nominal_parameter(spec: RunSpec, name: str, base: Mapping[str, float]) -> float:
-    """Nominal SI value of a parameter, with the rules the core applies to NaN."""
-    v = base[name]
-    if name == "clutch.viscous_drag" and math.isnan(v):
-        if all(
-            math.isfinite(base[k])
-            for k in ("clutch.oil_viscosity", "clutch.oil_density", "clutch.plate_clearance")
-        ):
-            return viscous_drag_from_oil(
-                base["clutch.friction_surfaces"],
-                base["clutch.oil_viscosity"],
-                base["clutch.oil_density"],
-                base["clutch.outer_radius"],
-                base["clutch.inner_radius"],
-                base["clutch.plate_clearance"],
-            )
+def _drag_from_oil(base: Mapping[str, float]) -> float:
+    # the core computes beta_v from the oil data when the clutch torque is force-based
+    # (which then requires that data) and has no use for it otherwise
+    oil = ("clutch.oil_viscosity", "clutch.oil_density", "clutch.plate_clearance")
+    if not all(math.isfinite(base[k]) for k in oil):
         return 0.0
-    if name == "thermal.initial_temperature" and math.isnan(v):
-        return base["thermal.ambient_temperature"]
+    return viscous_drag_from_oil(
+        base["clutch.friction_surfaces"],
+        base["clutch.oil_viscosity"],
+        base["clutch.oil_density"],
+        base["clutch.outer_radius"],
+        base["clutch.inner_radius"],
+        base["clutch.plate_clearance"],
+    )
+
+
+# the value the core uses for a parameter left NaN: one rule for each word of
+# params.SPECIAL_WORDS ("from-oil", "supply", "ambient"), as the core's derive() and
+# initial state apply them
+NAN_RULES = {
+    "clutch.viscous_drag": _drag_from_oil,
+    "controller.lockup_pressure": lambda base: base["actuator.supply_pressure"],
+    "thermal.initial_temperature": lambda base: base["thermal.ambient_temperature"],
+}
+
+
+def model_value(name: str, base: Mapping[str, float]) -> float:
+    """SI value of parameter ``name`` as the model uses it, from the resolved values
+    ``base``: the value set, or for a parameter left to its rule (NaN) the rule's."""
+    v = base[name]
+    if math.isnan(v) and name in NAN_RULES:
+        return float(NAN_RULES[name](base))
     return v
 
 
@@ -247,13 +232,7 @@ def nominal_factor(spec: RunSpec, name: str) -> float:
     """Nominal value of a factor: the parameter's (SI), or 1 for a multiplier."""
     if name in SCALES:
         return 1.0
-    return nominal_parameter(spec, name, spec.params.resolved())
-
-
-def factor_to_parameters(
-    spec: RunSpec, f: Factor, x: np.ndarray, base: Mapping[str, float]
-) -> dict[str, np.ndarray]:
-    return _to_parameters(f.name, x, base)
+    return model_value(name, spec.params.resolved())
 
 
 # -- reading study files --------------------------------------------------------------
@@ -265,18 +244,7 @@ def builtin_studies() -> list[str]:
 
 def load_study(ref: str | Path) -> Study:
     """Load a study by built-in name or path; every problem is reported at once."""
-    ref_s = str(ref)
-    builtin = builtin_path("studies", ref_s)
-    if builtin is not None:
-        path, label = builtin, f"{ref_s}.toml"
-    else:
-        path, label = Path(ref_s), ref_s
-        if not path.is_file():
-            names = builtin_studies()
-            raise ParameterError(
-                f"{ref_s}: no such study; built-in studies are "
-                f"{', '.join(names)}{suggest(ref_s, names)}, or give a path"
-            )
+    path, label = resolve_builtin("studies", ref, "study", "studies")
     data = read_toml(path)
     problems: list[str] = []
     head = data.pop("study", None)
@@ -292,6 +260,12 @@ def load_study(ref: str | Path) -> Study:
             if k not in keys:
                 problems.append(f"{label}: {section}.{k}: unknown key{suggest(k, keys)}")
         settings[section] = dict(body)
+    for section in ("oat", "mc"):
+        n = settings[section].get("series_points")
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 2):
+            problems.append(
+                f"{label}: {section}.series_points: must be an integer >= 2 (got {n!r})"
+            )
     raw_factors = data.pop("factor", [])
     for extra in data:
         problems.append(
@@ -312,6 +286,9 @@ def load_study(ref: str | Path) -> Study:
     overrides, scales = _split_overrides(overrides, label, problems)
     if problems:
         raise ParameterError(problems)
+    rtol = float(head.get("rtol", DEFAULT_RTOL))
+    # multipliers among the overrides act on the set as overridden otherwise
+    scaled = {"scales": scales, "scales_origin": f"{label}: overrides {', '.join(scales)}"}
     log_info: dict = {}
     if "log" in head:
         spec, log_info = log_spec(
@@ -320,7 +297,8 @@ def load_study(ref: str | Path) -> Study:
             head.get("params") or "cst-example",
             overrides,
             path.parent,
-            float(head.get("rtol", 1e-6)),
+            rtol,
+            **scaled,
         )
     else:
         spec = RunSpec.create(
@@ -328,9 +306,9 @@ def load_study(ref: str | Path) -> Study:
             head.get("params"),
             overrides,
             duration=duration,
-            rtol=float(head.get("rtol", 1e-6)),
+            rtol=rtol,
+            **scaled,
         )
-    spec = _apply_scales(spec, scales, label)
     outputs = list(head.get("outputs", ["peak_disc_temperature", "clutch_heat", "lockup_time"]))
     for o in outputs:
         if o not in RESULT_NAMES:
@@ -339,11 +317,17 @@ def load_study(ref: str | Path) -> Study:
                 f"{suggest(o, RESULT_NAMES)}; results are {', '.join(RESULT_NAMES)}"
             )
     factors = []
-    for i, body in enumerate(raw_factors):
+    setters: dict[str, tuple[int, str]] = {}  # parameter -> (number, name) of its factor
+    for i, body in enumerate(raw_factors, start=1):
         try:
-            factors.append(parse_factor(spec, body))
+            f = parse_factor(spec, body)
         except (ParameterError, UnitError, ValueError) as exc:
-            problems.append(f"{label}: factor {i + 1} ({body.get('name', '?')}): {exc}")
+            problems.append(f"{label}: factor {i} ({body.get('name', '?')}): {exc}")
+            continue
+        factors.append(f)
+        clash = _set_twice(f.name, i, setters)
+        if clash:
+            problems.append(f"{label}: factor {i} ({f.name}): {clash}")
     if not factors and not problems:
         problems.append(f"{label}: no [[factor]] tables: nothing to vary")
     if problems:
@@ -359,6 +343,27 @@ def load_study(ref: str | Path) -> Study:
         label,
         log_info,
     )
+
+
+def _set_twice(name: str, number: int, setters: dict[str, tuple[int, str]]) -> str:
+    """Why factor ``name`` (number ``number``) sets a parameter another factor sets
+    already, or ""; records the parameters it sets in ``setters`` otherwise."""
+    for p in targets(name):
+        if p in setters:
+            j, other = setters[p]
+            if other == name:
+                return f"{name} is varied twice (factor {j} too)"
+            this, that = (
+                f"{k} (which sets {' and '.join(targets(k))})" if k in SCALES else k
+                for k in (name, other)
+            )
+            return (
+                f"{this} and factor {j}, {that}, both set {p}: a parameter can be varied "
+                "by one factor only; vary one of the two"
+            )
+    for p in targets(name):
+        setters[p] = (number, name)
+    return ""
 
 
 def _split_overrides(overrides: Mapping, label: str, problems: list[str]):
@@ -380,24 +385,21 @@ def _split_overrides(overrides: Mapping, label: str, problems: list[str]):
     return plain, scales
 
 
-def _apply_scales(spec: RunSpec, scales: Mapping[str, float], label: str) -> RunSpec:
-    """Multipliers among the overrides, applied on the set as overridden otherwise."""
-    if not scales:
-        return spec
-    base = spec.params.resolved()
-    values: dict[str, float] = {}
-    for k, x in scales.items():
-        values.update({p: float(v) for p, v in _to_parameters(k, x, base).items()})
-    names = ", ".join(scales)
-    spec = replace(spec, params=spec.params.with_overrides(values, f"{label}: overrides {names}"))
-    spec.template()
-    return spec
-
-
-def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -> RunSpec:
+def log_spec(
+    log_ref,
+    map_ref,
+    params,
+    overrides,
+    base_dir: Path,
+    rtol: float,
+    *,
+    scales=None,
+    scales_origin="override",
+) -> tuple[RunSpec, dict]:
     """A study driven by a plant log: the pressure-driven clutch model on the log's
-    measured ring speed and pressure (as the thesis's Ch. 6), via the replay."""
-    from .logs import load_map, read_log
+    measured ring speed and pressure (as the thesis's Ch. 6), via the replay.
+    ``scales``: multipliers, as :meth:`RunSpec.create`."""
+    from .logs import default_map_path, load_map, read_log
     from .replay import replay
 
     log_path = Path(str(log_ref))
@@ -406,10 +408,13 @@ def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -
     if not log_path.is_file():
         shipped = builtin_path("logs", str(log_ref), ".csv")
         if shipped is None:
-            raise ParameterError(f"study.log: no log {log_ref!r} (a path, or site-log-synthetic)")
+            shipped_logs = ", ".join(builtin_names("logs", ".csv"))
+            raise ParameterError(
+                f"study.log: no log {log_ref!r} (a path, or a shipped log: {shipped_logs})"
+            )
         log_path = shipped
     if map_ref is None:
-        map_path = log_path.with_name(log_path.stem + ".map.toml")
+        map_path = default_map_path(log_path)
     else:
         map_path = Path(str(map_ref))
         if not map_path.is_absolute():
@@ -421,14 +426,17 @@ def log_spec(log_ref, map_ref, params, overrides, base_dir: Path, rtol: float) -
     inputs = {k: v for k, v in scn.inputs.items() if k != "ambient_temperature"}
     scn = replace(scn, inputs=inputs)
     spec = RunSpec.create(
-        scn, rep.params, {"actuator.time_constant": 0.0}, duration=scn.duration, rtol=rtol
+        scn,
+        rep.params,
+        duration=scn.duration,
+        rtol=rtol,
+        scales=scales,
+        scales_origin=scales_origin,
     )
     t0 = float(rep.signals["time"].iloc[0])
-    t1 = float(rep.signals["time"].iloc[-1])
     windows = []
     for e in rep.engagements:  # from the pressure rise to lockup, on the model's clock
-        end = next((x for x in (e["lockup"], e["release"]) if x is not None), t1)
-        windows.append((e["start"] - t0, end - t0))
+        windows.append((e["start"] - t0, e["end"] - t0))
     info = {"log": log_path.name, "engagements": windows}
     if oil is not None:
         v = np.asarray(oil.value, dtype=float)
@@ -471,10 +479,13 @@ def parse_factor(spec: RunSpec, body: Mapping) -> Factor:
             raise ValueError(htc_table_message(spec.params.name))
         raise ValueError("has no nominal value in this parameter set")
 
-    def q(key):
+    def q(key, unit=unit):
         if key not in body:
             raise ValueError(f"a {dist or 'uniform'} factor needs {key!r}")
-        return to_unit(body[key], unit)
+        try:
+            return to_unit(body[key], unit)
+        except UnitError as exc:
+            raise UnitError(f"{key}: {exc}") from None
 
     dist = body.get("distribution", "uniform" if ("relative" in body or "low" in body) else "")
     if dist and dist not in DISTRIBUTIONS:
@@ -497,13 +508,21 @@ def parse_factor(spec: RunSpec, body: Mapping) -> Factor:
         if not args[0] < args[1]:
             raise ValueError("needs low < high")
     elif dist == "normal":
-        # a temperature spread is a difference: read it in K even if the mean is in degC
-        std = q("std") if unit != "degC" else float(body.get("std", math.nan))
+        if unit == "degC":  # a temperature spread is a difference: K, not degC
+            try:
+                std = q("std", "delta_degC")
+            except UnitError as exc:
+                raise UnitError(
+                    f"{exc}; the std of a temperature is a temperature difference: give it in "
+                    'K, e.g. "2 K"'
+                ) from None
+        else:
+            std = q("std")
         args = (q("mean"), std)
         if not args[1] > 0:
             raise ValueError("needs std > 0")
     elif dist == "lognormal":
-        args = (q("median"), float(body.get("sigma", math.nan)))
+        args = (q("median"), q("sigma", ""))  # sigma of the log: a plain number
         if not (args[0] > 0 and args[1] > 0):
             raise ValueError("needs median > 0 and sigma > 0")
     elif dist == "triangular":

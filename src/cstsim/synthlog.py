@@ -21,25 +21,24 @@ sensor effects and the true heat and peak temperature of each start).
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from .logs import SIGNALS
 from .params import load_parameter_set
-from .simulation import simulate
-
-RPM = 2 * math.pi / 60
+from .replay import kinematics
+from .simulation import simulate, write_json
+from .units import RAD_S_PER_RPM
 
 
 @dataclass
 class SensorModel:
-    """What the PLC record adds to the true signals."""
+    """What the PLC record adds to the true signals (sampled by :func:`simulate_site`)."""
 
-    sample_interval: float = 1.0  # s
     idle_loss: float = 12e3  # W, motor and gearbox loss added to the input power
     noise_power: float = 0.003  # standard deviations, as fractions of the nominal values
     noise_speed: float = 0.001
@@ -48,11 +47,6 @@ class SensorModel:
     offset_pressure: float = 0.2e5  # Pa
     quantum: float = 1e-4  # resolution of the normalised values
     noise: bool = True
-
-    def without_noise(self) -> SensorModel:
-        return SensorModel(
-            self.sample_interval, self.idle_loss, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False
-        )
 
 
 @dataclass
@@ -78,10 +72,16 @@ class Plant:
         }
 
 
+def _full_output_speed(motor_speed: float, params: str = "cst-example") -> float:
+    """The output speed with the ring held (clutch locked) at ``motor_speed``."""
+    ring = kinematics(load_parameter_set(params), [motor_speed, 0.0], [0.0, 1.0])[2]
+    return float(-ring[0] / ring[1])  # where the ring speed is zero
+
+
 NOMINALS = {  # what 1.0 stands for in the normalised columns
     "input_power": 800e3,  # W
-    "motor_speed": 1490 * RPM,
-    "output_speed": 1490 * RPM / (79 / 25) * 0.2,  # full output speed of cst-example
+    "motor_speed": 1490 * RAD_S_PER_RPM,
+    "output_speed": _full_output_speed(1490 * RAD_S_PER_RPM),  # of cst-example
     "clutch_pressure": 69e5,
 }
 COLUMNS = {
@@ -199,12 +199,7 @@ def map_text(name: str) -> str:
     ]
     for sig, col in COLUMNS.items():
         nominal = NOMINALS[sig]
-        unit = {
-            "input_power": "W",
-            "motor_speed": "rad/s",
-            "output_speed": "rad/s",
-            "clutch_pressure": "Pa",
-        }[sig]
+        unit = SIGNALS[sig][0]
         lines.append(f'{sig} = {{ column = "{col}", nominal = "{nominal:.10g} {unit}" }}')
     lines.append('oil_temperature = { column = "T_oil", unit = "degC" }')
     return "\n".join(lines) + "\n"
@@ -222,9 +217,18 @@ def write_site_log(
 ) -> dict[str, Path]:
     """Simulate, record and write the log, its column map and its truth."""
     plant = plant or Plant()
-    sensors = sensors or SensorModel(sample_interval=sample_interval)
+    sensors = sensors or SensorModel()
     if not noise:
-        sensors = sensors.without_noise()
+        sensors = replace(
+            sensors,
+            noise_power=0.0,
+            noise_speed=0.0,
+            noise_pressure=0.0,
+            noise_temperature=0.0,
+            offset_pressure=0.0,
+            quantum=0.0,
+            noise=False,
+        )
     true, results = simulate_site(plant, sample_interval)
     log = record(true, sensors, np.random.default_rng(seed))
     out = Path(out_dir)
@@ -258,9 +262,9 @@ def write_site_log(
             "load.inertia": list(plant.masses),
             "load.coulomb_torque": list(plant.running),
         },
-        "sensors": asdict(sensors),
+        "sensors": {"sample_interval": sample_interval, **asdict(sensors)},
         "nominals": NOMINALS,
         **results,
     }
-    paths["truth"].write_text(json.dumps(truth, indent=2) + "\n")
+    write_json(paths["truth"], truth)
     return paths

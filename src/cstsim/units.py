@@ -14,7 +14,9 @@ from functools import lru_cache
 
 import pint
 
-ANGLE = re.compile(r"rad|rev|rpm|rps|deg|turn|cycle|°")
+RAD_S_PER_RPM = math.pi / 30.0  # 1 rpm in rad/s
+RPM_PER_RAD_S = 30.0 / math.pi  # 1 rad/s in rpm
+
 _NUMBER = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 # words for the dimension a parameter expects, keyed by its unit string
@@ -74,11 +76,6 @@ def to_unit(value: object, unit: str) -> float:
     number, text = float(match.group(1)), match.group(2)
     if not text:
         return number
-    if unit == "rad/s" and not ANGLE.search(text):
-        raise UnitError(
-            f"{value!r}: give rotational speeds in rpm, rev/s or rad/s; {text!r} names no angle "
-            "and is ambiguous (pint reads 1 Hz or 1/s as 1 rad/s, an engineer means 1 rev/s)"
-        )
     try:
         scale, offset = _conversion(text, unit)
     except UnitError as exc:
@@ -88,7 +85,10 @@ def to_unit(value: object, unit: str) -> float:
 
 @lru_cache(maxsize=1024)
 def _conversion(text: str, unit: str) -> tuple[float, float]:
-    """(a, b) with value_in_unit = a * value_in_text + b; every unit here is linear."""
+    """(a, b) with value_in_unit = a * value_in_text + b; every unit here is linear.
+
+    A rotational speed (``unit`` "rad/s") must name an angle: pint takes 1/min or Hz
+    as radians per time, where an engineer means revolutions."""
     ureg = registry()
     try:
         zero = ureg.Quantity(0.0, text)
@@ -103,6 +103,11 @@ def _conversion(text: str, unit: str) -> tuple[float, float]:
     ) as exc:
         raise UnitError(f"unknown unit {text!r}") from exc
     target = unit or "dimensionless"
+    if unit == "rad/s" and _per_time_without_angle(one):
+        raise UnitError(
+            f"ambiguous unit {text!r} for a rotational speed (pint reads 1/min and Hz as "
+            "radians, not revolutions, per time): write 'rpm', 'rev/s' or 'rad/s'"
+        )
     try:
         b = float(zero.to(target).magnitude)
         a = float(one.to(target).magnitude) - b
@@ -112,5 +117,10 @@ def _conversion(text: str, unit: str) -> tuple[float, float]:
     return a, b
 
 
-def is_finite(x: float) -> bool:
-    return math.isfinite(x)
+def _per_time_without_angle(q: pint.Quantity) -> bool:
+    """True for a 1/time unit that names no angle (1/min, Hz); pint's radian is
+    dimensionless, so only the root units tell rad/s from 1/s."""
+    ureg = registry()
+    if q.dimensionality != ureg.Quantity(1.0, "1/s").dimensionality:
+        return False
+    return "radian" not in str(q.to_root_units().units)

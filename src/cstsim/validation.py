@@ -19,6 +19,14 @@ import numpy as np
 from . import gearbox
 from .core import effective_radius
 from .simulation import simulate
+from .units import RAD_S_PER_RPM
+
+# the ivanovic2009 test rig's separator disc (Eqs. 4.18-4.20) and the thermal-step case
+# (Table 4.1: 130 N m at 25 rpm over two separators from 32 degC)
+DISC_OUTER_RADIUS, DISC_INNER_RADIUS, DISC_THICKNESS = 0.0628, 0.0318, 0.002
+DISC_AREA = math.pi * (DISC_OUTER_RADIUS**2 - DISC_INNER_RADIUS**2)
+DISC_MASS_CP = 7850 * DISC_AREA * DISC_THICKNESS * 450
+THERMAL_STEP = {"torque": 130.0, "slip": 25 * RAD_S_PER_RPM, "n_sep": 2, "t_amb": 32.0}
 
 
 @dataclass
@@ -46,24 +54,28 @@ def _at(df, column, t):
 
 
 def thermal_closed_form(t, torque, slip, n_sep, htc, area, mass_cp, t_amb):
-    """Constant-HTC disc temperature after a step in heat input at t = 0 (Eq. 4.13)."""
+    """Constant-HTC disc temperature after a step in heat input at t = 0 (Eq. 4.13);
+    ``t`` a number or an array."""
     gain = torque * slip / n_sep / (htc * area)
-    return t_amb + gain * (1.0 - math.exp(-t * htc * area / mass_cp))
+    return t_amb + gain * (1.0 - np.exp(-np.asarray(t) * htc * area / mass_cp))
+
+
+def thermal_step_closed_form(t, htc: float = 375.0):
+    """:func:`thermal_closed_form` for the thermal-step case at a constant ``htc``."""
+    s = THERMAL_STEP
+    return thermal_closed_form(
+        t, s["torque"], s["slip"], s["n_sep"], htc, DISC_AREA, DISC_MASS_CP, s["t_amb"]
+    )
 
 
 def run_checks() -> list[Check]:
     checks: list[Check] = []
-    rpm = 2 * math.pi / 60
-
-    # ivanovic2009 geometry, Eqs. 4.18-4.20
-    ro, ri, d = 0.0628, 0.0318, 0.002
-    area = math.pi * (ro**2 - ri**2)
-    mcp = 7850 * area * d * 450
+    ro, ri = DISC_OUTER_RADIUS, DISC_INNER_RADIUS
 
     # 1. constant HTC: exponential step response (the delay and lag act on a constant)
     r = simulate("thermal-step", overrides={"thermal.htc": 375})
     for t in (30.0, 120.0):
-        exp_t = thermal_closed_form(t, 130.0, 25 * rpm, 2, 375.0, area, mcp, 32.0)
+        exp_t = float(thermal_step_closed_form(t, 375.0))
         checks.append(
             Check(
                 f"thermal-step, constant HTC: T_SD({t:g} s) closed form",
@@ -78,7 +90,7 @@ def run_checks() -> list[Check]:
     #    the HTC stays there until the delayed step at 122 s, so the peak at 120 s is the
     #    same closed form
     r = simulate("thermal-step")
-    exp_peak = thermal_closed_form(120.0, 130.0, 25 * rpm, 2, 375.0, area, mcp, 32.0)
+    exp_peak = float(thermal_step_closed_form(120.0, 375.0))
     checks.append(
         Check(
             "thermal-step: peak T_SD at 120 s (Table 4.1)",
@@ -116,29 +128,23 @@ def run_checks() -> list[Check]:
     )
 
     # 4. gear-ramp: steady torque ratios before the ramp and after lockup, Eqs. 3.18, 3.19
-    r = simulate("gear-ramp")
+    runs = {name: simulate(name) for name in ("gear-ramp", "cst-start")}
+    r = runs["gear-ramp"]
     df = r.timeseries
     r_s, r_r = 0.12, 0.48
+    ratios = (("tau_sun", "3.18", 1 / (1 + r_r / r_s)), ("tau_clutch", "3.19", 1 / (1 + r_s / r_r)))
     for t, phase in ((10.0, "before the ramp"), (55.0, "after lockup")):
         tau_c = _at(df, "tau_load", t)
-        checks.append(
-            Check(
-                f"gear-ramp {phase}: tau_sun / tau_load (Eq. 3.18)",
-                1 / (1 + r_r / r_s),
-                _at(df, "tau_sun", t) / tau_c,
-                1e-6,
-                relative=True,
+        for column, eq, expected in ratios:
+            checks.append(
+                Check(
+                    f"gear-ramp {phase}: {column} / tau_load (Eq. {eq})",
+                    expected,
+                    _at(df, column, t) / tau_c,
+                    1e-6,
+                    relative=True,
+                )
             )
-        )
-        checks.append(
-            Check(
-                f"gear-ramp {phase}: tau_clutch / tau_load (Eq. 3.19)",
-                1 / (1 + r_s / r_r),
-                _at(df, "tau_clutch", t) / tau_c,
-                1e-6,
-                relative=True,
-            )
-        )
     alpha = r_s / r_r
     resid = df["omega_carrier"] * (1 + alpha) - alpha * df["omega_sun"] - df["omega_ring"]
     checks.append(
@@ -184,8 +190,7 @@ def run_checks() -> list[Check]:
     )
 
     # 6. energy balances of the drivetrain scenarios
-    for name in ("gear-ramp", "cst-start"):
-        r = simulate(name)
+    for name, r in runs.items():
         checks.append(
             Check(
                 f"{name}: energy balance, relative residual",
@@ -203,7 +208,7 @@ def run_checks() -> list[Check]:
             )
         )
     # 7. cst-start ends locked with the carrier at alpha/(1+alpha) of the sun speed
-    df = r.timeseries
+    df = runs["cst-start"].timeseries
     checks.append(Check("cst-start: locked at the end", 1.0, float(df["locked"].iloc[-1]), 0.0))
     checks.append(
         Check(
