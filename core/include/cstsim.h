@@ -46,6 +46,7 @@ extern "C" {
 #define CST_NEED_CONVEYOR 0x200    /* rigid conveyor load */
 #define CST_NEED_TANH 0x400        /* tanh slip smoothing (Eq. 5.1 switch) */
 #define CST_NEED_OIL 0x800         /* viscous drag from oil data (Eq. 4.7) */
+#define CST_NEED_BELT 0x1000       /* belt data (load.model = belt) */
 
 /* Rules for parameter values (the check column of the table). */
 enum {
@@ -108,7 +109,7 @@ enum {
     CST_CTRL_PRESSURE_COMMAND = 4
 };
 enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2 };
-enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1 };
+enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1, CST_LOAD_BELT = 2 };
 enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
 enum { CST_INTERP_LINEAR = 0, CST_INTERP_PREVIOUS = 1 };
 

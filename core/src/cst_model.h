@@ -18,6 +18,7 @@
 #ifndef CST_MODEL_H
 #define CST_MODEL_H
 
+#include "cst_belt.h"
 #include "cst_components.h"
 #include "cst_solver.h"
 
@@ -64,6 +65,8 @@ struct cst_model {
     htc_source htc_src;
     valve_sequence valve;
     conveyor conv;
+    belt_line belt; /* load.model = belt (has_belt) */
+    int has_belt;
     pi_gains ring_pi, motor_pi;
     double w_motor, w_ring_free, delay;
 
@@ -145,6 +148,10 @@ const char *model_state_name(const cst_model *m, int i);
 int model_advance(cst_model *m, double t_target);
 double output_time(const cst_model *m, int row);
 
+/* belt_io.c: the belt's derived quantities and which of its parameters are used */
+void belt_derived(const cst_model *m, double *out);
+int belt_param_used(const cst_model *m, int id);
+
 /* modes.c */
 int model_switch_mode(cst_model *m, int k, double t, const double *y);
 int model_settle_modes(cst_model *m, double t, double *y, int located);
@@ -184,5 +191,7 @@ problems problems_start(char *buf, int size);
 void problem(problems *pr, const char *key, const char *fmt, ...);
 /* The first line of a report, "key<TAB>reason", as "key reason" (in place). */
 const char *first_problem(char *report);
+/* belt_io.c: the belt's rules between parameters (validate.c's check_relations) */
+void belt_check(const cst_model *m, problems *pr);
 
 #endif

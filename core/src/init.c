@@ -24,6 +24,10 @@ static void read_settings(cst_model *m)
     m->load = (int)P(m, LOAD_MODEL);
     m->lockup = (int)P(m, LOCKUP_MODEL);
     m->map_scaling = (int)P(m, HTC_MAP_SCALING);
+    /* a rigid belt is the conveyor of load.c, with its constants from the belt data */
+    m->has_belt = m->kin == CST_KIN_GEARBOX && m->load == CST_LOAD_BELT;
+    if (m->has_belt)
+        m->load = CST_LOAD_CONVEYOR;
 }
 
 /* ---- derived constants ------------------------------------------------------- */
@@ -114,6 +118,21 @@ static void derive_gearbox(cst_model *m)
     m->w_ring_free = gearbox_free_ring_speed(m->alpha, m->n12, m->w_motor);
 }
 
+/* the belt from its data (belt.c): the conveyor at the carrier */
+static void derive_belt(cst_model *m)
+{
+    if (!m->has_belt)
+        return;
+    belt_line *b = &m->belt;
+    belt_setup(b, m->p, gearbox_carrier_speed_ring_held(m->alpha,
+                                                        gearbox_sun_speed(m->n12, m->w_motor)));
+    double J_load;
+    conveyor *c = &m->conv;
+    belt_rigid_load(b, &J_load, &c->coulomb, &c->viscous, &c->gravity, &c->breakaway);
+    const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + J_load, m->gear.J[2]};
+    gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
+}
+
 void model_derive(cst_model *m)
 {
     const int features = model_features(m);
@@ -121,6 +140,7 @@ void model_derive(cst_model *m)
     derive_thermal(m);
     derive_control(m);
     derive_gearbox(m);
+    derive_belt(m);
 }
 
 /* The derived quantities of cstsim_derived.def, as the run uses them. */
@@ -151,6 +171,8 @@ int cst_get_derived(const cst_model *m, double *out)
     out[CST_D_CARRIER_SIDE_INERTIA] = m->gear.J[1];
     out[CST_D_FREE_RING_SPEED] = m->w_ring_free;
     replay_torque_ratios(m, &out[CST_D_CLUTCH_TORQUE_RATIO], &out[CST_D_LOAD_TORQUE_RATIO]);
+    if (m->has_belt)
+        belt_derived(m, out);
     return 0;
 }
 

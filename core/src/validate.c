@@ -20,6 +20,8 @@ int model_features(const cst_model *m)
             f |= CST_NEED_MOTOR_PI;
         if ((int)P(m, LOAD_MODEL) == CST_LOAD_CONVEYOR)
             f |= CST_NEED_CONVEYOR;
+        if ((int)P(m, LOAD_MODEL) == CST_LOAD_BELT)
+            f |= CST_NEED_BELT;
     }
     if (pressure)
         f |= CST_NEED_PRESSURE;
@@ -124,6 +126,7 @@ static void check_relations(const cst_model *m, problems *pr)
     if ((P(m, HTC_RISE_TIME) > 0.0) != (P(m, HTC_FALL_TIME) > 0.0))
         problem(pr, "thermal.htc_rise_time",
                 "and thermal.htc_fall_time must both be > 0 (a lag) or both 0 (no lag)");
+    belt_check(m, pr);
 }
 
 /* Whether the configuration has the tables and inputs it needs. */
@@ -176,6 +179,8 @@ int cst_param_used(const cst_model *m, int id)
 {
     if (id < 0 || id >= CST_NUM_PARAMS)
         return 0;
+    if (id >= CST_P_BELT_LENGTH && id <= CST_P_BELT_SAG_RATIO)
+        return belt_param_used(m, id);
     const int f = model_features(m);
     const int need = cst_param_needed_by(id);
     if (need)

@@ -74,6 +74,7 @@ void test_enum_words(void)
         {"motor.model", CST_MOTOR_TORQUE, "torque"},
         {"load.model", CST_LOAD_TORQUE, "torque"},
         {"load.model", CST_LOAD_CONVEYOR, "conveyor"},
+        {"load.model", CST_LOAD_BELT, "belt"},
         {"scenario.kinematics", CST_KIN_GEARBOX, "gearbox"},
         {"scenario.kinematics", CST_KIN_PRESCRIBED_SLIP, "prescribed-slip"},
         {"scenario.clutch_control", CST_CTRL_PRESCRIBED_TORQUE, "prescribed-torque"},
