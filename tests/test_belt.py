@@ -1,9 +1,12 @@
 """The belt behind the drive pulley (load.model = belt): the rigid load derived from the
-belt data (DIN 22101) and its rules."""
+belt data (DIN 22101), the elastic belt's rigid limit, its wave speed, its energy
+balance, an independent re-derivation of its equations, its outputs and its rules."""
 
 import math
 
+import numpy as np
 import pytest
+from belt_reference import Belt, solve
 
 import cstsim
 from cstsim.errors import ParameterError
@@ -28,6 +31,9 @@ def derived(**over):
     return m.derived()
 
 
+# ---- step 1: belt data -> rigid load ------------------------------------------------
+
+
 def test_rigid_load_from_din22101():
     # the hand calculation of DIN 22101 on the set's data (docs/model.md section 11)
     v = values()
@@ -50,6 +56,7 @@ def test_rigid_load_from_din22101():
     assert d["belt.breakaway_resistance"] == pytest.approx(1.3 * F_run, rel=1e-12)
     assert d["belt.slip_limit"] == pytest.approx(math.exp(0.3 * 420 * math.pi / 180), rel=1e-12)
     assert d["belt.sag_tension_carry"] == pytest.approx((mB + mG) * G * 1.2 / 0.08, rel=1e-12)
+    assert d["belt.ea_used"] is None or math.isnan(d["belt.ea_used"])  # rigid: unused
 
 
 def test_load_factor_is_one_parameter():
@@ -84,10 +91,217 @@ def test_rigid_belt_is_the_conveyor_it_derives():
     )
     for key in ("clutch_heat", "peak_disc_temperature", "lockup_time"):
         assert belt.summary[key] == pytest.approx(conv.summary[key], rel=1e-9)
+    # the rigid belt's tensions: T1 - T2 is the drive force
+    b = belt.belt
+    assert b is not None and b.n == 0
+    np.testing.assert_allclose(b["t1"] - b["t2"], b["drive_force"], rtol=1e-12, atol=1e-6)
+
+
+# ---- step 2: the elastic belt -------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rigid():
+    return cstsim.simulate("cst-start", SET, duration=120.0)
+
+
+@pytest.mark.parametrize(("elements", "stiffer"), [(1, 1e3), (20, 1e4)])
+def test_rigid_limit(rigid, elements, stiffer):
+    # a stiff belt is the rigid belt: the issue's 0.1 % in clutch heat and peak
+    # temperature. What remains is the nodes' regularised static friction
+    # (belt.creep_speed, belt.stribeck_speed) against the rigid model's exact stick and
+    # breakaway, and the breakaway itself, which runs along an elastic belt at the wave
+    # speed, so that the near nodes pass their static peak before the far ones reach
+    # theirs: at N = 20 with EA x 1000 (c = 35 km/s, 0.09 s along the belt) that costs
+    # 1.2e-3 of the heat, with EA x 1e4 1.1e-4; at N = 1 with EA x 1000, 5e-5
+    v = values()
+    ea = stiffer * v["belt.cord_rating"] * v["belt.width"] / 7 / 0.002
+    stiff = cstsim.simulate(
+        "cst-start",
+        SET,
+        duration=120.0,
+        overrides={"belt.elements": elements, "belt.ea": ea},
+    )
+    for key in ("clutch_heat", "peak_disc_temperature"):
+        assert stiff.summary[key] == pytest.approx(rigid.summary[key], rel=1e-3), key
+    assert stiff.summary["lockup_time"] == pytest.approx(rigid.summary["lockup_time"], abs=0.05)
+
+
+FREE_BELT = """
+[scenario]
+description = "a step of clutch torque on a free belt: the wave's transit"
+params = "belt-3km"
+duration = "{duration} s"
+output_interval = "1 ms"
+kinematics = "gearbox"
+clutch_control = "prescribed-torque"
+
+[inputs.clutch_torque]
+time = ["0 s", "{t_step} s", "{t_step} s", "{duration} s"]
+value = ["0 kN*m", "0 kN*m", "20 kN*m", "20 kN*m"]
+
+[overrides.motor]
+model = "speed-source"
+
+[overrides.belt]
+elements = {n}
+friction_factor = 0.0
+lift = "0 m"
+load_per_metre = "0 kg/m"
+carry_idler_mass = "10 kg/m"
+return_idler_mass = "10 kg/m"
+breakaway_factor = 1.0
+takeup = "fixed"
+loss_factor = 0.01
+drive_pulley_inertia = "0 kg*m^2"
+"""
+
+
+def test_wave_speed(tmp_path):
+    # a step of drive force on a free belt (no resistance, the same mass per metre on both
+    # strands) reaches the tail at L / c, c = sqrt(EA / m'), within one element's transit
+    # time l / c: the front's half-height crosses the tail that much after it left the head
+    n, t_step = 50, 0.5
+    v = values()
+    ea = v["belt.cord_rating"] * v["belt.width"] / 7 / 0.002
+    m = v["belt.mass_per_metre"] + 10.0
+    c = math.sqrt(ea / m)
+    L = v["belt.length"]
+    transit = L / c
+    path = tmp_path / "free.toml"
+    path.write_text(FREE_BELT.format(duration=t_step + 1.5 * transit, t_step=t_step, n=n))
+    r = cstsim.simulate(str(path), rtol=1e-7)
+    assert r.belt is not None
+    t, v_head, v_tail = r.belt.time, r.belt["belt_speed"], r.belt["tail_speed"]
+    # the head's plateau F / (2 Z) before anything returns from the tail (2 L / c)
+    plateau = float(np.interp(t_step + 0.9 * transit, t, v_head))
+    assert plateau > 0
+    t_head = t[np.argmax(v_head >= 0.5 * plateau)]
+    # at the tail both strands' fronts arrive together, doubling the speed: half of 2 x
+    t_tail = t[np.argmax(v_tail >= plateau)]
+    assert t_tail - t_head == pytest.approx(transit, abs=transit / n)
+    # and the tail stayed at rest until the front came near: the lumped chain spreads a
+    # front over a few elements (about N^(1/3) of them), so this checks up to 80 % of the
+    # transit, where an instantaneous coupling would already show
+    early = t < t_head + 0.8 * transit
+    assert np.all(np.abs(v_tail[early]) < 0.01 * plateau)
+
+
+@pytest.fixture(scope="module")
+def elastic():
+    return cstsim.simulate(
+        "belt-3km-start", duration=120.0, output_interval=0.01, overrides={"belt.elements": 20}
+    )
+
+
+def trapezoid(t, p):
+    return float(np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t)))
+
+
+def test_energy_balance(elastic):
+    # input work of both drives = their clutch heat and drivetrain kinetic energy + the
+    # belt's kinetic, strain and take-up energy + the work of resistances, dampers and
+    # take-up friction: closed by the core's quadratures to the issue's 1e-6
+    e = elastic.summary["belt"]["energy"]
+    assert abs(e["relative_residual"]) <= 1e-6, e
+    assert e["strain_energy_change"] != 0 and e["takeup_energy_change"] != 0
+    # the belt's side from the time series alone: the drive force's power at the drive
+    # pulley, integrated by trapezoid on the 10 ms grid, is what the belt stored and
+    # dissipated (the trapezoid's O(dt^2) error: 1e-4 of the work)
+    b = elastic.belt
+    w_pulley = trapezoid(b.time, b["drive_force"] * b["belt_speed"])
+    stored = sum(
+        b[k][-1] - b[k][0]
+        for k in (
+            "belt_kinetic_energy",
+            "strain_energy",
+            "takeup_energy",
+            "resistance_work",
+            "damping_work",
+            "takeup_friction_work",
+        )
+    )
+    assert w_pulley == pytest.approx(stored, rel=1e-4)
+    # the belt's kinetic energy from the node speeds and the test's own node masses
+    v = values(**{"belt.elements": 20})
+    ref = Belt.from_values(v)
+    speeds = b.speed[-1]  # head, return nodes, tail, carry nodes towards the head
+    n = ref.n
+    ke = (
+        0.5
+        * ref.le
+        * (ref.m_ret * np.sum(speeds[1:n] ** 2) + ref.m_car * np.sum(speeds[n + 1 :] ** 2))
+        + 0.5 * ref.m_tail * speeds[n] ** 2
+    )
+    # the carriage's kinetic energy is the rest (its speed is not a node's)
+    assert ke == pytest.approx(b["belt_kinetic_energy"][-1], rel=1e-6)
+
+
+def test_against_the_reference(elastic):
+    # the belt re-derived in tests/belt_reference.py, driven at the drive pulley by the
+    # core's belt speed, solved by scipy's BDF: the same tensions and tail speed. The head
+    # speed is interpolated linearly between the 10 ms rows; measured: 6e-5 (T1) and 2e-4
+    # (T2) of the peak tension, 0.3 mm/s at the tail; a wrong term (a resistance, a mass,
+    # the damping) moves them by percent
+    b = elastic.belt
+    v = values(**{"belt.elements": 20})
+    ref = Belt.from_values(v)
+    keep = b.time <= 25.0  # fill, breakaway and the first 20 s of the ramp
+    t = b.time[keep]
+    sol = solve(ref, t, b["belt_speed"][keep], rtol=1e-7)
+    assert sol.success
+    v_head = b["belt_speed"][keep]
+    pairs = [ref.tensions(y, vh)[:2] for y, vh in zip(sol.y.T, v_head, strict=True)]
+    t1 = np.array([tc[0] for _, tc in pairs])
+    t2 = np.array([tr[0] for tr, _ in pairs])
+    scale = float(np.max(b["t1"]))
+    np.testing.assert_allclose(t1, b["t1"][keep], atol=2e-3 * scale)
+    np.testing.assert_allclose(t2, b["t2"][keep], atol=2e-3 * scale)
+    np.testing.assert_allclose(sol.y[4 * ref.n - 2], b["tail_speed"][keep], atol=1e-3)
+
+
+def test_outputs_and_files(elastic, tmp_path):
+    s = elastic.summary["belt"]
+    d = elastic.summary["derived"]
+    assert s["peak_tension"] >= s["peak_t1"] > d["belt.steady_running_tension"] * 0.5
+    assert s["peak_dynamic_ratio"] == pytest.approx(
+        s["peak_tension"] / d["belt.steady_running_tension"]
+    )
+    b = elastic.belt
+    assert b.n == 40 and b.tension.shape == (len(b.time), 40)
+    # T1 and T2 are the first carry and return elements next to the drive pulley
+    np.testing.assert_array_equal(b["t2"], b.tension[:, 0])
+    np.testing.assert_array_equal(b["t1"], b.tension[:, -1])
+    np.testing.assert_array_equal(b["belt_speed"], b.speed[:, 0])
+    np.testing.assert_array_equal(b["tail_speed"], b.speed[:, 20])
+    margin = b["t2"] * d["belt.slip_limit"] - b["t1"]
+    np.testing.assert_allclose(b["slip_margin"], margin, rtol=1e-12, atol=1e-6)
+    wide = b.tension_table("wide")
+    long = b.tension_table("long")
+    assert wide.shape == (len(b.time), 41)
+    assert len(long) == 40 * len(b.time)
+    assert set(long["strand"]) == {"return", "carry"}
+    files = elastic.save(tmp_path / "run")
+    names = {p.name for p in files} if files else set()
+    for f in ("belt.csv", "belt_tension.csv", "belt.png"):
+        assert (tmp_path / "run" / f).exists(), names
+
+
+def test_slip_warning():
+    # a take-up too light for the drive force: T1 / T2 passes e^(mu theta)
+    r = cstsim.simulate(
+        "belt-3km-start",
+        duration=40.0,
+        overrides={"belt.elements": 10, "belt.takeup_force": "60 kN"},
+    )
+    assert r.summary["belt"]["min_slip_margin"] < 0
+    assert any("slips on the drive pulley" in w for w in r.summary["warnings"])
 
 
 def test_rules():
     for key, value in (
+        ("belt.elements", 600),
+        ("belt.elements", 2.5),
         ("belt.length_coefficient", 0.9),
         ("belt.breakaway_factor", 0.8),
         ("belt.lift", "3500 m"),
@@ -95,3 +309,8 @@ def test_rules():
         scn, pset = prepare("cst-start", SET, {key: value})
         with pytest.raises(ParameterError, match=key):
             build_model(scn, pset, 1e-6)
+    # the elastic belt needs its stiffness: EA, or the cord rating and the width
+    scn, pset = prepare("cst-start", SET, {"belt.elements": 5})
+    m = build_model(scn, pset, 1e-6)
+    m.set_param("belt.cord_rating", math.nan)
+    assert [k for k, _ in m.validate()] == ["belt.ea"]

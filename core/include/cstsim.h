@@ -97,6 +97,20 @@ enum cst_output_id {
     CST_NUM_OUTPUTS
 };
 
+enum cst_belt_output_id {
+#define CST_BELT_OUTPUT(id, name, unit, desc) CST_BELT_##id,
+#include "cstsim_belt.def"
+#undef CST_BELT_OUTPUT
+    CST_NUM_BELT_OUTPUTS
+};
+
+enum cst_belt_summary_id {
+#define CST_BELT_SUMMARY(id, name, unit, desc) CST_BS_##id,
+#include "cstsim_belt.def"
+#undef CST_BELT_SUMMARY
+    CST_NUM_BELT_SUMMARY
+};
+
 /* Codes of the enumerated parameters: the position of each word in the words
  * column of cstsim_params.def (cst_param_word), which these constants follow. */
 enum { CST_LOCKUP_SWITCH = 0, CST_LOCKUP_STICK_SLIP = 1 };
@@ -110,6 +124,7 @@ enum {
 };
 enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2 };
 enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1, CST_LOAD_BELT = 2 };
+enum { CST_TAKEUP_GRAVITY = 0, CST_TAKEUP_FIXED = 1 };
 enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
 enum { CST_INTERP_LINEAR = 0, CST_INTERP_PREVIOUS = 1 };
 
@@ -371,6 +386,31 @@ int cst_replay_torques(const cst_model *m, int n, const double *input_power,
 /* tau_visc,max at the input (Eqs. 7.6, 7.7): the open clutch's drag at the
  * largest ring speed, reflected to the motor; NaN if the gearbox is unset. */
 double cst_replay_viscous_input_torque(const cst_model *m);
+
+/* --- the belt (load.model = belt; cstsim_belt.def) ------------------------ */
+int cst_belt_output_count(void);
+const char *cst_belt_output_name(int id);
+const char *cst_belt_output_unit(int id);
+const char *cst_belt_output_description(int id);
+int cst_belt_summary_count(void);
+const char *cst_belt_summary_name(int id);
+const char *cst_belt_summary_unit(int id);
+const char *cst_belt_summary_description(int id);
+/* Elements of the elastic belt's loop, 2 belt.elements (0 for a rigid belt or
+ * no belt), after cst_initialize.  A belt row holds CST_NUM_BELT_OUTPUTS
+ * channels, then the tension of each element and the speed of each node. */
+int cst_belt_profile_size(const cst_model *m);
+/* Positions along the loop in travel direction from the drive pulley [m]:
+ * of the elements' midpoints and of the nodes (profile_size each). */
+int cst_belt_positions(const cst_model *m, double *elements, double *nodes);
+/* A buffer for one belt row per output row of the next cst_run (rows of
+ * CST_NUM_BELT_OUTPUTS + 2 profile_size values; max_rows as cst_run's), or
+ * NULL for none; the buffer is forgotten when cst_run returns. */
+int cst_belt_set_rows(cst_model *m, double *rows, int max_rows);
+/* The belt's summary since cst_initialize, out[CST_NUM_BELT_SUMMARY]. */
+int cst_belt_get_summary(const cst_model *m, double *out);
+/* The belt channels at the current time, out[CST_NUM_BELT_OUTPUTS + 2 profile_size]. */
+int cst_belt_get_outputs(const cst_model *m, double *out);
 
 /* --- component functions, for direct use and testing -------------------- */
 /* Planetary stage, Eq. 3.9: accelerations [dw_S, dw_C, dw_R] and mesh force F

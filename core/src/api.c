@@ -50,6 +50,7 @@ void cst_free(cst_model *m)
     free(m->hist.t);
     free(m->hist.v);
     free(m->scratch);
+    free(m->belt_T);
     ros_destroy(m->w);
     free(m);
 }
@@ -241,14 +242,17 @@ int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_row
     m->out_dt = dt_out;
     m->out_end = t_end;
     model_outputs(m, t, m->w->y, rows);
+    model_belt_row(m, 0, t, m->w->y);
     m->nrows = 1;
     int rc = model_advance(m, t_end);
     if (rc == 0 && m->nrows < max_rows && output_time(m, m->nrows) >= t_end) {
         model_outputs(m, t_end, m->w->y, rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
+        model_belt_row(m, m->nrows, t_end, m->w->y);
         m->nrows++;
     }
     *n_rows = m->nrows;
     m->rows = NULL;
+    m->belt_rows = NULL;
     return rc;
 }
 

@@ -12,20 +12,40 @@
  * belt (and load) along each strand, so that the sums are DIN 22101's.
  *
  * The rigid belt reflects all of it to the carrier (belt_rigid_load) and runs
- * on load.c's conveyor with exact static friction.
+ * on load.c's conveyor with exact static friction.  The elastic belt
+ * (belt_rhs) is a chain of lumped masses and Kelvin-Voigt elements, the
+ * lumped-mass model of belt conveyor dynamics (Nordell and Ciozda 1984;
+ * Harrison 1983): T = k e + c de/dt per element, m dv/dt = T_ahead - T_behind
+ * - R per node, with each node's resistance regularised near standstill.
  */
 #include "internal.h"
 
 static const double GRAVITY = 9.80665; /* standard gravity [m/s^2] */
+
+/* Elastic belt states: 4N - 1, and the carriage speed of a gravity take-up. */
+int belt_state_count(const belt_line *b)
+{
+    return b->n > 0 ? 4 * b->n - 1 + b->gravity : 0;
+}
+
+static int ix_er(int k) { return 4 * k; }
+static int ix_ec(int k) { return 4 * k + 1; }
+static int ix_vr(int k) { return 4 * (k - 1) + 2; } /* k = 1 .. N-1 */
+static int ix_vc(int k) { return 4 * (k - 1) + 3; }
+static int ix_tail(const belt_line *b) { return 4 * (b->n - 1) + 2; }
+static int ix_xdot(const belt_line *b) { return 4 * (b->n - 1) + 3; }
 
 /* The constants of the belt from the parameter values p (indexed by
  * CST_P_*); w_carrier_nominal is the carrier's speed with the ring held. */
 void belt_setup(belt_line *b, const double *p, double w_carrier_nominal)
 {
     const double g = GRAVITY;
+    b->n = (int)p[CST_P_BELT_ELEMENTS];
     b->drives = (int)p[CST_P_BELT_DRIVES];
+    b->gravity = (int)p[CST_P_BELT_TAKEUP] == CST_TAKEUP_GRAVITY;
     b->L = p[CST_P_BELT_LENGTH];
     b->r = p[CST_P_BELT_PULLEY_RADIUS];
+    b->l = b->n > 0 ? b->L / b->n : b->L;
     b->sin_d = p[CST_P_BELT_LIFT] / b->L;
     b->cos_d = sqrt(dmax(0.0, 1.0 - b->sin_d * b->sin_d));
 
@@ -42,13 +62,36 @@ void belt_setup(belt_line *b, const double *p, double w_carrier_nominal)
     b->F_speed = p[CST_P_BELT_SPEED_RESISTANCE];
     b->kv = b->F_speed / (2.0 * b->L);
     b->kb = p[CST_P_BELT_BREAKAWAY_FACTOR];
+    b->v_creep = p[CST_P_BELT_CREEP_SPEED];
+    b->v_stribeck = p[CST_P_BELT_STRIBECK_SPEED];
+
+    /* a steel-cord belt stretches about 0.2 % at its working tension, a
+     * seventh of its breaking strength (docs/model.md section 11) */
+    b->EA = isfinite(p[CST_P_BELT_EA])
+                ? p[CST_P_BELT_EA]
+                : p[CST_P_BELT_CORD_RATING] * p[CST_P_BELT_WIDTH] / 7.0 / 0.002;
+    b->wave_carry = sqrt(b->EA / b->m_carry);
+    b->wave_return = sqrt(b->EA / b->m_return);
+    /* loss factor eta at the loop's first mode: eta = omega_1 c / k, with
+     * omega_1 = 2 pi c_wave / (2 L) on the mean mass per metre */
+    const double c_mean = sqrt(b->EA / (0.5 * (b->m_carry + b->m_return)));
+    b->tau_d = p[CST_P_BELT_LOSS_FACTOR] / (CST_PI * c_mean / b->L);
+    b->k = b->EA / b->l;
+    b->c = b->tau_d * b->k;
 
     b->T0 = 0.5 * p[CST_P_BELT_TAKEUP_FORCE];
+    b->F_w = p[CST_P_BELT_TAKEUP_FORCE];
+    b->m_c = p[CST_P_BELT_TAKEUP_MASS] + b->F_w / g;
+    b->F_f = p[CST_P_BELT_TAKEUP_FRICTION];
     b->J_tail = p[CST_P_BELT_TAIL_PULLEY_INERTIA];
     b->J_drive = p[CST_P_BELT_DRIVE_PULLEY_INERTIA];
 
+    const double half = 0.5 * (b->m_carry + b->m_return) * b->l;
+    b->m_head = half;
+    b->m_tail = half + b->J_tail / (b->r * b->r);
     b->mass = b->L * (b->m_carry + b->m_return) + b->J_tail / (b->r * b->r);
     b->F_run = b->L * (b->R_carry + b->R_return);
+    b->F_run_return = b->L * b->R_return;
     b->F_grav = b->L * (b->G_carry + b->G_return); /* = g H m'_G */
 
     b->slip_limit = exp(p[CST_P_BELT_PULLEY_FRICTION] * p[CST_P_BELT_WRAP_ANGLE]);
@@ -72,4 +115,170 @@ void belt_rigid_load(const belt_line *b, double *inertia, double *coulomb, doubl
     *viscous = b->F_speed * r * r / nd;
     *gravity = b->F_grav * r / nd;
     *breakaway = b->kb * b->F_run * r / nd;
+}
+
+/* Resistance of one node moving at v [N, braking forward]: the running
+ * resistance R_run, which rises to kb R_run at standstill (fading over
+ * v_stribeck) and passes zero smoothly over v_creep; the speed term; the
+ * node's gravity G. */
+double belt_node_resistance(const belt_line *b, double R_run, double kv, double G, double v)
+{
+    /* beyond 20 creep speeds tanh is 1 and beyond 40 Stribeck speeds the
+     * static excess below 1e-17 of it: both to double precision */
+    const double a = fabs(v);
+    const double th = a > 20.0 * b->v_creep ? (v > 0.0 ? 1.0 : -1.0) : tanh(v / b->v_creep);
+    const double st = a > 40.0 * b->v_stribeck ? 1.0 : 1.0 + (b->kb - 1.0) * exp(-a / b->v_stribeck);
+    return R_run * st * th + kv * v + G;
+}
+
+/* The belt at rest (every node at speed v): each free node, the tail and the
+ * take-up carriage in equilibrium with gravity, the tensions summing to the
+ * take-up force at the tail; the head takes what remains (the lift). */
+void belt_rest_state(const belt_line *b, double v, double *yb)
+{
+    const int n = b->n;
+    const double l = b->l;
+    const double G_tail = 0.5 * (b->G_carry + b->G_return) * l;
+    double Tr = 0.5 * (b->F_w - G_tail), Tc = 0.5 * (b->F_w + G_tail);
+    for (int k = n - 1; k >= 0; k--) {
+        yb[ix_er(k)] = Tr / b->k;
+        yb[ix_ec(k)] = Tc / b->k;
+        if (k > 0) {
+            yb[ix_vr(k)] = v;
+            yb[ix_vc(k)] = v;
+            Tr -= b->G_return * l; /* T(r_k) - T(r_{k-1}) = G at rho_k */
+            Tc += b->G_carry * l;  /* T(c_{k-1}) - T(c_k) = G at kappa_k */
+        }
+    }
+    yb[ix_tail(b)] = v;
+    if (b->gravity)
+        yb[ix_xdot(b)] = 0.0;
+}
+
+static double speed_r(const belt_line *b, const double *yb, double v_head, int k)
+{
+    return k == 0 ? v_head : (k == b->n ? yb[ix_tail(b)] : yb[ix_vr(k)]);
+}
+
+static double speed_c(const belt_line *b, const double *yb, double v_head, int k)
+{
+    return k == 0 ? v_head : (k == b->n ? yb[ix_tail(b)] : yb[ix_vc(k)]);
+}
+
+/* Speed of node i of the loop in travel order from the head (0 = head,
+ * 1 .. N-1 return, N = tail, N+1 .. 2N-1 carry towards the head). */
+double belt_speed_at(const belt_line *b, const double *yb, double v_head, int node)
+{
+    return node <= b->n ? speed_r(b, yb, v_head, node) : speed_c(b, yb, v_head, 2 * b->n - node);
+}
+
+/* The force of the belt on the drive pulley, braking forward [N]: T1 - T2 and
+ * the head node's resistance (out->t1, out->t2 and out->head set). */
+double belt_head_force(const belt_line *b, const double *yb, double v_head, belt_forces *out)
+{
+    const double xd = b->n == 1 && b->gravity ? yb[ix_xdot(b)] : 0.0;
+    const double der = speed_r(b, yb, v_head, 1) - v_head + xd;
+    const double dec = v_head - speed_c(b, yb, v_head, 1) + xd;
+    out->t1 = b->k * yb[ix_ec(0)] + b->c * dec;
+    out->t2 = b->k * yb[ix_er(0)] + b->c * der;
+    const double R_end = 0.5 * (b->R_carry + b->R_return) * b->l;
+    const double G_end = 0.5 * (b->G_carry + b->G_return) * b->l;
+    out->head = out->t1 - out->t2 + belt_node_resistance(b, R_end, b->kv * b->l, G_end, v_head);
+    return out->head;
+}
+
+/* The elastic belt's right-hand side fb (laid out as its states yb) with the
+ * head node moving at v_head (the drive pulley's surface); tensions of the
+ * elements in T_ret[k] = T(r_k) and T_car[k] = T(c_k). */
+int belt_rhs(const belt_line *b, const double *yb, double v_head, double *fb, double *T_ret,
+             double *T_car, belt_forces *out)
+{
+    const int n = b->n;
+    const double l = b->l;
+    const double xd = b->gravity ? yb[ix_xdot(b)] : 0.0;
+    double p_damp = 0.0, p_res = 0.0;
+    for (int k = 0; k < n; k++) {
+        const double grow = k == n - 1 ? xd : 0.0; /* the carriage lengthens both tail elements */
+        const double der = speed_r(b, yb, v_head, k + 1) - speed_r(b, yb, v_head, k) + grow;
+        const double dec = speed_c(b, yb, v_head, k) - speed_c(b, yb, v_head, k + 1) + grow;
+        T_ret[k] = b->k * yb[ix_er(k)] + b->c * der;
+        T_car[k] = b->k * yb[ix_ec(k)] + b->c * dec;
+        p_damp += b->c * (der * der + dec * dec);
+        fb[ix_er(k)] = der;
+        fb[ix_ec(k)] = dec;
+    }
+    const double kvl = b->kv * l;
+    for (int k = 1; k < n; k++) {
+        const double vr = yb[ix_vr(k)], vc = yb[ix_vc(k)];
+        const double Rr = belt_node_resistance(b, b->R_return * l, kvl, b->G_return * l, vr);
+        const double Rc = belt_node_resistance(b, b->R_carry * l, kvl, b->G_carry * l, vc);
+        fb[ix_vr(k)] = (T_ret[k] - T_ret[k - 1] - Rr) / (b->m_return * l);
+        fb[ix_vc(k)] = (T_car[k - 1] - T_car[k] - Rc) / (b->m_carry * l);
+        p_res += Rr * vr + Rc * vc;
+    }
+    const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
+    const double G_end = 0.5 * (b->G_carry + b->G_return) * l;
+    const double vt = yb[ix_tail(b)];
+    const double Rt = belt_node_resistance(b, R_end, kvl, G_end, vt);
+    fb[ix_tail(b)] = (T_car[n - 1] - T_ret[n - 1] - Rt) / b->m_tail;
+    const double Rh = belt_node_resistance(b, R_end, kvl, G_end, v_head);
+    p_res += Rt * vt + Rh * v_head;
+    double p_fric = 0.0;
+    if (b->gravity) {
+        const double Ff = b->F_f * tanh(xd / b->v_creep);
+        fb[ix_xdot(b)] = (b->F_w - T_ret[n - 1] - T_car[n - 1] - Ff) / b->m_c;
+        p_fric = Ff * xd;
+    }
+    out->t1 = T_car[0];
+    out->t2 = T_ret[0];
+    out->head = T_car[0] - T_ret[0] + Rh;
+    out->p_res = p_res;
+    out->p_damp = p_damp;
+    out->p_fric = p_fric;
+    out->v_tail = vt;
+    out->xdot = xd;
+    return 0;
+}
+
+/* sum of k e^2 / 2 over the elements [J] */
+double belt_strain_energy(const belt_line *b, const double *yb)
+{
+    double s = 0.0;
+    for (int k = 0; k < b->n; k++)
+        s += yb[ix_er(k)] * yb[ix_er(k)] + yb[ix_ec(k)] * yb[ix_ec(k)];
+    return 0.5 * b->k * s;
+}
+
+/* kinetic energy of the free nodes, the tail and the carriage [J] (the head
+ * node's is the carrier's) */
+double belt_kinetic_energy(const belt_line *b, const double *yb)
+{
+    double sr = 0.0, sc = 0.0;
+    for (int k = 1; k < b->n; k++) {
+        sr += yb[ix_vr(k)] * yb[ix_vr(k)];
+        sc += yb[ix_vc(k)] * yb[ix_vc(k)];
+    }
+    const double vt = yb[ix_tail(b)];
+    double e = 0.5 * b->l * (b->m_return * sr + b->m_carry * sc) + 0.5 * b->m_tail * vt * vt;
+    if (b->gravity)
+        e += 0.5 * b->m_c * yb[ix_xdot(b)] * yb[ix_xdot(b)];
+    return e;
+}
+
+/* The rigid belt's tensions at the drive pulley: the slack side at the
+ * take-up tension less the return strand's resistance while the belt moves
+ * (docs/model.md section 11), the tight side the drive force above it. */
+void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int moving,
+                         double *t1, double *t2)
+{
+    const double run = moving ? (v >= 0.0 ? 1.0 : -1.0) * b->F_run_return : 0.0;
+    *t2 = b->T0 - run - 0.5 * b->F_speed * v - b->L * b->G_return;
+    *t1 = *t2 + drive_force;
+}
+
+/* Euler-Eytelwein: the friction force the drive pulley has left, T2 e^(mu theta) - T1
+ * [N]; < 0 where the belt slips on it */
+double belt_slip_margin(const belt_line *b, double t1, double t2)
+{
+    return t2 * b->slip_limit - t1;
 }

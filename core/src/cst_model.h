@@ -65,7 +65,7 @@ struct cst_model {
     htc_source htc_src;
     valve_sequence valve;
     conveyor conv;
-    belt_line belt; /* load.model = belt (has_belt) */
+    belt_line belt; /* load.model = belt (has_belt); belt.n > 0: elastic */
     int has_belt;
     pi_gains ring_pi, motor_pi;
     double w_motor, w_ring_free, delay;
@@ -74,6 +74,14 @@ struct cst_model {
     int n;
     int ix_wS, ix_wC, ix_wR, ix_Iring, ix_Imot, ix_p, ix_T, ix_h, ix_Q, ix_Qcool, ix_Win,
         ix_Wload;
+    /* the elastic belt: its states from ix_belt (cst_belt.h), its quadratures
+     * (resistance, damper and take-up friction work, take-up position) */
+    int ix_belt, ix_Wres, ix_Wdamp, ix_Wfric, ix_x;
+    double *belt_T;    /* 2N element tensions of the last evaluation (return, carry) */
+    double *belt_rows; /* cst_belt_set_rows's buffer for the next run, or NULL */
+    int belt_max_rows;
+    double belt_sum[CST_NUM_BELT_SUMMARY];
+    double belt_U0, belt_ke0; /* strain and belt kinetic energy at the start */
 
     /* discrete state */
     int m_ring, m_car, m_rpi, m_mpi, m_eng, m_lag, m_trend, m_cell_f, m_cell_n;
@@ -120,6 +128,7 @@ typedef struct alg {
     double T, T_amb, F_lk, n_lk, h_now, h_in, h, P_rem, dT;
     double w_ref, e_ring, u_ring, e_mot, u_mot;
     int ring_pi_active, motor_pi_active;
+    belt_forces belt; /* the elastic belt's, when it has one */
 } alg;
 
 static inline int model_has_signal(const cst_model *m, int s)
@@ -148,9 +157,16 @@ const char *model_state_name(const cst_model *m, int i);
 int model_advance(cst_model *m, double t_target);
 double output_time(const cst_model *m, int row);
 
-/* belt_io.c: the belt's derived quantities and which of its parameters are used */
+/* belt_io.c: the belt's output row and summary bookkeeping */
+void model_belt_outputs(cst_model *m, double t, const double *y, double *out);
+void model_belt_row(cst_model *m, int row, double t, const double *y);
+void model_belt_note(cst_model *m, double t, double t_prev, const double *y);
+void model_belt_start(cst_model *m, const double *y);
+void belt_error_scales(const cst_model *m, double speed_scale, double power_scale, double *sc,
+                       int *jac_skip);
 void belt_derived(const cst_model *m, double *out);
 int belt_param_used(const cst_model *m, int id);
+const char *belt_state_name(const cst_model *m, int i);
 
 /* modes.c */
 int model_switch_mode(cst_model *m, int k, double t, const double *y);

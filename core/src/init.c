@@ -26,7 +26,7 @@ static void read_settings(cst_model *m)
     m->map_scaling = (int)P(m, HTC_MAP_SCALING);
     /* a rigid belt is the conveyor of load.c, with its constants from the belt data */
     m->has_belt = m->kin == CST_KIN_GEARBOX && m->load == CST_LOAD_BELT;
-    if (m->has_belt)
+    if (m->has_belt && !(P(m, BELT_ELEMENTS) >= 1.0))
         m->load = CST_LOAD_CONVEYOR;
 }
 
@@ -118,7 +118,8 @@ static void derive_gearbox(cst_model *m)
     m->w_ring_free = gearbox_free_ring_speed(m->alpha, m->n12, m->w_motor);
 }
 
-/* the belt from its data (belt.c): the conveyor at the carrier */
+/* the belt from its data (belt.c): a rigid belt becomes the conveyor at the
+ * carrier; an elastic one puts its head node and the drive pulley on it */
 static void derive_belt(cst_model *m)
 {
     if (!m->has_belt)
@@ -127,8 +128,12 @@ static void derive_belt(cst_model *m)
     belt_setup(b, m->p, gearbox_carrier_speed_ring_held(m->alpha,
                                                         gearbox_sun_speed(m->n12, m->w_motor)));
     double J_load;
-    conveyor *c = &m->conv;
-    belt_rigid_load(b, &J_load, &c->coulomb, &c->viscous, &c->gravity, &c->breakaway);
+    if (b->n == 0) {
+        conveyor *c = &m->conv;
+        belt_rigid_load(b, &J_load, &c->coulomb, &c->viscous, &c->gravity, &c->breakaway);
+    } else {
+        J_load = (b->m_head * b->r * b->r + b->J_drive) / b->drives;
+    }
     const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + J_load, m->gear.J[2]};
     gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
 }
@@ -202,19 +207,37 @@ static int lay_out_state(cst_model *m)
     m->ix_T = n++;
     if (m->has_lag)
         m->ix_h = n++;
+    const int elastic = m->load == CST_LOAD_BELT;
+    m->ix_belt = m->ix_Wres = m->ix_Wdamp = m->ix_Wfric = m->ix_x = -1;
+    if (elastic) {
+        m->ix_belt = n;
+        n += belt_state_count(&m->belt);
+    }
     m->ix_Q = n++;
     m->ix_Qcool = n++;
     if (gear) {
         m->ix_Win = n++;
         m->ix_Wload = n++;
     }
+    if (elastic) {
+        m->ix_Wres = n++;
+        m->ix_Wdamp = n++;
+        if (m->belt.gravity) {
+            m->ix_Wfric = n++;
+            m->ix_x = n++;
+        }
+    }
     m->n = n;
 
     ros_destroy(m->w);
     free(m->scratch);
+    free(m->belt_T);
+    m->belt_T = NULL;
     m->w = ros_create(n, N_EV);
     m->scratch = calloc((size_t)n, sizeof(double));
-    if (!m->w || !m->scratch)
+    if (elastic)
+        m->belt_T = calloc((size_t)(2 * m->belt.n + belt_state_count(&m->belt)), sizeof(double));
+    if (!m->w || !m->scratch || (elastic && !m->belt_T))
         return set_error(m, CST_E_MEMORY, "out of memory");
     m->w->err = m->err;
     m->w->err_size = (int)sizeof m->err;
@@ -263,6 +286,8 @@ static void initial_state(cst_model *m, double t0, double *y)
                              ? model_signal(m, CST_SIG_AMBIENT_TEMPERATURE, t0)
                              : P(m, AMBIENT_TEMPERATURE);
     y[m->ix_T] = isnan(P(m, INITIAL_TEMPERATURE)) ? Tamb0 : P(m, INITIAL_TEMPERATURE);
+    if (m->ix_belt >= 0) /* at rest, or all of it at the carrier's speed */
+        belt_rest_state(&m->belt, -m->belt.r * y[m->ix_wC], y + m->ix_belt);
 
     m->m_ring = initial_slip(m, t0, y) < 0.0 ? RING_SLIP_NEG : RING_SLIP_POS;
     m->m_car = CAR_FREE;
@@ -369,6 +394,8 @@ static int set_error_scales(cst_model *m, double t0, const double *y, alg *a)
         sc[m->ix_Win] = sc[m->ix_Wload] = ps;
         m->w->jac_skip[m->ix_Win] = m->w->jac_skip[m->ix_Wload] = 1;
     }
+    if (m->ix_belt >= 0)
+        belt_error_scales(m, ws, ps, sc, m->w->jac_skip);
     return 0;
 }
 
@@ -384,6 +411,7 @@ static void start(cst_model *m, double t0, const double *y)
     m->peak_t = t0;
     m->peak_at_edge = m->m_ring != RING_LOCKED && model_table_at_edge(m);
     m->rows = NULL;
+    model_belt_start(m, y);
     m->initialized = 1;
 }
 

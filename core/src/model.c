@@ -117,11 +117,15 @@ static void eval_motor(const cst_model *m, double t, const double *y, alg *a, in
     a->tau[0] = gearbox_sun_torque(m->n12, a->tau_m);
 }
 
-/* Load on the carrier: a torque (input or constant), or the conveyor, which
- * holds the carrier while stuck. */
-static void eval_load(const cst_model *m, double t, alg *a, int fixed[3])
+/* Load on the carrier: a torque (input or constant), the conveyor, which
+ * holds the carrier while stuck, or the elastic belt's pull on the drive
+ * pulley, shared by its drives. */
+static void eval_load(const cst_model *m, double t, const double *y, alg *a, int fixed[3])
 {
-    if (m->load == CST_LOAD_TORQUE)
+    if (m->load == CST_LOAD_BELT) {
+        const belt_line *b = &m->belt;
+        a->tau[1] = b->r * belt_head_force(b, y + m->ix_belt, -b->r * a->wC, &a->belt) / b->drives;
+    } else if (m->load == CST_LOAD_TORQUE)
         a->tau[1] = model_has_signal(m, CST_SIG_LOAD_TORQUE)
                         ? model_signal(m, CST_SIG_LOAD_TORQUE, t)
                         : P(m, LOAD_TORQUE);
@@ -198,7 +202,7 @@ int model_eval(cst_model *m, double t, const double *y, alg *a)
     eval_actuation(m, t, y, locked, a);
     if (gear) {
         eval_motor(m, t, y, a, fixed);
-        eval_load(m, t, a, fixed);
+        eval_load(m, t, y, a, fixed);
     }
     eval_clutch(m, t, y, locked, a, fixed);
     if (gear) {
@@ -239,6 +243,17 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
                                           P(m, HTC_FALL_TIME));
     f[m->ix_Q] = a.power;
     f[m->ix_Qcool] = m->disc.discs * a.P_rem;
+    if (m->ix_belt >= 0) {
+        const belt_line *b = &m->belt;
+        belt_forces bf;
+        belt_rhs(b, y + m->ix_belt, -b->r * a.wC, f + m->ix_belt, m->belt_T, m->belt_T + b->n, &bf);
+        f[m->ix_Wres] = bf.p_res;
+        f[m->ix_Wdamp] = bf.p_damp;
+        if (m->ix_x >= 0) {
+            f[m->ix_Wfric] = bf.p_fric;
+            f[m->ix_x] = bf.xdot;
+        }
+    }
     return 0;
 }
 
@@ -372,11 +387,13 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
                 break;
             ros_dense(w, to, y);
             model_outputs(m, to, y, m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
+            model_belt_row(m, m->nrows, to, y);
             m->nrows++;
         }
     }
     ros_dense(w, t1, y);
     model_note_peak(m, t1, y[m->ix_T]);
+    model_belt_note(m, t1, t0, y);
     return 0;
 }
 
@@ -396,7 +413,7 @@ const char *model_state_name(const cst_model *m, int i)
     for (size_t k = 0; k < sizeof ix / sizeof ix[0]; k++)
         if (ix[k] == i)
             return names[k];
-    return "?";
+    return belt_state_name(m, i);
 }
 
 static const char *state_name(void *ctx, int i)

@@ -179,7 +179,7 @@ int cst_param_used(const cst_model *m, int id)
 {
     if (id < 0 || id >= CST_NUM_PARAMS)
         return 0;
-    if (id >= CST_P_BELT_LENGTH && id <= CST_P_BELT_SAG_RATIO)
+    if (id >= CST_P_BELT_ELEMENTS && id <= CST_P_BELT_STRIBECK_SPEED)
         return belt_param_used(m, id);
     const int f = model_features(m);
     const int need = cst_param_needed_by(id);

@@ -75,6 +75,8 @@ void test_enum_words(void)
         {"load.model", CST_LOAD_TORQUE, "torque"},
         {"load.model", CST_LOAD_CONVEYOR, "conveyor"},
         {"load.model", CST_LOAD_BELT, "belt"},
+        {"belt.takeup", CST_TAKEUP_GRAVITY, "gravity"},
+        {"belt.takeup", CST_TAKEUP_FIXED, "fixed"},
         {"scenario.kinematics", CST_KIN_GEARBOX, "gearbox"},
         {"scenario.kinematics", CST_KIN_PRESCRIBED_SLIP, "prescribed-slip"},
         {"scenario.clutch_control", CST_CTRL_PRESCRIBED_TORQUE, "prescribed-torque"},
@@ -114,7 +116,7 @@ void test_enum_words(void)
             every = 0;
         }
     }
-    check(every && n_enums == 6,
+    check(every && n_enums == 7,
           "enumerations: every word has a C constant, the check is CST_CHECK_ENUM(word count), "
           "the default is a code and the parameter is fixed (%d enumerated parameters)",
           n_enums);

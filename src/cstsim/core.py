@@ -108,6 +108,27 @@ DERIVED: list[Channel] = [
     for i in range(lib.cst_derived_count())
 ]
 
+# the belt's channels (load.model = belt, cstsim_belt.def): one row per output row, and
+# its summary over the run
+BELT_OUTPUTS: list[Channel] = [
+    Channel(
+        i,
+        _str(lib.cst_belt_output_name(i)),
+        _str(lib.cst_belt_output_unit(i)),
+        _str(lib.cst_belt_output_description(i)),
+    )
+    for i in range(lib.cst_belt_output_count())
+]
+BELT_SUMMARY: list[Channel] = [
+    Channel(
+        i,
+        _str(lib.cst_belt_summary_name(i)),
+        _str(lib.cst_belt_summary_unit(i)),
+        _str(lib.cst_belt_summary_description(i)),
+    )
+    for i in range(lib.cst_belt_summary_count())
+]
+
 E_NONFINITE = int(lib.CST_E_NONFINITE)  # the status of a run whose state became NaN
 BATCH_ERROR_WIDTH = 240  # bytes of a batch run's error message
 
@@ -197,15 +218,53 @@ class CoreModel:
         if lib.cst_initialize(self._m, t0) != 0:
             raise SolverError(self.error())
 
-    def run(self, t_end: float, dt_out: float) -> np.ndarray:
+    def run(self, t_end: float, dt_out: float, belt: bool = False):
+        """Output rows from now to ``t_end`` every ``dt_out``; with ``belt`` also the
+        belt's rows (:meth:`belt_width` values each), as a pair."""
         t_now = float(lib.cst_get_time(self._m))
         n_max = int(np.floor((t_end - t_now) / dt_out + 1e-9)) + 2
         rows = np.empty((n_max, len(OUTPUTS)))
+        belt_rows = np.full((n_max, self.belt_width()), np.nan) if belt else None
+        keep = ffi.from_buffer("double[]", belt_rows) if belt_rows is not None else ffi.NULL
+        lib.cst_belt_set_rows(self._m, keep, n_max if belt_rows is not None else 0)
         n = ffi.new("int *")
         rc = lib.cst_run(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max, n)
         if rc != 0:
             raise SolverError(self.error())
+        if belt_rows is not None:
+            return rows[: n[0]], belt_rows[: n[0]]
         return rows[: n[0]]
+
+    # -- the belt (load.model = belt) ------------------------------------------
+    def belt_profile_size(self) -> int:
+        """Elements of the elastic belt's loop (2 belt.elements; 0 for a rigid belt)."""
+        return int(lib.cst_belt_profile_size(self._m))
+
+    def belt_width(self) -> int:
+        """Values in one belt row: the channels, then a tension per element and a speed
+        per node."""
+        return len(BELT_OUTPUTS) + 2 * self.belt_profile_size()
+
+    def belt_positions(self) -> tuple[np.ndarray, np.ndarray]:
+        """Positions along the loop from the drive pulley [m]: of the elements' midpoints
+        and of the nodes."""
+        n = self.belt_profile_size()
+        el, nodes = np.empty(n), np.empty(n)
+        lib.cst_belt_positions(
+            self._m, ffi.from_buffer("double[]", el), ffi.from_buffer("double[]", nodes)
+        )
+        return el, nodes
+
+    def belt_summary(self) -> dict[str, float]:
+        out = np.empty(len(BELT_SUMMARY))
+        lib.cst_belt_get_summary(self._m, ffi.from_buffer("double[]", out))
+        return {c.name: float(out[c.id]) for c in BELT_SUMMARY}
+
+    def belt_outputs(self) -> np.ndarray:
+        """The belt's row at the current time."""
+        out = np.empty(self.belt_width())
+        lib.cst_belt_get_outputs(self._m, ffi.from_buffer("double[]", out))
+        return out
 
     def advance(self, t_target: float) -> None:
         if lib.cst_advance(self._m, t_target) != 0:

@@ -255,3 +255,38 @@ def _temperature(ax, result, t) -> None:
     )
     ax2.set_ylabel("clutch power [kW]", color="C1")
     twin_legend(ax, ax2, loc="upper right")
+
+
+def belt_heatmap(result):
+    """The elastic belt: tension along the loop over time (a heat map, the drive pulley at
+    0 and 2L, the tail at L), with T1, T2 and the belt speed at the drive pulley below."""
+    belt = result.belt
+    t = belt.time
+    fig, (ax, ax2) = plt.subplots(
+        2, 1, figsize=(9, 8), sharex=True, layout="constrained", height_ratios=(3, 1.4)
+    )
+    s = result.summary.get("belt", {})
+    fig.suptitle(
+        f"{provenance(result.scenario.name, result.params, result.summary.get('overrides'))}\n"
+        f"belt tension: peak {s.get('peak_tension', float('nan')) / 1e3:.0f} kN "
+        f"({s.get('peak_dynamic_ratio') or float('nan'):.2f} x steady running), "
+        f"{belt.n // 2} elements per strand",
+        fontsize=TITLE_SIZE,
+    )
+    mesh = ax.pcolormesh(
+        t, belt.element_positions, belt.tension.T / 1e3, shading="nearest", cmap="viridis"
+    )
+    fig.colorbar(mesh, ax=ax, label="tension [kN]")
+    ax.axhline(belt.length, color="w", lw=0.8, ls="--")
+    ax.text(t[0], belt.length, " tail pulley", color="w", va="bottom", fontsize=SMALL)
+    ax.set_ylabel("position along the belt from the drive pulley [m]\n(return, then carry)")
+    ax2.plot(t, belt["t1"] / 1e3, label="T1 (tight side)")
+    ax2.plot(t, belt["t2"] / 1e3, label="T2 (slack side)")
+    ax2.set_ylabel("tension [kN]")
+    ax2.set_xlabel("time [s]")
+    ax2.grid(alpha=0.3)
+    axv = ax2.twinx()
+    axv.plot(t, belt["belt_speed"], color="k", lw=0.8, label="belt speed")
+    axv.set_ylabel("belt speed [m/s]")
+    ax2.legend(fontsize=SMALL, loc="upper left")
+    return fig

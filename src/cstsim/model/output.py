@@ -22,8 +22,9 @@ class OutputOptions:
     forward_positive: bool = False
     format: str = "csv"
     decimal_comma: bool = False
+    belt_table: str = "wide"  # belt_tension.csv: a column per element, or a row per element
 
-    KEYS = ("units", "forward_positive", "format", "decimal_comma")
+    KEYS = ("units", "forward_positive", "format", "decimal_comma", "belt_table")
 
     @classmethod
     def from_table(cls, table: Mapping, where: str, base: OutputOptions | None = None):
@@ -39,6 +40,8 @@ class OutputOptions:
                 problems.append(
                     f"{where}: output.format: must be one of {', '.join(TABLE_FORMATS)}"
                 )
+            elif key == "belt_table" and value not in ("wide", "long"):
+                problems.append(f"{where}: output.belt_table: must be one of wide, long")
             elif key in ("forward_positive", "decimal_comma") and not isinstance(value, bool):
                 problems.append(f"{where}: output.{key}: must be true or false")
             else:

@@ -14,6 +14,7 @@ import pandas as pd
 from ..core import OUTPUT_NAMES, OUTPUTS, CoreModel
 from ..errors import SolverError
 from ..files import RunOutput, json_number, write_table
+from .belt import BeltOutputs
 from .output import OutputOptions
 from .params import ParameterSet
 from .scenario import Scenario
@@ -84,6 +85,7 @@ class Result:
     outputs: Outputs
     summary: dict
     events: list = field(default_factory=list)
+    belt: BeltOutputs | None = None  # load.model = belt: the belt's rows
     _frame: pd.DataFrame | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -133,10 +135,28 @@ class Result:
             write_table(target, table, output.format, output.decimal_comma, run.run_id)
             if plot:
                 self.plot(run.path("overview.png"), metadata={"Description": run.run_id})
+            if self.belt is not None:
+                self._save_belt(run, output, plot)
             summary = dict(self.summary)
             summary["units"] = table.attrs["units"]
             summary["output"] = output.describe()
             return run.commit(summary)
+
+    def _save_belt(self, run: RunOutput, output: OutputOptions, plot: bool) -> None:
+        """belt.csv (the belt's channels) and, for an elastic belt, belt_tension.csv
+        (wide or long, ``output.belt_table``) and the heat map belt.png."""
+        assert self.belt is not None
+        write_table(run.path("belt.csv"), self.belt.channels(), "csv", False, run.run_id)
+        if self.belt.n == 0:
+            return
+        table = self.belt.tension_table(output.belt_table)
+        write_table(run.path("belt_tension.csv"), table, "csv", False, run.run_id)
+        if plot:
+            from .figures import belt_heatmap, plt
+
+            fig = belt_heatmap(self)
+            fig.savefig(run.path("belt.png"), dpi=110, metadata={"Description": run.run_id})
+            plt.close(fig)
 
 
 # the switch model's creep check: the ring dwelling within CREEP_BAND above the lockup

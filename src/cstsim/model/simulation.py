@@ -11,6 +11,7 @@ from .. import __version__
 from ..core import CoreModel
 from ..errors import ParameterError
 from . import DEFAULT_RTOL
+from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect
 from .params import ParameterSet, implausible, load_parameter_set, other_origins
 from .result import Outputs, Result, assess, check_finite_rows, make_summary
 from .scenario import Scenario, load_scenario
@@ -85,7 +86,11 @@ def simulate(
     check_grid(t_end, dt)
     model = build_model(scn, pset, rtol, max_step, fixed_step)
     model.initialize(0.0)
-    rows = model.run(t_end, dt)
+    has_belt = scn.kinematics == "gearbox" and pset.display("load.model") == "belt"
+    if has_belt:
+        rows, belt_rows = model.run(t_end, dt, belt=True)
+    else:
+        rows = model.run(t_end, dt)
     check_finite_rows(rows)
     out = Outputs(rows)
     events = model.events()
@@ -102,7 +107,18 @@ def simulate(
     }
     summary["parameters"] = pset.nested()
     summary["version"] = __version__
-    return Result(scn, pset, out, summary, events)
+    belt = None
+    if has_belt:
+        values = pset.resolved()
+        belt = collect(model, rows[:, 0], belt_rows, values["belt.length"])
+        drives = int(values["belt.drives"])
+        k = len(BELT_INDEX)
+        start = dict(zip(BELT_INDEX, belt_rows[0, :k], strict=True))
+        end = dict(zip(BELT_INDEX, belt_rows[-1, :k], strict=True))
+        energy = belt_energy(model.summary(), end, start, drives)
+        summary["belt"] = belt_summary(model, summary["derived"], drives, energy)
+        summary["warnings"] += belt_warnings(summary["belt"])
+    return Result(scn, pset, out, summary, events, belt=belt)
 
 
 MAX_ROWS = 5_000_000
