@@ -281,10 +281,13 @@ def test_outputs_and_files(elastic, tmp_path):
     assert wide.shape == (len(b.time), 41)
     assert len(long) == 40 * len(b.time)
     assert set(long["strand"]) == {"return", "carry"}
-    files = elastic.save(tmp_path / "run")
-    names = {p.name for p in files} if files else set()
+    short = cstsim.simulate("belt-3km-start", duration=10.0, overrides={"belt.elements": 5})
+    short.save(tmp_path / "run")
     for f in ("belt.csv", "belt_tension.csv", "belt.png"):
-        assert (tmp_path / "run" / f).exists(), names
+        assert (tmp_path / "run" / f).exists(), f
+    text = (tmp_path / "run" / "belt_tension.csv").read_text().splitlines()
+    assert text[0].startswith("time [s],300 m [N],900 m [N]")
+    assert len(text) == 1 + len(short.belt.time)
 
 
 def test_slip_warning():
@@ -314,3 +317,48 @@ def test_rules():
     m = build_model(scn, pset, 1e-6)
     m.set_param("belt.cord_rating", math.nan)
     assert [k for k, _ in m.validate()] == ["belt.ea"]
+
+
+@pytest.mark.parametrize(("elements", "takeup"), [(1, "gravity"), (6, "gravity"), (6, "fixed")])
+def test_jacobian_structure(elements, takeup):
+    # the bordered band the solver assumes is the model's: every entry of a dense
+    # finite-difference Jacobian lies in the border, the coupling or the band
+    scn, pset = prepare("cst-start", SET, {"belt.elements": elements, "belt.takeup": takeup})
+    m = build_model(scn, pset, 1e-6)
+    m.initialize(0.0)
+    m.advance(12.0)  # moving, the clutch slipping
+    nb, kc, lo, up = m.jacobian_structure()
+    assert nb > 0 and kc == 4 and (lo, up) == (5, 5)
+    y = m.state()
+    names = m.state_names()
+    quad = {
+        "clutch_heat",
+        "cooling_heat",
+        "input_work",
+        "load_work",
+        "resistance_work",
+        "damping_work",
+        "takeup_friction_work",
+        "takeup_position",
+    }
+    nd = sum(name not in quad for name in names)
+    assert all(name in quad for name in names[nd:])  # the quadratures come last
+    f0 = m.derivatives(12.0, y)
+    seen = 0
+    for j in range(nd):
+        yp = y.copy()
+        yp[j] += 1e-6 * max(abs(y[j]), 1e-3)
+        rows = np.flatnonzero(m.derivatives(12.0, yp)[:nd] != f0[:nd])
+        seen += len(rows)
+        if j < nb:  # a border column reaches the border and the first kc band rows
+            assert np.all(rows < nb + kc), (j, rows)
+            continue
+        jj = j - nb
+        border_rows = rows[rows < nb]
+        band_rows = rows[rows >= nb] - nb
+        assert len(border_rows) == 0 or jj < kc, (j, rows)
+        assert np.all(band_rows - jj <= lo) and np.all(jj - band_rows <= up), (j, rows)
+    assert seen > 3 * nd  # the check looked at a real Jacobian
+
+    # and the dense state names agree with the layout (the tail's speed after the blocks)
+    assert names[nb + 4 * (elements - 1) + 2] == "belt speed at the tail pulley"

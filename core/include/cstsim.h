@@ -411,6 +411,13 @@ int cst_belt_set_rows(cst_model *m, double *rows, int max_rows);
 int cst_belt_get_summary(const cst_model *m, double *out);
 /* The belt channels at the current time, out[CST_NUM_BELT_OUTPUTS + 2 profile_size]. */
 int cst_belt_get_outputs(const cst_model *m, double *out);
+/* Structure of the solver's iteration matrix, all -1 where it is dense (every
+ * model without an elastic belt): the states 0 .. border-1 are a dense border,
+ * the next ones a band of lower and upper bandwidth; the border's rows reach
+ * the first `coupling` band states, and only the first `coupling` band rows
+ * depend on the border. */
+int cst_jacobian_structure(const cst_model *m, int *border, int *coupling, int *lower,
+                           int *upper);
 
 /* --- component functions, for direct use and testing -------------------- */
 /* Planetary stage, Eq. 3.9: accelerations [dw_S, dw_C, dw_R] and mesh force F

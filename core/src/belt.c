@@ -225,7 +225,7 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, double *fb, do
     p_res += Rt * vt + Rh * v_head;
     double p_fric = 0.0;
     if (b->gravity) {
-        const double Ff = b->F_f * tanh(xd / b->v_creep);
+        const double Ff = b->F_f > 0.0 ? b->F_f * tanh(xd / b->v_creep) : 0.0;
         fb[ix_xdot(b)] = (b->F_w - T_ret[n - 1] - T_car[n - 1] - Ff) / b->m_c;
         p_fric = Ff * xd;
     }

@@ -1,7 +1,8 @@
 /*
  * The belt's doors (load.model = belt): its output rows and summary
- * (cstsim_belt.def), derived quantities, validation rules, state names and
- * the error scales of its states.  The physics is belt.c's.
+ * (cstsim_belt.def), derived quantities, validation rules, state names, the
+ * band of the solver's Jacobian and the error scales of its states.  The
+ * physics is belt.c's.
  */
 #include "internal.h"
 
@@ -72,6 +73,18 @@ int cst_belt_set_rows(cst_model *m, double *rows, int max_rows)
 {
     m->belt_rows = rows;
     m->belt_max_rows = rows ? max_rows : 0;
+    return 0;
+}
+
+int cst_jacobian_structure(const cst_model *m, int *border, int *coupling, int *lower,
+                           int *upper)
+{
+    if (!m->w)
+        return CST_E_STATE;
+    *border = m->w->ml >= 0 ? m->w->nb : -1;
+    *coupling = m->w->ml >= 0 ? m->w->kc : -1;
+    *lower = m->w->ml;
+    *upper = m->w->mu;
     return 0;
 }
 

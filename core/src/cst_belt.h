@@ -24,6 +24,13 @@
 
 #define CST_BELT_MAX_ELEMENTS 500
 
+/* The Jacobian's structure in this layout: a belt state's rate depends on the
+ * belt states at most 5 below and 5 above it (the carriage's speed and the
+ * last return node's reach each other through the tail element's damping); the drive (the states before the belt) reaches the first four
+ * belt states through T1 - T2, and only those four depend on the drive (on the
+ * carrier's speed, the head node's). */
+enum { BELT_BAND_LOWER = 5, BELT_BAND_UPPER = 5, BELT_COUPLING = 4 };
+
 typedef struct belt_line {
     int n;       /* elements per strand N (0 = rigid belt) */
     int drives;  /* identical drives on the drive pulley */

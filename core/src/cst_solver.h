@@ -46,6 +46,20 @@ struct ros_work {
     double *f0, *ft, *ys, *fs, *ynew, *k[6], *dense[2], *yold;
     double *jac, *lu, *g0, *g1, *gtmp;
     int *piv;
+    /* A bordered band (ros_create_banded), ml = -1 for dense: the leading nb
+     * states are a dense border, the next n_dyn - nb a band of bandwidths ml,
+     * mu; the border's rows reach the first kc band states and the first kc
+     * band rows the border's states, nothing else couples them.  The
+     * quadratures' rows then enter as directional derivatives. */
+    int ml, mu, nb, kc;
+    double *bj, *bl;      /* the band of J and of the iteration matrix's LU */
+    double *G, *E, *F;    /* J's border blocks: nb x nb, nb x kc, kc x nb */
+    double *S, *Es, *Z;   /* Schur complement (LU), scaled E, B^-1 F (columns) */
+    double *lm;           /* the band LU's multipliers, column by column */
+    int *piv_s, *znz;     /* pivots of S; border columns with a nonzero F */
+    int *reach;           /* border columns whose F may be nonzero (all, unless the
+                           * caller says which; the others share the band's colours) */
+    double *yq, *fq;      /* the state and rates of a directional derivative */
     int n_dyn;      /* leading states that are not quadratures */
     double hgamma;  /* h * gamma of the current iteration matrix */
     double t_step0, h_step; /* the last accepted piece, for ros_dense */
@@ -57,6 +71,10 @@ struct ros_work {
 };
 
 ros_work *ros_create(int n, int n_events);
+/* The same with a bordered banded Jacobian (see ml, mu, nb, kc above; coloured
+ * finite differences) and a banded LU with partial pivoting and the Schur
+ * complement of the border. */
+ros_work *ros_create_banded(int n, int n_events, int nb, int kc, int ml, int mu);
 void ros_destroy(ros_work *w);
 /* Start at (t, y): y is copied. */
 void ros_start(ros_work *w, double t, const double *y);
@@ -68,5 +86,12 @@ void ros_dense(const ros_work *w, double t, double *y);
 /* small dense linear algebra */
 int lu_factor(int n, double *a, int *piv);
 void lu_solve(int n, const double *lu, const int *piv, double *b);
+/* banded LU: a holds row i's columns i - ml .. i + mu + ml at
+ * a[i * (2 ml + mu + 1) + (j - i + ml)], the last ml of them zero on entry */
+int band_lu_factor(int n, int ml, int mu, double *a, int *piv);
+/* lm: the multipliers side by side (lm[k ml + i - k - 1] = (i, k)), or NULL to
+ * read them from a */
+void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, const int *piv,
+                   double *b);
 
 #endif

@@ -233,7 +233,14 @@ static int lay_out_state(cst_model *m)
     free(m->scratch);
     free(m->belt_T);
     m->belt_T = NULL;
-    m->w = ros_create(n, N_EV);
+    /* the elastic belt is a band (cst_belt.h), bordered by the drive's states
+     * before it */
+    m->w = elastic ? ros_create_banded(n, N_EV, m->ix_belt, BELT_COUPLING, BELT_BAND_LOWER,
+                                       BELT_BAND_UPPER)
+                   : ros_create(n, N_EV);
+    if (elastic && m->w) /* only the carrier's speed reaches the belt */
+        for (int j = 0; j < m->ix_belt; j++)
+            m->w->reach[j] = j == m->ix_wC;
     m->scratch = calloc((size_t)n, sizeof(double));
     if (elastic)
         m->belt_T = calloc((size_t)(2 * m->belt.n + belt_state_count(&m->belt)), sizeof(double));

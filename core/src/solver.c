@@ -114,17 +114,132 @@ void lu_solve(int n, const double *lu, const int *piv, double *b)
     }
 }
 
+/* Banded LU with partial pivoting (the row interchanges of LINPACK's dgbfa):
+ * the pivot of column k is sought in rows k .. k + ml, the interchange reaches
+ * columns up to k + ml + mu, and the multipliers stay in the rows they were
+ * computed in, so that the solve interleaves interchanges and elimination. */
+int band_lu_factor(int n, int ml, int mu, double *a, int *piv)
+{
+    const int wd = 2 * ml + mu + 1;
+#define AB(i, j) a[(size_t)(i) * (size_t)wd + (size_t)((j) - (i) + ml)]
+    for (int k = 0; k < n; k++) {
+        const int imax = k + ml < n - 1 ? k + ml : n - 1;
+        const int jmax = k + ml + mu < n - 1 ? k + ml + mu : n - 1;
+        int p = k;
+        double best = fabs(AB(k, k));
+        for (int i = k + 1; i <= imax; i++) {
+            const double v = fabs(AB(i, k));
+            if (v > best) {
+                best = v;
+                p = i;
+            }
+        }
+        piv[k] = p;
+        if (!(best > 0.0))
+            return -1;
+        if (p != k) {
+            for (int j = k; j <= jmax; j++) {
+                const double tmp = AB(k, j);
+                AB(k, j) = AB(p, j);
+                AB(p, j) = tmp;
+            }
+        }
+        const double inv = 1.0 / AB(k, k);
+        for (int i = k + 1; i <= imax; i++) {
+            const double l = AB(i, k) * inv;
+            AB(i, k) = l;
+            if (l == 0.0)
+                continue;
+            for (int j = k + 1; j <= jmax; j++)
+                AB(i, j) -= l * AB(k, j);
+        }
+    }
+    return 0;
+}
+
+void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, const int *piv,
+                   double *b)
+{
+    const int wd = 2 * ml + mu + 1;
+    for (int k = 0; k < n; k++) {
+        const int p = piv[k];
+        if (p != k) {
+            const double tmp = b[k];
+            b[k] = b[p];
+            b[p] = tmp;
+        }
+        const double bk = b[k];
+        if (bk == 0.0)
+            continue;
+        const int imax = k + ml < n - 1 ? k + ml : n - 1;
+        /* the multipliers of column k, (i, k) at row i's offset k - i + ml, or
+         * side by side in lm[k ml + i - k - 1] */
+        if (lm) {
+            const double *l = lm + (size_t)k * (size_t)ml - (size_t)(k + 1);
+            for (int i = k + 1; i <= imax; i++)
+                b[i] -= l[i] * bk;
+        } else {
+            const double *l = a + (size_t)k * (size_t)wd + (size_t)ml;
+            for (int i = k + 1; i <= imax; i++)
+                b[i] -= l[(size_t)(i - k) * (size_t)(wd - 1)] * bk;
+        }
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        const int len = i + ml + mu < n - 1 ? ml + mu : n - 1 - i;
+        const double *u = a + (size_t)i * (size_t)wd + (size_t)ml; /* (i, i + q) at u[q] */
+        const double *x = b + i;
+        /* two partial sums: the dependency chain of one sum is the loop's limit */
+        double s0 = 0.0, s1 = 0.0;
+        int q = 1;
+        for (; q + 1 <= len; q += 2) {
+            s0 += u[q] * x[q];
+            s1 += u[q + 1] * x[q + 1];
+        }
+        if (q <= len)
+            s0 += u[q] * x[q];
+        b[i] = (b[i] - (s0 + s1)) / u[0];
+    }
+#undef AB
+}
+
 /* ---- workspace -------------------------------------------------------- */
 
-ros_work *ros_create(int n, int n_events)
+static ros_work *create(int n, int n_events, int nb, int kc, int ml, int mu)
 {
     ros_work *w = calloc(1, sizeof *w);
     if (!w)
         return NULL;
     w->n = n;
-    const size_t nv = 16; /* vectors of length n */
+    const size_t nv = ml < 0 ? 16 : 18; /* vectors of length n */
     const size_t ne = n_events > 0 ? (size_t)n_events : 1;
-    w->y = calloc((size_t)n * nv + 3 * ne + 2 * (size_t)n * (size_t)n, sizeof(double));
+    /* the Jacobian and the iteration matrix: dense n x n, or a bordered band */
+    const size_t nj = ml < 0 ? (size_t)n * (size_t)n : 0;
+    w->ml = ml;
+    w->mu = mu;
+    w->nb = nb;
+    w->kc = kc;
+    if (ml >= 0) {
+        const size_t m = (size_t)(n - nb), b = (size_t)nb, c = (size_t)kc;
+        w->bj = calloc(m * (size_t)(ml + mu + 1) + b * b + 2 * b * c + 1, sizeof(double));
+        w->bl = calloc(m * (size_t)(3 * ml + mu + 1) + b * b + b * c + m * b + 1, sizeof(double));
+        w->piv_s = calloc(b + 1, sizeof(int));
+        w->znz = calloc(b + 1, sizeof(int));
+        w->reach = malloc((b + 1) * sizeof(int));
+        if (!w->bj || !w->bl || !w->piv_s || !w->znz || !w->reach) {
+            ros_destroy(w);
+            return NULL;
+        }
+        w->G = w->bj + m * (size_t)(ml + mu + 1);
+        w->E = w->G + b * b;
+        w->F = w->E + b * c;
+        w->S = w->bl + m * (size_t)(2 * ml + mu + 1);
+        w->Es = w->S + b * b;
+        w->Z = w->Es + b * c;
+        w->lm = w->Z + m * b;
+        for (size_t j = 0; j < b; j++)
+            w->reach[j] = 1;
+    }
+    w->y = calloc((size_t)n * nv + 3 * ne + 2 * nj, sizeof(double));
     w->jac_skip = calloc((size_t)n + 1, sizeof(int));
     w->piv = calloc((size_t)n + 1, sizeof(int));
     if (!w->y || !w->jac_skip || !w->piv) {
@@ -143,14 +258,30 @@ ros_work *ros_create(int n, int n_events)
     w->dense[0] = p, p += n;
     w->dense[1] = p, p += n;
     w->yold = p, p += n;
+    if (ml >= 0) {
+        w->yq = p, p += n;
+        w->fq = p, p += n;
+    }
     w->g0 = p, p += ne;
     w->g1 = p, p += ne;
     w->gtmp = p, p += ne;
-    w->jac = p, p += (size_t)n * (size_t)n;
+    w->jac = p, p += nj;
     w->lu = p;
     w->rtol = 1e-6;
     w->h = 0.0;
     return w;
+}
+
+ros_work *ros_create(int n, int n_events)
+{
+    return create(n, n_events, 0, 0, -1, -1);
+}
+
+ros_work *ros_create_banded(int n, int n_events, int nb, int kc, int ml, int mu)
+{
+    if (nb < 0 || kc < 0 || ml < 0 || mu < 0 || kc > ml + mu + 1 || nb >= n)
+        return NULL;
+    return create(n, n_events, nb, kc, ml, mu);
 }
 
 void ros_destroy(ros_work *w)
@@ -160,6 +291,11 @@ void ros_destroy(ros_work *w)
     free(w->y);
     free(w->jac_skip);
     free(w->piv);
+    free(w->bj);
+    free(w->bl);
+    free(w->piv_s);
+    free(w->znz);
+    free(w->reach);
     free(w);
 }
 
@@ -209,6 +345,94 @@ static int eval(ros_work *w, const ros_callbacks *cb, double t, const double *y,
     return cb->rhs(cb->ctx, t, y, f);
 }
 
+/* The increment of state j for its difference quotient. */
+static double increment(const ros_work *w, int j)
+{
+    const double sq = sqrt(DBL_EPSILON);
+    const double d = sq * dmax(fabs(w->y[j]), 1e-3 * w->scale[j]);
+    return d > 0.0 ? d : sq;
+}
+
+/* J of the leading n_dyn states as a bordered band, by forward differences
+ * with coloured columns (Curtis, Powell and Reid 1974): the band's columns
+ * ml + mu + 1 apart share no row of the band, and of a colour's columns at
+ * most one (of the first kc) reaches the border's rows, so one evaluation
+ * gives all the columns of a colour.  A border column that does not reach the
+ * band (reach[j] = 0) joins a colour without such a column; the others are
+ * differenced on their own. */
+static void perturb(ros_work *w, int j)
+{
+    const double yj = w->y[j];
+    w->y[j] = yj + increment(w, j);
+    w->yq[j] = w->y[j] - yj; /* the increment actually represented */
+    w->fq[j] = yj;
+}
+
+static void border_column(ros_work *w, int j, int band_too)
+{
+    const int nb = w->nb, kc = w->kc, m = w->n_dyn - nb;
+    const double inv = 1.0 / w->yq[j], *f0 = w->f0, *fs = w->fs;
+    for (int i = 0; i < nb; i++)
+        w->G[i * nb + j] = (fs[i] - f0[i]) * inv;
+    for (int i = 0; i < kc && i < m; i++)
+        w->F[i * nb + j] = band_too ? (fs[nb + i] - f0[nb + i]) * inv : 0.0;
+}
+
+static int banded_jacobian(ros_work *w, const ros_callbacks *cb)
+{
+    const int nb = w->nb, kc = w->kc, ml = w->ml, mu = w->mu, wd = ml + mu + 1;
+    const int m = w->n_dyn - nb;
+    const double *f0 = w->f0, *fs = w->fs;
+    memset(w->bj, 0, (size_t)m * (size_t)wd * sizeof(double));
+    int next = 0; /* the next border column to difference */
+    for (; next < nb; next++) {
+        if (!w->reach[next])
+            continue;
+        perturb(w, next);
+        const int rc = eval(w, cb, w->t, w->y, w->fs);
+        w->y[next] = w->fq[next];
+        if (rc)
+            return rc;
+        border_column(w, next, 1);
+    }
+    int spare = 0; /* border columns that do not reach the band, in order */
+    while (spare < nb && w->reach[spare])
+        spare++;
+    const int n_colours = wd < m ? wd : m;
+    for (int colour = 0; colour < n_colours || spare < nb; colour++) {
+        int joined = -1;
+        if (spare < nb && (colour >= kc || colour >= n_colours)) {
+            joined = spare;
+            perturb(w, spare);
+            do
+                spare++;
+            while (spare < nb && w->reach[spare]);
+        }
+        for (int j = colour; j < m && colour < n_colours; j += wd)
+            perturb(w, nb + j);
+        const int rc = eval(w, cb, w->t, w->y, w->fs);
+        for (int j = colour; j < m && colour < n_colours; j += wd)
+            w->y[nb + j] = w->fq[nb + j];
+        if (joined >= 0)
+            w->y[joined] = w->fq[joined];
+        if (rc)
+            return rc;
+        if (joined >= 0)
+            border_column(w, joined, 0);
+        for (int j = colour; j < m && colour < n_colours; j += wd) {
+            const double inv = 1.0 / w->yq[nb + j];
+            const int i0 = j - mu > 0 ? j - mu : 0, i1 = j + ml < m - 1 ? j + ml : m - 1;
+            double *col = w->bj + (size_t)j + (size_t)ml; /* entry (i, j) at col[i (wd - 1)] */
+            for (int i = i0; i <= i1; i++)
+                col[(size_t)i * (size_t)(wd - 1)] = (fs[nb + i] - f0[nb + i]) * inv;
+            if (j < kc)
+                for (int i = 0; i < nb; i++)
+                    w->E[i * kc + j] = (fs[i] - f0[i]) * inv;
+        }
+    }
+    return 0;
+}
+
 /* f0 = f(t, y), J and df/dt at the start of a step */
 static int linearize(ros_work *w, const ros_callbacks *cb)
 {
@@ -217,7 +441,9 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
     int rc = eval(w, cb, w->t, w->y, w->f0);
     if (rc)
         return rc;
-    for (int j = 0; j < n; j++) {
+    if (w->ml >= 0 && (rc = banded_jacobian(w, cb)))
+        return rc;
+    for (int j = 0; j < n && w->ml < 0; j++) {
         if (w->jac_skip[j]) {
             for (int i = 0; i < n; i++)
                 w->jac[i * n + j] = 0.0;
@@ -266,6 +492,69 @@ static void solve_scaled(const ros_work *w, double *r)
     }
 }
 
+/* Bordered banded k = W^-1 r, equilibrated as solve_scaled's: with the band
+ * block B, the border's Schur complement S = G - E B^-1 F and Z = B^-1 F,
+ * z = B^-1 r_band, x_border = S^-1 (r_border - E z), x_band = z - Z x_border;
+ * then the quadrature rows with J_qd k_d as a directional difference quotient
+ * of f at the step's start. */
+static int solve_banded(ros_work *w, const ros_callbacks *cb, double *r)
+{
+    const int n = w->n, nd = w->n_dyn, nb = w->nb, kc = w->kc, m = nd - nb;
+    for (int i = 0; i < nd; i++)
+        r[i] /= w->scale[i];
+    double *rb = r + nb;
+    band_lu_solve(m, w->ml, w->mu, w->bl, w->lm, w->piv, rb);
+    if (nb > 0) {
+        for (int i = 0; i < nb; i++) {
+            double s = r[i];
+            for (int j = 0; j < kc; j++)
+                s -= w->Es[i * kc + j] * rb[j];
+            r[i] = s;
+        }
+        lu_solve(nb, w->S, w->piv_s, r);
+        for (int j = 0; j < nb; j++) {
+            if (!w->znz[j] || r[j] == 0.0)
+                continue;
+            const double xj = r[j], *zj = w->Z + (size_t)j * (size_t)m;
+            for (int i = 0; i < m; i++)
+                rb[i] -= zj[i] * xj;
+        }
+    }
+    double knorm = 0.0;
+    for (int i = 0; i < nd; i++) {
+        r[i] *= w->scale[i];
+        knorm = dmax(knorm, fabs(r[i]) / (w->scale[i] + fabs(w->y[i])));
+    }
+    if (nd == n)
+        return 0;
+    double *jv = w->fq;
+    if (knorm > 0.0) {
+        const double delta = sqrt(DBL_EPSILON) / knorm;
+        for (int i = 0; i < n; i++)
+            w->yq[i] = i < nd ? w->y[i] + delta * r[i] : w->y[i];
+        const int rc = eval(w, cb, w->t, w->yq, jv);
+        if (rc)
+            return rc;
+        for (int i = nd; i < n; i++)
+            jv[i] = (jv[i] - w->f0[i]) / delta;
+    } else {
+        for (int i = nd; i < n; i++)
+            jv[i] = 0.0;
+    }
+    for (int i = nd; i < n; i++)
+        r[i] = w->hgamma * (r[i] + jv[i]);
+    return 0;
+}
+
+/* One stage's solve: dense or banded. */
+static int solve_stage(ros_work *w, const ros_callbacks *cb, double *r)
+{
+    if (w->ml >= 0)
+        return solve_banded(w, cb, r);
+    solve_scaled(w, r);
+    return 0;
+}
+
 /* y_s = y + sum_j a_j k_j */
 static void combine(int n, double *out, const double *y, int m, const double *a,
                     double *const *k)
@@ -276,6 +565,63 @@ static void combine(int n, double *out, const double *y, int m, const double *a,
             s += a[j] * k[j][i];
         out[i] = s;
     }
+}
+
+/* The bordered band's iteration matrix D^-1 (I/(h gamma) - J) D: the band's
+ * LU, Z = B^-1 F for the border columns that reach the band, and the LU of the
+ * Schur complement S = G - E Z.  Returns 1 if it is singular. */
+static int factor_bordered(ros_work *w, double fac)
+{
+    const int nb = w->nb, kc = w->kc, ml = w->ml, mu = w->mu, m = w->n_dyn - nb;
+    const int wj = ml + mu + 1, wl = 2 * ml + mu + 1;
+    const double *d = w->scale, *db = w->scale + nb;
+    memset(w->bl, 0, (size_t)m * (size_t)wl * sizeof(double));
+    for (int i = 0; i < m; i++) {
+        /* row i's entries (i, j) at offset q = j - i + ml of its storage */
+        const int q0 = i - ml > 0 ? 0 : ml - i, q1 = i + mu < m - 1 ? ml + mu : m - 1 - i + ml;
+        const double *ji = w->bj + (size_t)i * (size_t)wj;
+        double *li = w->bl + (size_t)i * (size_t)wl;
+        const double inv = 1.0 / db[i], *dq = db + i - ml + q0;
+        for (int q = q0; q <= q1; q++)
+            li[q] = -ji[q] * dq[q - q0] * inv;
+        li[ml] += fac;
+    }
+    w->stats.lu_decomps++;
+    if (band_lu_factor(m, ml, mu, w->bl, w->piv) != 0)
+        return 1;
+    for (int k = 0; k < m; k++) /* the multipliers side by side, for the solves */
+        for (int i = k + 1; i <= k + ml; i++)
+            w->lm[(size_t)k * (size_t)ml + (size_t)(i - k - 1)] =
+                i < m ? w->bl[(size_t)i * (size_t)wl + (size_t)(k - i + ml)] : 0.0;
+    if (nb == 0)
+        return 0;
+    for (int i = 0; i < nb; i++) {
+        for (int j = 0; j < nb; j++)
+            w->S[i * nb + j] = -w->G[i * nb + j] * d[j] / d[i];
+        w->S[i * nb + i] += fac;
+        for (int j = 0; j < kc; j++)
+            w->Es[i * kc + j] = -w->E[i * kc + j] * db[j] / d[i];
+    }
+    for (int j = 0; j < nb; j++) {
+        double *z = w->Z + (size_t)j * (size_t)m;
+        int any = 0;
+        memset(z, 0, (size_t)m * sizeof(double));
+        for (int i = 0; i < kc && i < m; i++) {
+            z[i] = -w->F[i * nb + j] * d[j] / db[i];
+            any |= z[i] != 0.0;
+        }
+        w->znz[j] = any;
+        if (!any)
+            continue;
+        band_lu_solve(m, ml, mu, w->bl, w->lm, w->piv, z);
+        for (int i = 0; i < nb; i++) {
+            double s = 0.0;
+            for (int k = 0; k < kc; k++)
+                s += w->Es[i * kc + k] * z[k];
+            w->S[i * nb + j] -= s;
+        }
+    }
+    return lu_factor(nb, w->S, w->piv_s) != 0;
 }
 
 /* W = I/(h gamma) - J, factorised.  Its trailing columns for quadratures are
@@ -291,6 +637,8 @@ static int factor_iteration_matrix(ros_work *w, double h)
     const int nd = w->n_dyn;
     const double *d = w->scale;
     w->hgamma = h * GAMMA;
+    if (w->ml >= 0)
+        return factor_bordered(w, fac);
     for (int i = 0; i < nd; i++)
         for (int j = 0; j < nd; j++)
             w->lu[i * nd + j] = -w->jac[i * n + j] * d[j] / d[i];
@@ -337,7 +685,8 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
 
     for (int i = 0; i < n; i++)
         k[0][i] = w->f0[i] + h * D1 * w->ft[i];
-    solve_scaled(w, k[0]);
+    if ((rc = solve_stage(w, cb, k[0])))
+        return rc;
 
     const double a2[1] = {A21};
     combine(n, w->ys, w->y, 1, a2, k);
@@ -345,7 +694,8 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
         return rc;
     for (int i = 0; i < n; i++)
         k[1][i] = w->fs[i] + C21 / h * k[0][i] + h * D2 * w->ft[i];
-    solve_scaled(w, k[1]);
+    if ((rc = solve_stage(w, cb, k[1])))
+        return rc;
 
     const double a3[2] = {A31, A32};
     combine(n, w->ys, w->y, 2, a3, k);
@@ -353,7 +703,8 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
         return rc;
     for (int i = 0; i < n; i++)
         k[2][i] = w->fs[i] + (C31 * k[0][i] + C32 * k[1][i]) / h + h * D3 * w->ft[i];
-    solve_scaled(w, k[2]);
+    if ((rc = solve_stage(w, cb, k[2])))
+        return rc;
 
     const double a4[3] = {A41, A42, A43};
     combine(n, w->ys, w->y, 3, a4, k);
@@ -362,7 +713,8 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
     for (int i = 0; i < n; i++)
         k[3][i] = w->fs[i] + (C41 * k[0][i] + C42 * k[1][i] + C43 * k[2][i]) / h +
                   h * D4 * w->ft[i];
-    solve_scaled(w, k[3]);
+    if ((rc = solve_stage(w, cb, k[3])))
+        return rc;
 
     const double a5[4] = {A51, A52, A53, A54};
     combine(n, w->ys, w->y, 4, a5, k);
@@ -371,7 +723,8 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
     for (int i = 0; i < n; i++)
         k[4][i] =
             w->fs[i] + (C51 * k[0][i] + C52 * k[1][i] + C53 * k[2][i] + C54 * k[3][i]) / h;
-    solve_scaled(w, k[4]);
+    if ((rc = solve_stage(w, cb, k[4])))
+        return rc;
 
     for (int i = 0; i < n; i++)
         w->ys[i] += k[4][i];
@@ -381,7 +734,8 @@ static int attempt(ros_work *w, const ros_callbacks *cb, double h, double *err)
         k[5][i] = w->fs[i] + (C61 * k[0][i] + C62 * k[1][i] + C63 * k[2][i] + C64 * k[3][i] +
                               C65 * k[4][i]) /
                                  h;
-    solve_scaled(w, k[5]);
+    if ((rc = solve_stage(w, cb, k[5])))
+        return rc;
     *err = new_state_and_error(w);
     return 0;
 }

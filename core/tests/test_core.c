@@ -592,6 +592,91 @@ static void test_batches(void)
 
 /* ---- main ---------------------------------------------------------------------- */
 
+/* ---- the elastic belt ------------------------------------------------------ */
+
+/* belt-3km with 20 elements per strand, on the cst-start drive */
+static cst_model *make_belt(int elements)
+{
+    cst_model *m = make_scenario(CST_START, 0.0);
+    set(m, "load.model", CST_LOAD_BELT);
+    set(m, "belt.elements", elements);
+    set(m, "belt.length", 3000.0);
+    set(m, "belt.lift", 15.0);
+    set(m, "belt.pulley_radius", 0.5);
+    set(m, "belt.mass_per_metre", 40.0);
+    set(m, "belt.load_per_metre", 112.0);
+    set(m, "belt.carry_idler_mass", 20.0);
+    set(m, "belt.return_idler_mass", 7.0);
+    set(m, "belt.length_coefficient", 1.05);
+    set(m, "belt.breakaway_factor", 1.3);
+    set(m, "belt.ea", 214e6);
+    set(m, "belt.takeup_force", 140e3);
+    set(m, "belt.takeup_mass", 2000.0);
+    set(m, "belt.wrap_angle", 420.0 * CST_PI / 180.0);
+    set(m, "belt.drive_pulley_inertia", 1200.0);
+    set(m, "belt.tail_pulley_inertia", 400.0);
+    set(m, "belt.drives", 2.0);
+    return m;
+}
+
+static void test_belt(void)
+{
+    const int n_el = 20, cap = 402;
+    cst_model *m = make_belt(n_el);
+    int rows_n = 0, nb, kc, lo, up;
+    const int rc = cst_initialize(m, 0.0);
+    check(rc == 0, "belt: the elastic belt initialises (%s)", rc ? cst_last_error(m) : "");
+    if (rc) {
+        cst_free(m);
+        return;
+    }
+    const int np = cst_belt_profile_size(m), width = CST_NUM_BELT_OUTPUTS + 2 * np;
+    double *rows = malloc((size_t)cap * CST_NUM_OUTPUTS * sizeof(double));
+    double *belt = malloc((size_t)cap * (size_t)width * sizeof(double));
+    if (!rows || !belt)
+        die("out of memory");
+    cst_belt_set_rows(m, belt, cap);
+    const int rr = cst_run(m, 40.0, 0.1, rows, cap, &rows_n);
+    check(rr == 0 && rows_n == 401 && np == 2 * n_el,
+          "belt: 40 s run with %d belt rows of %d tensions and speeds (%s)", rows_n, np,
+          rr ? cst_last_error(m) : "");
+    cst_jacobian_structure(m, &nb, &kc, &lo, &up);
+    check(nb == 8 && kc == 4 && lo == 5 && up == 5,
+          "belt: bordered band of the iteration matrix (border %d, coupling %d, %d/%d)", nb, kc,
+          lo, up);
+    const double *last = belt + (size_t)(rows_n - 1) * (size_t)width;
+    check(last[CST_BELT_T1] == last[CST_NUM_BELT_OUTPUTS + np - 1] &&
+              last[CST_BELT_T2] == last[CST_NUM_BELT_OUTPUTS],
+          "belt: T1 and T2 are the tensions next to the drive pulley in the profile");
+    cst_summary s;
+    cst_get_summary(m, &s);
+    const double *first = belt;
+    double absorbed = 2.0 * (s.clutch_heat + s.kinetic_energy_end - s.kinetic_energy_start);
+    const int terms[] = {CST_BELT_BELT_KINETIC_ENERGY, CST_BELT_STRAIN_ENERGY,
+                         CST_BELT_TAKEUP_ENERGY,       CST_BELT_RESISTANCE_WORK,
+                         CST_BELT_DAMPING_WORK,        CST_BELT_TAKEUP_FRICTION_WORK};
+    for (size_t k = 0; k < sizeof terms / sizeof terms[0]; k++)
+        absorbed += last[terms[k]] - first[terms[k]];
+    const double resid = (2.0 * s.input_work - absorbed) / (2.0 * s.input_work);
+    check(fabs(resid) < 1e-6, "belt: energy balance of the belt and both drives (%.2g)", resid);
+    /* the same run again on a clone: the same numbers (no state outside the model) */
+    cst_model *c = cst_clone_setup(m);
+    double *belt2 = malloc((size_t)cap * (size_t)width * sizeof(double));
+    if (!c || !belt2)
+        die("out of memory");
+    int rows2 = 0;
+    cst_initialize(c, 0.0);
+    cst_belt_set_rows(c, belt2, cap);
+    cst_run(c, 40.0, 0.1, rows, cap, &rows2);
+    check(rows2 == rows_n && memcmp(belt, belt2, (size_t)rows_n * (size_t)width * sizeof(double)) == 0,
+          "belt: a clone gives the same belt rows bit for bit");
+    free(belt2);
+    cst_free(c);
+    free(rows);
+    free(belt);
+    cst_free(m);
+}
+
 int main(void)
 {
     result solo[N_SCENARIOS];
@@ -625,6 +710,7 @@ int main(void)
     test_several_faults();
     test_signals(&solo[THERMAL_STEP]);
     test_nonfinite();
+    test_belt();
 
     for (int w = 0; w < N_SCENARIOS; w++)
         free(solo[w].rows);

@@ -266,6 +266,13 @@ class CoreModel:
         lib.cst_belt_get_outputs(self._m, ffi.from_buffer("double[]", out))
         return out
 
+    def jacobian_structure(self) -> tuple[int, int, int, int]:
+        """(border, coupling, lower, upper) of the solver's iteration matrix (see
+        cst_jacobian_structure), all -1 where it is dense."""
+        out = [ffi.new("int *") for _ in range(4)]
+        lib.cst_jacobian_structure(self._m, *out)
+        return int(out[0][0]), int(out[1][0]), int(out[2][0]), int(out[3][0])
+
     def advance(self, t_target: float) -> None:
         if lib.cst_advance(self._m, t_target) != 0:
             raise SolverError(self.error())
