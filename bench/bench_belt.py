@@ -12,7 +12,9 @@ one output row at the end), against two baselines run in the same process:
   its clutch, controller and thermal model, which the C run also carries.
 
 The growth of the cost with N is fitted as cost ~ N^p over the sizes (p = 1 is linear).
-Targets (reported, not asserted): N = 200 solves in <= 0.5 s; near-linear growth.
+Targets (reported, not asserted): N = 200 solves in <= 0.5 s; near-linear growth. The
+process's CPU time is printed beside the wall time: on a shared machine the wall time
+includes the time other processes held the cores.
 
     python bench/bench_belt.py [--sizes 50 100 200 400] [--repeats R] [--scipy-sizes 50 200]
 """
@@ -44,10 +46,13 @@ def solve_once(n: int):
     scn, pset = prepare(SCENARIO, None, {"belt.elements": n})
     model = build_model(scn, pset, RTOL)
     gc.collect()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model.initialize(0.0)
     model.run(DURATION, DURATION)
-    return time.perf_counter() - t0, model.stats(), model
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    st = model.stats()
+    st["cpu"] = cpu
+    return wall, st, model
 
 
 def best(n: int, repeats: int):
@@ -88,7 +93,7 @@ def main() -> None:
         costs[n] = wall
         nb, kc, lo, up = model.jacobian_structure()
         print(
-            f"  {n:5d} {len(model.state()):6d} {wall:10.3f} {wall / rigid_s:8.0f} "
+            f"  {n:5d} {len(model.state()):6d} {wall:10.3f} {st['cpu']:8.3f} {wall / rigid_s:8.0f} "
             f"{st['steps']:6d} {st['rhs_evaluations']:7d} {st['lu_decompositions']:6d} "
             f"{nb}+{lo}/{up}"
         )

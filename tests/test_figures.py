@@ -303,7 +303,7 @@ def _pngs(folder: Path, record) -> dict[str, Figure]:
     return {name: fig for name, fig in figs.items() if fig is not None}
 
 
-SCENARIOS = ("cst-start", "gear-ramp", "thermal-step", "torque-step")
+SCENARIOS = ("belt-3km-start", "cst-start", "gear-ramp", "thermal-step", "torque-step")
 
 
 @pytest.fixture(scope="module")
@@ -312,7 +312,10 @@ def runs(record, tmp_path_factory):
     figs = {}
     for name in SCENARIOS:
         _run("run", name, "--out", out / name)
-        figs[name] = _pngs(out / name, record)["overview.png"]
+        pngs = _pngs(out / name, record)
+        figs[name] = pngs["overview.png"]
+        if "belt.png" in pngs:  # the elastic belt's heat map
+            figs[f"{name}/belt"] = pngs["belt.png"]
     return figs
 
 
@@ -325,6 +328,10 @@ def test_the_builtin_scenarios_are_all_checked(capsys):
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_run_overview_reads_well(runs, name):
     assert figure_problems(runs[name]) == []
+
+
+def test_belt_heatmap_reads_well(runs):
+    assert figure_problems(runs["belt-3km-start/belt"]) == []
 
 
 @pytest.fixture(scope="module")

@@ -286,7 +286,8 @@ def belt_heatmap(result):
     ax2.set_xlabel("time [s]")
     ax2.grid(alpha=0.3)
     axv = ax2.twinx()
-    axv.plot(t, belt["belt_speed"], color="k", lw=0.8, label="belt speed")
+    axv.plot(t, belt["belt_speed"], color="k", lw=0.8, label="belt speed (right)")
     axv.set_ylabel("belt speed [m/s]")
-    ax2.legend(fontsize=SMALL, loc="upper left")
+    lines = ax2.get_lines() + axv.get_lines()
+    ax2.legend(lines, [line.get_label() for line in lines], fontsize=SMALL, loc="upper left")
     return fig
