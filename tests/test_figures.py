@@ -626,8 +626,8 @@ def test_four_different_runs_carry_four_different_titles(tmp_path):
 
 
 def test_every_figure_title_begins_with_its_provenance(runs, replayed, fitted, studies):
-    for name, fig in runs.items():
-        assert fig.get_suptitle().startswith(f"{name} on "), name
+    for name, fig in runs.items():  # "scenario" or "scenario/belt"
+        assert fig.get_suptitle().startswith(f"{name.split('/')[0]} on "), name
     for fig in [*replayed.values(), *fitted.values()]:
         assert " of site-log-synthetic.csv on cst-example" in fig.get_suptitle() or (
             "fit to site-log-synthetic.csv on cst-example" in fig.get_suptitle()
