@@ -84,7 +84,7 @@ def main() -> None:
         f"{rigid_stats['steps']} steps, {rigid_stats['rhs_evaluations']} RHS"
     )
     print(
-        f"  {'N':>5} {'states':>6} {'solve [s]':>10} {'x rigid':>8} {'steps':>6} "
+        f"  {'N':>5} {'states':>6} {'solve [s]':>10} {'CPU [s]':>8} {'x rigid':>8} {'steps':>6} "
         f"{'RHS':>7} {'LU':>6} {'border+band':>11}"
     )
     costs = {}
