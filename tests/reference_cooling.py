@@ -41,7 +41,7 @@ RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
 KELVIN = 273.15
 
 # ---------------------------------------------------------------------------------------
-# Oil properties (docs/cooling.md section 2.3)
+# Oil properties (docs/cooling.md section 2.6)
 # ---------------------------------------------------------------------------------------
 
 
@@ -134,7 +134,7 @@ class Oil:
 
 
 # ---------------------------------------------------------------------------------------
-# Groove-flow heat transfer coefficient (docs/cooling.md section 2.2)
+# Groove-flow heat transfer coefficient (docs/cooling.md sections 2.1-2.5)
 # ---------------------------------------------------------------------------------------
 
 RE_LAMINAR, RE_TURBULENT = 2300.0, 4000.0  # blend window (C20)
@@ -799,14 +799,17 @@ class Drive:
 
 class PeriodicDrive:
     """Starts at t = k * interval (k = 0 .. n - 1), each a copy of ``start``; idle between
-    (no slip, no clutch heat, zero force: docs/cooling.md section 5)."""
+    (no slip, no clutch heat, zero force: docs/cooling.md section 5). ``idle`` = (P,
+    omega_slip, F_app) replaces the idle drive, e.g. the drag of an open clutch while the
+    motor keeps running (question 3 of section 12)."""
 
-    def __init__(self, start, interval, n_starts):
+    def __init__(self, start, interval, n_starts, idle=(0.0, 0.0, 0.0)):
         if interval < start.duration:
             raise ValueError(
                 f"interval {interval} s is shorter than the start ({start.duration} s)"
             )
         self.start, self.interval, self.n = start, float(interval), int(n_starts)
+        self.idle = (float(idle[0]), float(idle[1]), float(idle[2]), 0.0)
         self.duration = self.n * self.interval
         self.knots = sorted(
             {k * self.interval + x for k in range(self.n) for x in start.knots}
@@ -815,9 +818,10 @@ class PeriodicDrive:
 
     def __call__(self, t):
         k = min(int(t // self.interval), self.n - 1)
-        if k < 0:
-            return 0.0, 0.0, 0.0, 0.0
-        return self.start(t - k * self.interval)
+        s = t - k * self.interval
+        if k < 0 or s > self.start.duration:
+            return self.idle
+        return self.start(s)
 
 
 # ---------------------------------------------------------------------------------------
@@ -1043,7 +1047,7 @@ class Model:
         if self.has_lag:
             tau = c.htc_rise_time if h_in > h else c.htc_fall_time
             d[I_H] = (h_in - h) / tau
-        # damage (C50-C52)
+        # damage (C51; the lining index C52 is evaluated by lining_index)
         masses, rates = [], []
 
         def r(temp):
@@ -1076,7 +1080,7 @@ class Model:
 
 
 # ---------------------------------------------------------------------------------------
-# Integration (method of steps for the delay, docs/cooling.md section 2.5)
+# Integration (the delay of docs/cooling.md section 2.7 acts on prescribed drivers)
 # ---------------------------------------------------------------------------------------
 
 
@@ -1299,7 +1303,7 @@ def energy_book(run, t=None):
 
 
 # ---------------------------------------------------------------------------------------
-# Closed forms (docs/cooling.md section 8)
+# Closed forms (docs/cooling.md section 9)
 # ---------------------------------------------------------------------------------------
 
 
@@ -1414,20 +1418,20 @@ def start_report(run, t0, t1):
     }
 
 
-def duty(cfg, start, interval, n_starts, y0=None, **kw):
+def duty(cfg, start, interval, n_starts, y0=None, idle=(0.0, 0.0, 0.0), **kw):
     """N equally spaced starts with every temperature carried over (C47); returns
     (run, [per-start report])."""
-    drive = PeriodicDrive(start, interval, n_starts)
+    drive = PeriodicDrive(start, interval, n_starts, idle)
     run = simulate(cfg, drive, y0=y0, **kw)
     reports = [start_report(run, k * interval, (k + 1) * interval) for k in range(n_starts)]
     return run, reports
 
 
-def period_map(model, start, interval, x, **kw):
+def period_map(model, start, interval, x, idle=(0.0, 0.0, 0.0), **kw):
     """Phi(x): the dynamic states after one period started from x (C48)."""
     y0 = np.zeros(N_STATES)
     y0[DYNAMIC] = x
-    run = simulate(model, PeriodicDrive(start, interval, 1), y0=y0, **kw)
+    run = simulate(model, PeriodicDrive(start, interval, 1, idle), y0=y0, **kw)
     return run.y_end[DYNAMIC], run
 
 
@@ -1544,7 +1548,7 @@ def allowed_starts_per_hour(cfg, start, separator_limit, sump_limit, n_tol=0.01,
 
 
 # ---------------------------------------------------------------------------------------
-# Calibration against an HTC map (docs/cooling.md section 2.7)
+# Calibration against an HTC map (docs/cooling.md section 2.9)
 # ---------------------------------------------------------------------------------------
 
 
@@ -1614,7 +1618,7 @@ def with_options(cfg, **changes):
 
 
 # ---------------------------------------------------------------------------------------
-# Proposed parameter values (docs/cooling.md section 9), in the dotted names of the spec
+# Proposed parameter values (docs/cooling.md section 10), in the dotted names of the spec
 # ---------------------------------------------------------------------------------------
 
 CST_EXAMPLE_COOLING = {
@@ -1647,3 +1651,27 @@ IVANOVIC2009_GROOVES = {
     "clutch.oil_viscosity": "68 cSt",
     "clutch.oil_density": "870 kg/m^3",
 }
+
+
+def cst_example_report(extra=None, allowed=True):
+    """The figures of docs/cooling.md section 11 for cst-example's cst-start (a few
+    minutes): the single start at rtol 1e-10 and the allowed starts per hour for the
+    150 degC separator and 80 degC sump limits at rtol 1e-8."""
+    import cstsim
+
+    df = cstsim.simulate("cst-start").timeseries
+    cfg = cooling_for_set("cst-example", {**CST_EXAMPLE_COOLING, **(extra or {})})
+    run = simulate(cfg, Drive.from_timeseries(df, trim=False), rtol=1e-10)
+    report = {"single_start": start_report(run, 0.0, run.t_end), "energy": energy_book(run)}
+    if allowed:
+        kw = dict(rtol=1e-8, method="LSODA", split_at_knots=False)
+        report["allowed"] = allowed_starts_per_hour(
+            cfg, Drive.from_timeseries(df), 150.0, 80.0, **kw
+        )
+    return report
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(cst_example_report(), indent=1, default=float))
