@@ -407,7 +407,7 @@ def test_lining_index_closed_form():
 
 
 # ---------------------------------------------------------------------------------------
-# 2.7 Calibration
+# 2.9 Calibration
 # ---------------------------------------------------------------------------------------
 
 
@@ -430,7 +430,7 @@ def test_fit_round_trip():
 
 
 def test_fit_of_the_shipped_map():
-    """The acceptance number of docs/cooling.md 2.7: RMS below 20 W/m^2K over the grid."""
+    """The acceptance number of docs/cooling.md 2.9: RMS below 20 W/m^2K over the grid."""
     cfg = rc.cooling_for_set("ivanovic2009", rc.IVANOVIC2009_GROOVES)
     table = rc.HtcTable(rc.DATA / "htc" / "ivanovic2009-illustrative.csv")
     fit = rc.fit_htc_map(cfg, table)
