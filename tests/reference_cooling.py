@@ -510,7 +510,7 @@ class Cooling:
             return self.coolant_heat_capacity
         return COOLANT_HEAT_CAPACITY[self.coolant]
 
-    def check(self):
+    def check(self):  # noqa: C901 (one rule after another, as section 7 lists them)
         """The consistency rules of docs/cooling.md section 7; raises ValueError."""
         problems = []
         if not 0.0 < self.faces <= 2.0:

@@ -216,8 +216,8 @@ def test_builtin_names_and_paths_resolve_alike(tmp_path):
     with pytest.raises(ParameterError) as err:
         resolve_builtin("params", "cst-exampel", "parameter set", "sets")
     assert str(err.value) == (
-        "cst-exampel: no such parameter set; built-in sets are cst-example, ivanovic2009"
-        " (did you mean 'cst-example'?), or give a path to a .toml file"
+        "cst-exampel: no such parameter set; built-in sets are cst-example, cst-example-cooled, "
+        "ivanovic2009 (did you mean 'cst-example'?), or give a path to a .toml file"
     )
     with pytest.raises(cstsim.ScenarioError, match="no such scenario; built-in scenarios are"):
         cstsim.simulate("cst-strat")

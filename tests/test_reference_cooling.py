@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 import reference_cooling as rc
+from cstsim.validation import thermal_step_closed_form
 
 import cstsim
-from cstsim.validation import thermal_step_closed_form
 
 TIGHT = 1e-10
 RPM = rc.RPM

@@ -46,6 +46,11 @@ extern "C" {
 #define CST_NEED_CONVEYOR 0x200    /* rigid conveyor load */
 #define CST_NEED_TANH 0x400        /* tanh slip smoothing (Eq. 5.1 switch) */
 #define CST_NEED_OIL 0x800         /* viscous drag from oil data (Eq. 4.7) */
+#define CST_NEED_GROOVE 0x1000     /* groove-flow HTC (C15-C24) */
+#define CST_NEED_STREAM 0x2000     /* a lube oil stream (stream limit, sump, pack oil, C9) */
+#define CST_NEED_THREE_NODE 0x4000 /* three-node pack (C40-C46) */
+#define CST_NEED_COOLER 0x8000     /* oil cooler (C33-C35) */
+#define CST_NEED_FEED 0x10000      /* HTC delay from the feed volume (C7) */
 
 /* Rules for parameter values (the check column of the table). */
 enum {
@@ -110,6 +115,11 @@ enum {
 enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2 };
 enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1 };
 enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
+enum { CST_HTC_THESIS = 0, CST_HTC_GROOVE_FLOW = 1 };
+enum { CST_LIMIT_AUTO = 0, CST_LIMIT_ON = 1, CST_LIMIT_OFF = 2 };
+enum { CST_PACK_LUMPED = 0, CST_PACK_THREE_NODE = 1 };
+enum { CST_COOLANT_NONE = 0, CST_COOLANT_WATER = 1, CST_COOLANT_AIR = 2 };
+enum { CST_COOLER_COUNTERFLOW = 0, CST_COOLER_CROSSFLOW = 1 };
 enum { CST_INTERP_LINEAR = 0, CST_INTERP_PREVIOUS = 1 };
 
 /* Error codes. */
@@ -159,7 +169,8 @@ typedef struct cst_summary {
     double breakaway_time;        /* s the conveyor first moves forward, NaN if none */
     double clutch_heat;           /* J */
     double cooling_heat;          /* J, all separator discs */
-    double stored_heat;           /* J, N_sep * M_SD * C_p * (T_end - T_0) */
+    double stored_heat;           /* J, N_sep * M_SD * C_p * (T_end - T_0), and with the
+                                   * cooling options the discs', pack oil's and sump's (C37) */
     double input_work;            /* J */
     double load_work;             /* J */
     double kinetic_energy_start;  /* J */
@@ -174,6 +185,16 @@ typedef struct cst_summary {
                                * edge values (0 with a constant HTC) */
     double peak_at_htc_edge;  /* 1 if the peak temperature was reached so, else 0
                                * (a double, as every field: no padding) */
+    /* cooling (docs/model.md, Cooling); peaks since the start or cst_reset_peaks */
+    double peak_outlet_temperature; /* degC, at the ends of accepted steps; NaN without a
+                                     * lube flow */
+    double peak_sump_temperature;   /* degC, likewise; NaN without a sump */
+    double cooler_heat;             /* J */
+    double case_heat;               /* J */
+    double reservoir_heat;          /* J into the constant-temperature oil (no sump) */
+    double oxidation_index;         /* h at the reference temperature (C51) */
+    double time_above_limit;        /* s (C52) */
+    double degree_seconds_above_limit; /* K s (C52) */
 } cst_summary;
 
 /* --- lifetime ----------------------------------------------------------- */
@@ -312,6 +333,9 @@ int cst_get_outputs(const cst_model *m, double *out);
 double cst_get_time(const cst_model *m);
 int cst_get_stats(const cst_model *m, cst_stats *stats);
 int cst_get_summary(const cst_model *m, cst_summary *summary);
+/* Restart the summary's peaks (separator, oil outlet, sump) at the current time
+ * and state, e.g. at each start of a duty. */
+int cst_reset_peaks(cst_model *m);
 int cst_event_count(const cst_model *m);
 int cst_event_get(const cst_model *m, int i, double *time, int *kind);
 const char *cst_last_error(const cst_model *m);
@@ -378,6 +402,14 @@ int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
                               const double tau[3], double out[4]);
 /* Eq. 4.5 */
 double cst_effective_radius(double outer_radius, double inner_radius);
+/* The groove-flow HTC of docs/model.md (Cooling, C15-C24) with the model's
+ * parameters (an initialised model with grooves), for one face's oil mass
+ * flow mdot_face [kg/s] (NaN: rho(T_in) Q / N_f), the drivers |omega_slip|
+ * [rad/s] and F_app [N], the separator at T_sd and the pack inlet at T_in
+ * [degC]: out = {C_g h_g on the grooves, h_r, h on A_clutch before the stream
+ * limit, Re, h_eff after it (C29b)} [W/(m^2 K), -]. */
+int cst_groove_flow_htc(const cst_model *m, double mdot_face, double w_slip, double F_app,
+                        double T_sd, double T_in, double out[5]);
 /* Eq. 4.7 with Eq. 4.8 */
 double cst_viscous_drag_from_oil(double friction_surfaces, double kinematic_viscosity,
                                  double oil_density, double outer_radius,

@@ -49,7 +49,10 @@ void cst_free(cst_model *m)
     free(m->bp);
     free(m->hist.t);
     free(m->hist.v);
+    free(m->hist_f.t);
+    free(m->hist_f.v);
     free(m->scratch);
+    free(m->dense_y);
     ros_destroy(m->w);
     free(m);
 }
@@ -295,8 +298,7 @@ int cst_get_summary(const cst_model *m, cst_summary *s)
     s->breakaway_time = m->breakaway_t;
     s->clutch_heat = out[CST_OUT_CLUTCH_HEAT];
     s->cooling_heat = out[CST_OUT_COOLING_HEAT];
-    s->stored_heat = m->p[CST_P_SEPARATOR_DISCS] * m->disc.heat_capacity *
-                     (out[CST_OUT_DISC_TEMPERATURE] - m->T0);
+    s->stored_heat = model_heat_stored(m, m->w->y);
     s->input_work = out[CST_OUT_INPUT_WORK];
     s->load_work = out[CST_OUT_LOAD_WORK];
     s->kinetic_energy_start = m->ke0;
@@ -306,6 +308,49 @@ int cst_get_summary(const cst_model *m, cst_summary *s)
     s->slip_duration = m->slip_dur;
     s->htc_edge_duration = m->edge_dur;
     s->peak_at_htc_edge = m->peak_at_edge ? 1.0 : 0.0;
+    s->peak_outlet_temperature =
+        m->stream ? dmax(m->peak_out, out[CST_OUT_OIL_OUTLET_TEMPERATURE]) : NAN;
+    s->peak_sump_temperature = m->sump ? dmax(m->peak_sump, out[CST_OUT_SUMP_TEMPERATURE]) : NAN;
+    s->cooler_heat = out[CST_OUT_COOLER_HEAT];
+    s->case_heat = out[CST_OUT_CASE_HEAT];
+    s->reservoir_heat = out[CST_OUT_RESERVOIR_HEAT];
+    s->oxidation_index = out[CST_OUT_OXIDATION_INDEX];
+    s->time_above_limit = out[CST_OUT_TIME_ABOVE_LIMIT];
+    s->degree_seconds_above_limit = out[CST_OUT_DEGREE_SECONDS_ABOVE_LIMIT];
+    return 0;
+}
+
+int cst_reset_peaks(cst_model *m)
+{
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_reset_peaks called before cst_initialize");
+    double out[CST_NUM_OUTPUTS];
+    model_outputs(m, m->w->t, m->w->y, out);
+    m->peak_T = out[CST_OUT_DISC_TEMPERATURE];
+    m->peak_t = m->w->t;
+    m->peak_at_edge = m->m_ring != RING_LOCKED && model_table_at_edge(m);
+    m->peak_out = out[CST_OUT_OIL_OUTLET_TEMPERATURE];
+    m->peak_sump = out[CST_OUT_SUMP_TEMPERATURE];
+    return 0;
+}
+
+int cst_groove_flow_htc(const cst_model *m, double mdot_face, double w_slip, double F_app,
+                        double T_sd, double T_in, double out[5])
+{
+    if (!m->initialized || !isfinite(m->grv.count))
+        return CST_E_STATE;
+    const double mdot_ch = isnan(mdot_face)
+                               ? oil_density(&m->oil, T_in) * m->lube_flow / m->dnode.faces
+                               : mdot_face;
+    double re;
+    out[0] = groove_htc(&m->grv, &m->oil, mdot_ch, T_in, T_sd, &re);
+    out[1] = groove_slip_htc(&m->grv, &m->oil, w_slip, 0.5 * (T_sd + T_in));
+    out[2] = groove_combine(&m->grv, out[0], out[1], F_app);
+    out[3] = re;
+    const double c_ch = mdot_ch * oil_heat_capacity(&m->oil, 0.5 * (T_in + T_sd));
+    double eps;
+    stream_face_heat(out[2], m->disc.area, c_ch, T_sd, T_in, &eps);
+    out[4] = c_ch * eps / m->disc.area;
     return 0;
 }
 

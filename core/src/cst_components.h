@@ -4,7 +4,11 @@
  *   gearbox.c   input gear pair and planetary stage (thesis Ch. 3, Eqs. 3.1-3.9)
  *   clutch.c    wet clutch torque (Eqs. 4.1-4.8, 5.1)
  *   htc.c       HTC table with its grid cells, and the history behind its delay
- *   thermal.c   separator disc heat balance (Eqs. 4.9-4.14)
+ *   thermal.c   separator disc heat balance (Eqs. 4.9-4.14), heat split, the
+ *               three-node pack and the damage indices (C1-C5, C40-C52)
+ *   oil.c       the oil's properties against temperature (C10-C14)
+ *   groove.c    the groove-flow HTC and the oil stream's limit (C15-C27, C43-C44)
+ *   sump.c      the sump and the oil cooler (C31-C36)
  *   control.c   PI controllers, ring-speed reference, valve sequence, actuator (Ch. 5)
  *   motor.c     the motor's speed controller
  *   load.c      the load on the carrier: a rigid conveyor with breakaway
@@ -107,7 +111,71 @@ typedef struct disc_thermal {
     double area;          /* friction area of one face A_clutch, Eq. 4.18 [m^2] */
     double heat_capacity; /* M_SD C_p,SD, Eqs. 4.13-4.14 [J/K] */
     double discs;         /* N_sep, the separator discs sharing the heat */
+    double faces;         /* n_c, cooled faces per separator (C1), 1 in the thesis */
+    double phi;           /* share of the friction heat into the separators (C3) */
 } disc_thermal;
+
+/* The lube oil (C10-C13): values at T_ref, slopes, Walther's A and B. */
+typedef struct oil_props {
+    double nu_ref, rho_ref, T_ref, beta, cp_ref, cp_slope, k_ref, k_slope;
+    int walther; /* nu_100 given: nu(T) by (C13), else nu_ref */
+    double wA, wB;
+} oil_props;
+
+void oil_setup(oil_props *o, double nu_ref, double rho_ref, double T_ref, double nu_100,
+               double beta, double cp_ref, double cp_slope, double k_ref, double k_slope);
+double oil_density(const oil_props *o, double T);
+double oil_viscosity(const oil_props *o, double T);
+double oil_heat_capacity(const oil_props *o, double T);
+double oil_conductivity(const oil_props *o, double T);
+double oil_prandtl(const oil_props *o, double T);
+double oil_enthalpy(const oil_props *o, double T);
+double oil_temperature_rise(const oil_props *o, double T, double dh);
+
+/* The grooves of one friction face and the coefficients of the groove-flow
+ * HTC (C15-C24). */
+typedef struct groove_law {
+    double count, width, depth, length; /* N_g, w, d, L [-, m, m, m] */
+    double dh, phi_g;   /* hydraulic diameter (C16) [m], groove share of the face (C17) */
+    double area;        /* A_clutch [m^2] */
+    double cg, cr, n;   /* C_g, C_r, blend exponent */
+    int has_pref;       /* the pressure factor (C24) applies */
+    double p_ref;       /* [Pa] */
+    double scale;       /* thermal.htc_scale */
+} groove_law;
+
+double groove_turbulent_weight(double re);
+double groove_htc(const groove_law *g, const oil_props *o, double mdot_ch, double T_b,
+                  double T_w, double *re);
+double groove_slip_htc(const groove_law *g, const oil_props *o, double w_slip, double T_f);
+double groove_pressure_factor(const groove_law *g, double F_app);
+double groove_combine(const groove_law *g, double h_g, double h_r, double F_app);
+double stream_eps_over_ntu(double ntu);
+double stream_face_heat(double h, double area, double c_ch, double T_w, double T_in, double *eps);
+void stream_two_walls(const oil_props *o, double mdot_ch, double ua_s, double ua_d, double T_s,
+                      double T_d, double T_in, double *q_s, double *q_d, double *eps);
+
+/* The oil cooler (C33-C35). */
+typedef struct cooler_law {
+    double ua;        /* [W/K] */
+    double c_coolant; /* coolant capacity rate mdot_c c_c [W/K] */
+    double T_in;      /* coolant inlet [degC] */
+    int crossflow;
+} cooler_law;
+
+double cooler_counterflow(double ntu, double cr);
+double cooler_crossflow(double ntu, double cr);
+double cooler_duty(const cooler_law *c, double c_oil, double T_s);
+double sump_temperature_rate(double q_stream, double q_cooler, double q_case, double m_cp);
+
+/* The friction-disc node of the three-node pack (C40-C42). */
+typedef struct disc_node {
+    double heat_capacity; /* C_d of all friction discs (C40) [J/K] */
+    double g_land;        /* conduction through the lining's lands, per face (C41) [W/K] */
+    double r_bottom;      /* lining under a groove, (delta_l - d)/k_l (C42) [m^2 K/W] */
+    double area_g;        /* groove footprint of one face A_g (C17) [m^2] */
+    double faces;         /* N_f */
+} disc_node;
 
 /* What the HTC is read from (Eq. 4.11), and where the table is read
  * (docs/model.md section 8). */
@@ -130,8 +198,16 @@ double thermal_htc_delayed(const htc_history *h, double delay, double t, double 
 double thermal_htc_lag_rate(double h_in, double h, int mode, double rise_time,
                             double fall_time);
 double thermal_htc_lag_event(int mode, double h_in, double h);
-double thermal_temperature_rate(const disc_thermal *d, double clutch_power, double htc,
-                                double T, double T_amb, double *removed);
+double thermal_face_heat(double htc, double area, double T, double T_in);
+double thermal_temperature_rate(const disc_thermal *d, double clutch_power, double q_face,
+                                double *removed);
+double thermal_effusivity_split(double k_s, double rho_s, double c_s, double k_l,
+                                double rho_l, double c_l);
+void thermal_three_node_rates(const disc_thermal *d, const disc_node *dn, double clutch_power,
+                              double q_s, double q_d, double T_s, double T_d, double *dT_s,
+                              double *dT_d);
+double thermal_oxidation_rate(double T, double T_ox, double doubling);
+double thermal_excess(double T, double T_lim);
 
 /* -------------------------------------------------------------- PI control */
 enum { PI_FREE = 0, PI_HIGH = 1, PI_LOW = 2 };

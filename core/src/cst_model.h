@@ -67,10 +67,27 @@ struct cst_model {
     pi_gains ring_pi, motor_pi;
     double w_motor, w_ring_free, delay;
 
+    /* cooling options (docs/model.md, Cooling), fixed by cst_initialize */
+    int groove;      /* groove-flow HTC (C15-C24) */
+    int limit;       /* the stream limit (C25-C27) */
+    int three_node;  /* three-node pack (C40-C46) */
+    int stream;      /* a lube flow is given (C9) */
+    int sump, cooler, pack_oil;
+    int drag_varies; /* viscous drag from the oil at T_in (C6) */
+    oil_props oil;
+    groove_law grv;
+    cooler_law cool;
+    disc_node dnode;
+    double lube_flow, sump_mass, pack_oil_mass; /* Q [m^3/s], M_s, M_po [kg] */
+    htc_history hist_f; /* F_app beside |omega_slip| in hist (groove-flow's delay, C8) */
+
     /* state layout (-1 = absent) */
     int n;
     int ix_wS, ix_wC, ix_wR, ix_Iring, ix_Imot, ix_p, ix_T, ix_h, ix_Q, ix_Qcool, ix_Win,
         ix_Wload;
+    /* cooling (docs/model.md, Cooling): friction-disc cores, pack oil, sump; the
+     * reservoir's, cooler's and case's heat (quadratures) */
+    int ix_Td, ix_Tpo, ix_Ts, ix_Qres, ix_Qcooler, ix_Qcase;
 
     /* discrete state */
     int m_ring, m_car, m_rpi, m_mpi, m_eng, m_lag, m_trend, m_cell_f, m_cell_n;
@@ -83,6 +100,7 @@ struct cst_model {
     htc_history hist;
     ros_work *w;
     double *scratch; /* one state vector */
+    double *dense_y; /* another, for the damage integrals */
 
     /* bookkeeping of the run */
     double t0, T0, ke0;
@@ -93,6 +111,16 @@ struct cst_model {
      * whether the peak so far was reached so */
     double acct_t, slip_dur, edge_dur;
     int peak_at_edge;
+    /* peaks of the oil path since the last cst_mark, at the ends of accepted pieces */
+    double peak_out, peak_sump;
+    /* initial temperatures of the cooling stores, for the stored heat */
+    double Td0, Tpo0, Ts0;
+    /* damage indices (C51, C52), integrated from the dense output of each
+     * accepted piece (no states: a thesis run takes the same steps), to dmg_t */
+    double dmg_t, ox_index, above_time, above_ks;
+    /* the same at the output row being written (model_outputs), if dmg_row */
+    int dmg_row;
+    double row_ox, row_above_time, row_above_ks;
     double ev_t[CST_EVENT_LOG_CAP];
     int ev_k[CST_EVENT_LOG_CAP];
     int nev;
@@ -115,6 +143,9 @@ typedef struct alg {
     double tau_m;
     double p_cmd, p, F_app, mu, cap, power;
     double T, T_amb, F_lk, n_lk, h_now, h_in, h, P_rem, dT;
+    /* cooling: the oil path and the pack (docs/model.md, Cooling) */
+    double mdot, T_in, T_out, T_d, T_po, T_s, T_air, q_cooler, q_case, q_pack, q_out;
+    double h_eff, eps, re, dTd, dTpo, dTs;
     double w_ref, e_ring, u_ring, e_mot, u_mot;
     int ring_pi_active, motor_pi_active;
 } alg;
@@ -141,6 +172,7 @@ int model_eval(cst_model *m, double t, const double *y, alg *a);
 int model_rhs(void *ctx, double t, const double *y, double *f);
 void model_events_from(const cst_model *m, const alg *a, double *g);
 void model_outputs(cst_model *m, double t, const double *y, double *out);
+double model_heat_stored(const cst_model *m, const double *y);
 const char *model_state_name(const cst_model *m, int i);
 int model_advance(cst_model *m, double t_target);
 double output_time(const cst_model *m, int row);
@@ -152,6 +184,8 @@ int model_on_event(void *ctx, int k, double t, double *y);
 int model_on_breakpoint(void *ctx, double t, double *y);
 double model_next_breakpoint(void *ctx, double t);
 int model_record_htc(cst_model *m, double t, const double *y, int force);
+void model_note_oil_peaks(cst_model *m, double T_out, double T_sump);
+void model_note_damage(cst_model *m, const ros_work *w, double t0, double t1, double t_row);
 void model_add_delayed_breakpoint(cst_model *m, double t);
 int model_build_breakpoints(cst_model *m);
 int model_table_at_edge(const cst_model *m);

@@ -48,12 +48,77 @@ static void derive_clutch(cst_model *m, int features)
     c->lockup = m->lockup;
 }
 
+/* The cooling options (docs/model.md, Cooling): which are on, the oil (C10-C13),
+ * the grooves (C15-C17), the cooler (C33-C35) and the disc node (C40-C42). */
+static void derive_cooling(cst_model *m)
+{
+    m->groove = (int)P(m, HTC_MODEL) == CST_HTC_GROOVE_FLOW;
+    const int lim = (int)P(m, EFFECTIVENESS_LIMIT);
+    m->limit = lim == CST_LIMIT_ON || (lim == CST_LIMIT_AUTO && m->groove);
+    m->three_node = (int)P(m, PACK_MODEL) == CST_PACK_THREE_NODE;
+    m->stream = isfinite(P(m, LUBE_FLOW));
+    m->sump = isfinite(P(m, SUMP_OIL_MASS));
+    m->cooler = (int)P(m, COOLER_COOLANT) != CST_COOLANT_NONE;
+    m->pack_oil = P(m, PACK_OIL_VOLUME) > 0.0;
+    m->lube_flow = m->stream ? P(m, LUBE_FLOW) : 0.0;
+    m->sump_mass = m->sump ? P(m, SUMP_OIL_MASS) : 0.0;
+    oil_setup(&m->oil, P(m, OIL_VISCOSITY), P(m, OIL_DENSITY), P(m, OIL_REFERENCE_TEMPERATURE),
+              P(m, OIL_VISCOSITY_100), P(m, OIL_EXPANSION), P(m, OIL_HEAT_CAPACITY),
+              P(m, OIL_HEAT_CAPACITY_SLOPE), P(m, OIL_CONDUCTIVITY), P(m, OIL_CONDUCTIVITY_SLOPE));
+    m->pack_oil_mass = m->pack_oil ? P(m, OIL_DENSITY) * P(m, PACK_OIL_VOLUME) : 0.0;
+    /* (C6): the drag follows the oil at T_in only where the oil's properties vary */
+    m->drag_varies = isnan(P(m, VISCOUS_DRAG)) && (m->oil.walther || m->oil.beta != 0.0) &&
+                     (model_features(m) & CST_NEED_OIL);
+    groove_law *g = &m->grv;
+    const double w = P(m, GROOVE_WIDTH), dd = P(m, GROOVE_DEPTH);
+    g->count = P(m, GROOVE_COUNT);
+    g->width = w;
+    g->depth = dd;
+    g->length = isnan(P(m, GROOVE_LENGTH)) ? P(m, OUTER_RADIUS) - P(m, INNER_RADIUS)
+                                           : P(m, GROOVE_LENGTH);
+    g->dh = 2.0 * w * dd / (w + dd); /* (C16) */
+    g->area = m->disc.area;
+    const double a_g = isfinite(g->count) ? g->count * w * g->length : 0.0; /* (C17) */
+    g->phi_g = a_g / g->area;
+    g->cg = P(m, GROOVE_COEFFICIENT);
+    g->cr = P(m, SLIP_COEFFICIENT);
+    g->n = P(m, HTC_BLEND_EXPONENT);
+    g->has_pref = isfinite(P(m, HTC_PRESSURE_REFERENCE));
+    g->p_ref = P(m, HTC_PRESSURE_REFERENCE);
+    g->scale = P(m, HTC_SCALE);
+    cooler_law *c = &m->cool;
+    const int coolant = (int)P(m, COOLER_COOLANT);
+    const double cc = isfinite(P(m, COOLER_COOLANT_HEAT_CAPACITY))
+                          ? P(m, COOLER_COOLANT_HEAT_CAPACITY)
+                          : (coolant == CST_COOLANT_WATER ? 4180.0 : 1007.0);
+    c->ua = P(m, COOLER_UA);
+    c->c_coolant = P(m, COOLER_COOLANT_FLOW) * cc;
+    c->crossflow = (int)P(m, COOLER_ARRANGEMENT) == CST_COOLER_CROSSFLOW;
+    const double t_air = isnan(P(m, SUMP_AIR_TEMPERATURE)) ? P(m, AMBIENT_TEMPERATURE)
+                                                           : P(m, SUMP_AIR_TEMPERATURE);
+    c->T_in = isnan(P(m, COOLER_COOLANT_TEMPERATURE)) ? t_air : P(m, COOLER_COOLANT_TEMPERATURE);
+    disc_node *dn = &m->dnode;
+    const double n_fd = isnan(P(m, FRICTION_DISCS)) ? P(m, SEPARATOR_DISCS) + 1.0
+                                                    : P(m, FRICTION_DISCS);
+    const double area = m->disc.area, dl = P(m, LINING_THICKNESS), kl = P(m, LINING_CONDUCTIVITY);
+    dn->heat_capacity = n_fd * area * /* (C40) */
+                        (P(m, DISC_CORE_DENSITY) * P(m, DISC_CORE_THICKNESS) *
+                             P(m, DISC_CORE_HEAT_CAPACITY) +
+                         2.0 * P(m, LINING_DENSITY) * dl * P(m, LINING_HEAT_CAPACITY));
+    dn->area_g = m->stream && m->groove ? a_g : 0.0;
+    dn->g_land = kl * (area - a_g) / dl;                                 /* (C41) */
+    dn->r_bottom = (dl - (a_g > 0.0 ? dd : 0.0)) / kl;                   /* (C42) */
+    dn->faces = P(m, FRICTION_SURFACES);
+}
+
 /* disc heat balance and HTC, Eqs. 4.9-4.14 */
 static void derive_thermal(cst_model *m)
 {
-    m->use_table = isnan(P(m, HTC));
+    m->use_table = isnan(P(m, HTC)) && (int)P(m, HTC_MODEL) == CST_HTC_THESIS;
     m->has_lag = P(m, HTC_RISE_TIME) > 0.0;
     m->delay = P(m, HTC_DELAY);
+    if (isnan(m->delay)) /* "from-flow", (C7): tau_d = V_feed / Q */
+        m->delay = P(m, FEED_VOLUME) / P(m, LUBE_FLOW);
     m->has_delay = m->delay > 0.0;
     disc_thermal *d = &m->disc;
     d->area = clutch_friction_area(P(m, OUTER_RADIUS), P(m, INNER_RADIUS));
@@ -61,6 +126,15 @@ static void derive_thermal(cst_model *m)
                                              P(m, SEPARATOR_THICKNESS),
                                              P(m, SEPARATOR_HEAT_CAPACITY));
     d->discs = P(m, SEPARATOR_DISCS);
+    /* (C1): N_f / N_sep by default, 1.0 exactly for the thesis's clutch */
+    d->faces = isnan(P(m, COOLED_FACES)) ? P(m, FRICTION_SURFACES) / P(m, SEPARATOR_DISCS)
+                                         : P(m, COOLED_FACES);
+    /* (C3), (C4) */
+    d->phi = isnan(P(m, SEPARATOR_HEAT_FRACTION))
+                 ? thermal_effusivity_split(P(m, SEPARATOR_CONDUCTIVITY), P(m, SEPARATOR_DENSITY),
+                                            P(m, SEPARATOR_HEAT_CAPACITY), P(m, LINING_CONDUCTIVITY),
+                                            P(m, LINING_DENSITY), P(m, LINING_HEAT_CAPACITY))
+                 : P(m, SEPARATOR_HEAT_FRACTION);
     htc_source *h = &m->htc_src;
     h->table = m->use_table ? &m->htc : NULL;
     h->constant = P(m, HTC);
@@ -119,6 +193,7 @@ void model_derive(cst_model *m)
     const int features = model_features(m);
     derive_clutch(m, features);
     derive_thermal(m);
+    derive_cooling(m);
     derive_control(m);
     derive_gearbox(m);
 }
@@ -180,19 +255,36 @@ static int lay_out_state(cst_model *m)
     m->ix_T = n++;
     if (m->has_lag)
         m->ix_h = n++;
+    /* the cooling options' states, present only when their option is on, so that a
+     * thesis run's state vector (and so every step) is unchanged */
+    m->ix_Td = m->ix_Tpo = m->ix_Ts = m->ix_Qres = m->ix_Qcooler = m->ix_Qcase = -1;
+    if (m->three_node)
+        m->ix_Td = n++;
+    if (m->pack_oil)
+        m->ix_Tpo = n++;
+    if (m->sump)
+        m->ix_Ts = n++;
     m->ix_Q = n++;
     m->ix_Qcool = n++;
     if (gear) {
         m->ix_Win = n++;
         m->ix_Wload = n++;
     }
+    if (m->pack_oil && !m->sump)
+        m->ix_Qres = n++;
+    if (m->sump) {
+        m->ix_Qcooler = n++;
+        m->ix_Qcase = n++;
+    }
     m->n = n;
 
     ros_destroy(m->w);
     free(m->scratch);
+    free(m->dense_y);
     m->w = ros_create(n, N_EV);
     m->scratch = calloc((size_t)n, sizeof(double));
-    if (!m->w || !m->scratch)
+    m->dense_y = calloc((size_t)n, sizeof(double));
+    if (!m->w || !m->scratch || !m->dense_y)
         return set_error(m, CST_E_MEMORY, "out of memory");
     m->w->err = m->err;
     m->w->err_size = (int)sizeof m->err;
@@ -206,6 +298,13 @@ static int lay_out_state(cst_model *m)
         m->hist.t = malloc(CST_HISTORY_CAP * sizeof(double));
         m->hist.v = malloc(CST_HISTORY_CAP * sizeof(double));
         if (!m->hist.t || !m->hist.v)
+            return set_error(m, CST_E_MEMORY, "out of memory");
+    }
+    if (m->has_delay && m->groove && !m->hist_f.t) {
+        m->hist_f.cap = CST_HISTORY_CAP;
+        m->hist_f.t = malloc(CST_HISTORY_CAP * sizeof(double));
+        m->hist_f.v = malloc(CST_HISTORY_CAP * sizeof(double));
+        if (!m->hist_f.t || !m->hist_f.v)
             return set_error(m, CST_E_MEMORY, "out of memory");
     }
     m->ndbp = 0;
@@ -241,6 +340,17 @@ static void initial_state(cst_model *m, double t0, double *y)
                              ? model_signal(m, CST_SIG_AMBIENT_TEMPERATURE, t0)
                              : P(m, AMBIENT_TEMPERATURE);
     y[m->ix_T] = isnan(P(m, INITIAL_TEMPERATURE)) ? Tamb0 : P(m, INITIAL_TEMPERATURE);
+    /* the friction discs start with the separators, the oil nodes with the sump */
+    const double Ts0 = isnan(P(m, SUMP_INITIAL_TEMPERATURE)) ? Tamb0 : P(m, SUMP_INITIAL_TEMPERATURE);
+    m->Td0 = y[m->ix_T];
+    m->Ts0 = Ts0;
+    m->Tpo0 = m->sump ? Ts0 : Tamb0;
+    if (m->ix_Td >= 0)
+        y[m->ix_Td] = m->Td0;
+    if (m->ix_Tpo >= 0)
+        y[m->ix_Tpo] = m->Tpo0;
+    if (m->ix_Ts >= 0)
+        y[m->ix_Ts] = m->Ts0;
 
     m->m_ring = initial_slip(m, t0, y) < 0.0 ? RING_SLIP_NEG : RING_SLIP_POS;
     m->m_car = CAR_FREE;
@@ -255,6 +365,9 @@ static void initial_state(cst_model *m, double t0, double *y)
     m->lockup_t = m->breakaway_t = m->edge_t = NAN;
     m->acct_t = t0;
     m->slip_dur = m->edge_dur = 0.0;
+    m->dmg_t = t0;
+    m->ox_index = m->above_time = m->above_ks = 0.0;
+    m->dmg_row = 0;
 }
 
 /* The table value at t0 gives the grid cells, seeds the delay history and
@@ -273,7 +386,13 @@ static int seed_htc(cst_model *m, double t0, double *y)
     m->has_delay = delayed;
     if (rc)
         return rc;
-    if (delayed) {
+    history_reset(&m->hist_f, 0.0); /* empty unless groove flow is delayed */
+    if (delayed && m->groove) { /* the drivers of the groove-flow HTC (C8) */
+        history_reset(&m->hist, m->delay / 4096.0);
+        history_reset(&m->hist_f, m->delay / 4096.0);
+        history_append(&m->hist, t0, a.n_lk, t0 - 1.0, 1);
+        history_append(&m->hist_f, t0, a.F_lk, t0 - 1.0, 1);
+    } else if (delayed) {
         history_reset(&m->hist, m->delay / 4096.0);
         history_append(&m->hist, t0, a.h_now, t0 - 1.0, 1);
     }
@@ -347,6 +466,17 @@ static int set_error_scales(cst_model *m, double t0, const double *y, alg *a)
         sc[m->ix_Win] = sc[m->ix_Wload] = ps;
         m->w->jac_skip[m->ix_Win] = m->w->jac_skip[m->ix_Wload] = 1;
     }
+    /* the cooling's temperatures as the disc's, its heats as the clutch's */
+    const int temps[] = {m->ix_Td, m->ix_Tpo, m->ix_Ts};
+    for (int k = 0; k < 3; k++)
+        if (temps[k] >= 0)
+            sc[temps[k]] = 100.0;
+    const int heats[] = {m->ix_Qres, m->ix_Qcooler, m->ix_Qcase};
+    for (int k = 0; k < 3; k++)
+        if (heats[k] >= 0) {
+            sc[heats[k]] = ps;
+            m->w->jac_skip[heats[k]] = 1;
+        }
     return 0;
 }
 
@@ -360,6 +490,7 @@ static void start(cst_model *m, double t0, const double *y)
                  : 0.0;
     m->peak_T = y[m->ix_T];
     m->peak_t = t0;
+    m->peak_out = m->peak_sump = -INFINITY;
     m->peak_at_edge = m->m_ring != RING_LOCKED && model_table_at_edge(m);
     m->rows = NULL;
     m->initialized = 1;

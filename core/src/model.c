@@ -44,6 +44,29 @@ static void eval_speeds(const cst_model *m, double t, const double *y, alg *a)
     a->wm = gearbox_input_speed(m->n12, a->wS); /* Eq. 3.2 */
 }
 
+/* The oil arriving at the pack (docs/model.md, Cooling, section 3): the lube
+ * mass flow mdot = rho(T_pump) Q (C9), and the inlet temperature, T_amb without
+ * a sump, the sump's without a cooler (C32), else the cooler's outlet (C36). */
+static void eval_oil_inlet(const cst_model *m, const double *y, alg *a)
+{
+    a->T_in = a->T_amb;
+    a->T_air = isnan(P(m, SUMP_AIR_TEMPERATURE)) ? a->T_amb : P(m, SUMP_AIR_TEMPERATURE);
+    if (m->ix_Td >= 0)
+        a->T_d = y[m->ix_Td];
+    if (!m->stream)
+        return;
+    const double T_pump = m->sump ? y[m->ix_Ts] : a->T_amb;
+    a->mdot = oil_density(&m->oil, T_pump) * m->lube_flow;
+    if (!m->sump)
+        return;
+    a->T_s = y[m->ix_Ts];
+    a->T_in = a->T_s;
+    if (m->cooler) {
+        a->q_cooler = cooler_duty(&m->cool, a->mdot * oil_heat_capacity(&m->oil, a->T_s), a->T_s);
+        a->T_in = a->T_s + oil_temperature_rise(&m->oil, a->T_s, -a->q_cooler / a->mdot);
+    }
+}
+
 /* Disc and oil temperatures, and the friction coefficient of Eq. 4.3. */
 static void eval_temperatures(const cst_model *m, double t, const double *y, alg *a)
 {
@@ -53,6 +76,7 @@ static void eval_temperatures(const cst_model *m, double t, const double *y, alg
                    : P(m, AMBIENT_TEMPERATURE);
     a->mu = m->has_friction ? clutch_friction(P(m, FRICTION_SLOPE), P(m, FRICTION_OFFSET), a->T)
                             : 0.0;
+    eval_oil_inlet(m, y, a);
 }
 
 /* Ring-speed reference (a table if given, else the ramp) and the error of the
@@ -151,6 +175,13 @@ static void eval_clutch(const cst_model *m, double t, const double *y, int locke
         a->ring_pi_active = 1;
         a->u_ring = m->ring_pi.kp * a->e_ring + y[m->ix_Iring];
         a->tau[2] = pi_output(a->u_ring, m->ring_pi.lo, m->ring_pi.hi, m->m_rpi);
+    } else if (m->drag_varies) {
+        /* (C6): Eqs. 4.7-4.8 with the oil at the pack inlet */
+        clutch_law c = m->clutch;
+        c.beta_v = cst_viscous_drag_from_oil(P(m, FRICTION_SURFACES), oil_viscosity(&m->oil, a->T_in),
+                                             oil_density(&m->oil, a->T_in), P(m, OUTER_RADIUS),
+                                             P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
+        a->tau[2] = clutch_slip_torque(&c, a->cap, a->wR, m->m_ring == RING_SLIP_NEG);
     } else {
         a->tau[2] = clutch_slip_torque(&m->clutch, a->cap, a->wR, m->m_ring == RING_SLIP_NEG);
     }
@@ -170,8 +201,116 @@ static int eval_gearbox(cst_model *m, double t, alg *a, const int fixed[3])
     return 0;
 }
 
+/* The groove-flow HTC (C21-C24) for the drivers |omega_slip| and F_app and
+ * the temperatures of a: groove term at T_b = T_in, walls at T_SD, slip term
+ * at the film temperature. [W/(m^2 K)] */
+static double groove_flow_htc(const cst_model *m, alg *a, double w_slip, double F_app)
+{
+    const double mdot_ch = a->mdot / m->dnode.faces;
+    const double h_g = groove_htc(&m->grv, &m->oil, mdot_ch, a->T_in, a->T, &a->re);
+    const double h_r = groove_slip_htc(&m->grv, &m->oil, w_slip, 0.5 * (a->T + a->T_in));
+    return groove_combine(&m->grv, h_g, h_r, F_app);
+}
+
+/* The HTC before the lag (Eq. 4.11; C8): the table or the constant read at the
+ * delayed value, or groove flow with its slip and force delayed. */
+static void eval_htc(const cst_model *m, double t, const double *y, alg *a)
+{
+    a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR, &a->F_lk,
+                               &a->n_lk);
+    if (m->groove) {
+        a->F_lk = dmax(a->F_app, 0.0);
+        a->n_lk = fabs(a->wR);
+        a->h_now = groove_flow_htc(m, a, a->n_lk, a->F_lk);
+        if (m->has_delay) {
+            const double w_d = thermal_htc_delayed(&m->hist, m->delay, t, m->anchor);
+            const double F_d = thermal_htc_delayed(&m->hist_f, m->delay, t, m->anchor);
+            const double re = a->re;
+            a->h_in = groove_flow_htc(m, a, w_d, F_d);
+            a->re = re;
+        } else {
+            a->h_in = a->h_now;
+        }
+    } else {
+        a->h_in = m->has_delay ? thermal_htc_delayed(&m->hist, m->delay, t, m->anchor) : a->h_now;
+    }
+    a->h = m->has_lag ? y[m->ix_h] : a->h_in;
+}
+
+/* The lumped pack (C2, C5, C27, C29): one face's heat to its channel, with
+ * the stream limit or without (thesis Eq. 4.10), dT_SD/dt and the heat into
+ * the pack oil. */
+static void eval_lumped_pack(const cst_model *m, alg *a)
+{
+    double q_face;
+    if (m->limit) {
+        const double c_ch =
+            a->mdot * oil_heat_capacity(&m->oil, 0.5 * (a->T_in + a->T)) / m->dnode.faces;
+        q_face = stream_face_heat(a->h, m->disc.area, c_ch, a->T, a->T_in, &a->eps);
+        a->h_eff = c_ch * a->eps / m->disc.area;
+    } else {
+        q_face = thermal_face_heat(a->h, m->disc.area, a->T, a->T_in);
+        a->h_eff = a->h;
+        a->eps = 0.0;
+    }
+    a->dT = thermal_temperature_rate(&m->disc, a->power, q_face, &a->P_rem);
+    a->q_pack = m->disc.discs * a->P_rem;
+    if (m->disc.phi != 1.0) /* (C3): the rest of the heat enters the oil */
+        a->q_pack += (1.0 - m->disc.phi) * a->power;
+}
+
+/* The three-node pack (C42-C46): the separator's and the disc's conductances
+ * to one channel, its heats, and the rates of both nodes. */
+static void eval_three_node_pack(const cst_model *m, alg *a)
+{
+    const disc_node *dn = &m->dnode;
+    const double ua_s = a->h * m->disc.area;
+    double ua_d = 0.0;
+    if (dn->area_g > 0.0) {
+        double re;
+        const double h_gd = groove_htc(&m->grv, &m->oil, a->mdot / dn->faces, a->T_in, a->T, &re) *
+                            groove_pressure_factor(&m->grv, a->F_app) * m->grv.scale;
+        if (h_gd > 0.0)
+            ua_d = dn->area_g / (1.0 / h_gd + dn->r_bottom);
+    }
+    double q_s, q_d;
+    a->eps = 0.0;
+    if (m->limit) {
+        stream_two_walls(&m->oil, a->mdot / dn->faces, ua_s, ua_d, a->T, a->T_d, a->T_in, &q_s,
+                         &q_d, &a->eps);
+    } else {
+        q_s = ua_s * (a->T - a->T_in);
+        q_d = ua_d * (a->T_d - a->T_in);
+    }
+    thermal_three_node_rates(&m->disc, dn, a->power, q_s, q_d, a->T, a->T_d, &a->dT, &a->dTd);
+    a->q_pack = dn->faces * (q_s + q_d);
+    a->P_rem = a->q_pack / m->disc.discs;
+    a->h_eff = a->T != a->T_in ? q_s / (m->disc.area * (a->T - a->T_in)) : a->h;
+}
+
+/* The oil leaving the pack (C28, C30) and the sump (C31). */
+static void eval_oil_outlet(const cst_model *m, const double *y, alg *a)
+{
+    a->q_out = a->q_pack;
+    a->T_out = a->T_in;
+    if (a->mdot > 0.0)
+        a->T_out = a->T_in + oil_temperature_rise(&m->oil, a->T_in, a->q_pack / a->mdot);
+    if (m->pack_oil) {
+        a->T_po = y[m->ix_Tpo];
+        a->q_out = a->mdot * (oil_enthalpy(&m->oil, a->T_po) - oil_enthalpy(&m->oil, a->T_in));
+        a->dTpo = (a->q_pack - a->q_out) / (m->pack_oil_mass * oil_heat_capacity(&m->oil, a->T_po));
+        a->T_out = a->T_po;
+    }
+    if (m->sump) {
+        a->q_case = P(m, SUMP_CASE_UA) * (a->T_s - a->T_air);
+        a->dTs = sump_temperature_rate(a->q_out, a->q_cooler, a->q_case,
+                                       m->sump_mass * oil_heat_capacity(&m->oil, a->T_s));
+    }
+}
+
 /* Separator disc temperature, Eqs. 4.9-4.13: the force behind a commanded
- * torque (for the table), the HTC now, delayed and lagged, and dT/dt. */
+ * torque (for the table), the HTC now, delayed and lagged, and dT/dt; with
+ * the cooling options the pack's other nodes and the oil path. */
 static void eval_heat(const cst_model *m, double t, const double *y, alg *a)
 {
     if (isnan(a->F_app))
@@ -179,11 +318,12 @@ static void eval_heat(const cst_model *m, double t, const double *y, alg *a)
                        ? model_signal(m, CST_SIG_APPLIED_FORCE, t)
                        : clutch_force_for_torque(&m->clutch, a->mu, a->tau[2]);
     a->power = a->wR * a->tau[2];
-    a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR, &a->F_lk,
-                               &a->n_lk);
-    a->h_in = m->has_delay ? thermal_htc_delayed(&m->hist, m->delay, t, m->anchor) : a->h_now;
-    a->h = m->has_lag ? y[m->ix_h] : a->h_in;
-    a->dT = thermal_temperature_rate(&m->disc, a->power, a->h, a->T, a->T_amb, &a->P_rem);
+    eval_htc(m, t, y, a);
+    if (m->three_node)
+        eval_three_node_pack(m, a);
+    else
+        eval_lumped_pack(m, a);
+    eval_oil_outlet(m, y, a);
 }
 
 int model_eval(cst_model *m, double t, const double *y, alg *a)
@@ -238,7 +378,19 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
         f[m->ix_h] = thermal_htc_lag_rate(a.h_in, a.h, m->m_lag, P(m, HTC_RISE_TIME),
                                           P(m, HTC_FALL_TIME));
     f[m->ix_Q] = a.power;
-    f[m->ix_Qcool] = m->disc.discs * a.P_rem;
+    f[m->ix_Qcool] = a.q_pack;
+    if (m->ix_Td >= 0)
+        f[m->ix_Td] = a.dTd;
+    if (m->ix_Tpo >= 0)
+        f[m->ix_Tpo] = a.dTpo;
+    if (m->ix_Ts >= 0)
+        f[m->ix_Ts] = a.dTs;
+    if (m->ix_Qres >= 0)
+        f[m->ix_Qres] = a.q_out;
+    if (m->ix_Qcooler >= 0) {
+        f[m->ix_Qcooler] = a.q_cooler;
+        f[m->ix_Qcase] = a.q_case;
+    }
     return 0;
 }
 
@@ -291,6 +443,48 @@ static void events(void *ctx, double t, const double *y, double *g)
 
 /* ---- outputs ------------------------------------------------------------------------ */
 
+/* (C37)'s stores: the separators, the friction discs, the pack oil and the
+ * sump, from their initial temperatures, the oil's by its enthalpy (C14). [J] */
+double model_heat_stored(const cst_model *m, const double *y)
+{
+    double q = m->disc.discs * m->disc.heat_capacity * (y[m->ix_T] - m->T0);
+    if (m->ix_Td >= 0)
+        q += m->dnode.heat_capacity * (y[m->ix_Td] - m->Td0);
+    if (m->ix_Tpo >= 0)
+        q += m->pack_oil_mass *
+             (oil_enthalpy(&m->oil, y[m->ix_Tpo]) - oil_enthalpy(&m->oil, m->Tpo0));
+    if (m->ix_Ts >= 0)
+        q += m->sump_mass * (oil_enthalpy(&m->oil, y[m->ix_Ts]) - oil_enthalpy(&m->oil, m->Ts0));
+    return q;
+}
+
+/* The cooling's output channels (docs/outputs.md). */
+static void model_cooling_outputs(const cst_model *m, const double *y, const alg *a, double *out)
+{
+    out[CST_OUT_OIL_INLET_TEMPERATURE] = a->T_in;
+    out[CST_OUT_OIL_OUTLET_TEMPERATURE] = a->T_out;
+    out[CST_OUT_SUMP_TEMPERATURE] = m->sump ? a->T_s : a->T_amb;
+    out[CST_OUT_PACK_OIL_TEMPERATURE] = a->T_out;
+    out[CST_OUT_DISC_CORE_TEMPERATURE] = m->three_node ? a->T_d : a->T;
+    out[CST_OUT_COOLER_DUTY] = a->q_cooler;
+    out[CST_OUT_CASE_HEAT_FLOW] = a->q_case;
+    out[CST_OUT_PACK_HEAT_FLOW] = a->q_pack;
+    out[CST_OUT_HTC_EFFECTIVE] = a->h_eff;
+    out[CST_OUT_HTC_CONVECTIVE] = a->h_now;
+    out[CST_OUT_GROOVE_REYNOLDS] = m->groove ? a->re : 0.0;
+    out[CST_OUT_CHANNEL_EFFECTIVENESS] = a->eps;
+    out[CST_OUT_LUBE_MASS_FLOW] = a->mdot;
+    out[CST_OUT_HEAT_STORED] = model_heat_stored(m, y);
+    out[CST_OUT_COOLER_HEAT] = m->ix_Qcooler >= 0 ? y[m->ix_Qcooler] : 0.0;
+    out[CST_OUT_CASE_HEAT] = m->ix_Qcase >= 0 ? y[m->ix_Qcase] : 0.0;
+    out[CST_OUT_RESERVOIR_HEAT] =
+        m->sump ? 0.0 : (m->ix_Qres >= 0 ? y[m->ix_Qres] : y[m->ix_Qcool]);
+    const int row = m->dmg_row;
+    out[CST_OUT_OXIDATION_INDEX] = row ? m->row_ox : m->ox_index;
+    out[CST_OUT_TIME_ABOVE_LIMIT] = row ? m->row_above_time : m->above_time;
+    out[CST_OUT_DEGREE_SECONDS_ABOVE_LIMIT] = row ? m->row_above_ks : m->above_ks;
+}
+
 void model_outputs(cst_model *m, double t, const double *y, double *out)
 {
     alg a;
@@ -329,6 +523,7 @@ void model_outputs(cst_model *m, double t, const double *y, double *out)
     out[CST_OUT_INPUT_WORK] = gear ? y[m->ix_Win] : 0.0;
     out[CST_OUT_LOAD_WORK] = gear ? y[m->ix_Wload] : 0.0;
     out[CST_OUT_KINETIC_ENERGY] = gear ? gearbox_kinetic_energy(&m->gear, a.wS, a.wC, a.wR) : 0.0;
+    model_cooling_outputs(m, y, &a, out);
 }
 
 double output_time(const cst_model *m, int row)
@@ -370,13 +565,26 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
             const double to = output_time(m, m->nrows);
             if (to >= t1 - eps)
                 break;
+            model_note_damage(m, w, t0, t1, to);
             ros_dense(w, to, y);
-            model_outputs(m, to, y, m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
+            double *row = m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS;
+            model_outputs(m, to, y, row);
+            if (m->stream || m->sump)
+                model_note_oil_peaks(m, row[CST_OUT_OIL_OUTLET_TEMPERATURE],
+                                     row[CST_OUT_SUMP_TEMPERATURE]);
+            m->dmg_row = 0;
             m->nrows++;
         }
     }
+    model_note_damage(m, w, t0, t1, NAN);
     ros_dense(w, t1, y);
     model_note_peak(m, t1, y[m->ix_T]);
+    if (m->stream || m->sump) {
+        alg a;
+        if ((rc = model_eval(m, t1, y, &a)))
+            return rc;
+        model_note_oil_peaks(m, a.T_out, m->sump ? a.T_s : a.T_in);
+    }
     return 0;
 }
 
@@ -388,11 +596,14 @@ static void set_anchor(void *ctx, double t)
 const char *model_state_name(const cst_model *m, int i)
 {
     const int ix[] = {m->ix_wS, m->ix_wC, m->ix_wR, m->ix_Iring, m->ix_Imot, m->ix_p,
-                      m->ix_T, m->ix_h, m->ix_Q, m->ix_Qcool, m->ix_Win, m->ix_Wload};
+                      m->ix_T, m->ix_h, m->ix_Q, m->ix_Qcool, m->ix_Win, m->ix_Wload,
+                      m->ix_Td, m->ix_Tpo, m->ix_Ts, m->ix_Qres, m->ix_Qcooler, m->ix_Qcase};
     static const char *const names[] = {
         "omega_sun", "omega_carrier", "omega_ring", "ring-speed PI integrator",
         "motor PI integrator", "pressure", "disc_temperature", "htc", "clutch_heat",
-        "cooling_heat", "input_work", "load_work"};
+        "cooling_heat", "input_work", "load_work", "disc_core_temperature",
+        "pack_oil_temperature", "sump_temperature", "reservoir_heat", "cooler_heat",
+        "case_heat"};
     for (size_t k = 0; k < sizeof ix / sizeof ix[0]; k++)
         if (ix[k] == i)
             return names[k];

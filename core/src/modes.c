@@ -64,6 +64,132 @@ void model_note_peak(cst_model *m, double t, double T)
     }
 }
 
+/* The peaks of the oil outlet and the sump since the start (or the last
+ * cst_mark), at the end of an accepted piece. */
+void model_note_oil_peaks(cst_model *m, double T_out, double T_sump)
+{
+    m->peak_out = dmax(m->peak_out, T_out);
+    m->peak_sump = dmax(m->peak_sump, T_sump);
+}
+
+/* ---- damage indices (C51, C52) from the dense output ----------------------------- */
+
+/* (C51)'s mass-weighted rate over the oil nodes (the sump and the pack oil, or
+ * the single oil at T_in without them) [h/s], and (C52)'s excess [K], at y. */
+static void damage_rates(const cst_model *m, double t, const double *y, double *ox, double *exc)
+{
+    const double T_ox = P(m, OXIDATION_REFERENCE_TEMPERATURE);
+    const double dbl = P(m, OXIDATION_DOUBLING_INTERVAL);
+    double mass = 0.0, sum = 0.0;
+    if (m->sump) {
+        mass += m->sump_mass;
+        sum += m->sump_mass * thermal_oxidation_rate(y[m->ix_Ts], T_ox, dbl);
+    }
+    if (m->pack_oil) {
+        mass += m->pack_oil_mass;
+        sum += m->pack_oil_mass * thermal_oxidation_rate(y[m->ix_Tpo], T_ox, dbl);
+    }
+    if (mass > 0.0) {
+        *ox = sum / mass;
+    } else {
+        const double T_in = model_has_signal(m, CST_SIG_AMBIENT_TEMPERATURE)
+                                ? model_signal(m, CST_SIG_AMBIENT_TEMPERATURE, t)
+                                : P(m, AMBIENT_TEMPERATURE);
+        *ox = thermal_oxidation_rate(T_in, T_ox, dbl);
+    }
+    *exc = thermal_excess(y[m->ix_T], P(m, SEPARATOR_LIMIT));
+}
+
+/* T_SD - T_lim on the dense output */
+static double above(const cst_model *m, const ros_work *w, double t, double *y)
+{
+    ros_dense(w, t, y);
+    return y[m->ix_T] - P(m, SEPARATOR_LIMIT);
+}
+
+/* Three-point Gauss-Legendre on [a, b] of both rates, added to out[0..1]. */
+static void gauss3(const cst_model *m, const ros_work *w, double a, double b, double *y,
+                   double *out)
+{
+    static const double x[3] = {-0.7745966692414834, 0.0, 0.7745966692414834};
+    static const double wt[3] = {5.0 / 9.0, 8.0 / 9.0, 5.0 / 9.0};
+    const double c = 0.5 * (a + b), r = 0.5 * (b - a);
+    for (int i = 0; i < 3; i++) {
+        const double t = c + r * x[i];
+        double ox, exc;
+        ros_dense(w, t, y);
+        damage_rates(m, t, y, &ox, &exc);
+        out[0] += r * wt[i] * ox;
+        out[1] += r * wt[i] * exc;
+    }
+}
+
+/* The damage integrals over [a, b] inside the accepted piece: split where
+ * T_SD crosses T_lim (a kink of the excess; found on eight samples and by
+ * bisection to 1e-12 of the piece), Gauss on each part, and the time above.
+ * out = {oxidation [h], K s above, s above}. */
+static void damage_over(const cst_model *m, const ros_work *w, double a, double b, double *out)
+{
+    double *y = m->dense_y; /* a buffer of its own: the caller's scratch may be in use */
+    double edges[10];
+    int ne = 0;
+    edges[ne++] = a;
+    const int ns = 8;
+    double ta = a, ga = above(m, w, a, y);
+    for (int i = 1; i <= ns && b > a; i++) {
+        const double tb = i == ns ? b : a + (b - a) * i / ns;
+        const double gb = above(m, w, tb, y);
+        if ((ga > 0.0) != (gb > 0.0)) {
+            double lo = ta, hi = tb, glo = ga;
+            for (int k = 0; k < 60 && hi - lo > 1e-12 * (b - a); k++) {
+                const double mid = 0.5 * (lo + hi), gm = above(m, w, mid, y);
+                if ((gm > 0.0) == (glo > 0.0)) {
+                    lo = mid;
+                    glo = gm;
+                } else {
+                    hi = mid;
+                }
+            }
+            edges[ne++] = 0.5 * (lo + hi);
+        }
+        ta = tb;
+        ga = gb;
+    }
+    edges[ne++] = b;
+    for (int k = 0; k + 1 < ne; k++) {
+        if (!(edges[k + 1] > edges[k]))
+            continue;
+        double part[2] = {0.0, 0.0};
+        gauss3(m, w, edges[k], edges[k + 1], y, part);
+        out[0] += part[0];
+        out[1] += part[1];
+        if (above(m, w, 0.5 * (edges[k] + edges[k + 1]), y) > 0.0)
+            out[2] += edges[k + 1] - edges[k];
+    }
+}
+
+/* The damage indices over the accepted piece [t0, t1]: up to t_row for an
+ * output row inside it (kept aside for model_outputs), or, with t_row NaN,
+ * the whole piece added to the run's totals. */
+void model_note_damage(cst_model *m, const ros_work *w, double t0, double t1, double t_row)
+{
+    double d[3] = {0.0, 0.0, 0.0};
+    if (isnan(t_row)) {
+        damage_over(m, w, t0, t1, d);
+        m->ox_index += d[0];
+        m->above_ks += d[1];
+        m->above_time += d[2];
+        m->dmg_t = t1;
+        m->dmg_row = 0;
+        return;
+    }
+    damage_over(m, w, t0, t_row, d);
+    m->row_ox = m->ox_index + d[0];
+    m->row_above_ks = m->above_ks + d[1];
+    m->row_above_time = m->above_time + d[2];
+    m->dmg_row = 1;
+}
+
 /* ---- the HTC delay's history -------------------------------------------------- */
 
 void model_add_delayed_breakpoint(cst_model *m, double t)
@@ -91,7 +217,10 @@ int model_record_htc(cst_model *m, double t, const double *y, int force)
     const int rc = model_eval(m, t, y, &a);
     if (rc)
         return rc;
-    if (history_append(&m->hist, t, a.h_now, t - m->delay - m->hist.min_spacing, force))
+    const double oldest = t - m->delay - m->hist.min_spacing;
+    /* groove flow delays its drivers, |omega_slip| and F_app (C8); the table its value */
+    if (history_append(&m->hist, t, m->groove ? a.n_lk : a.h_now, oldest, force) ||
+        (m->groove && history_append(&m->hist_f, t, a.F_lk, oldest, force)))
         return set_error(m, CST_E_SOLVER, "HTC history buffer full at t = %.9g s", t);
     return 0;
 }

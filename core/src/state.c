@@ -15,13 +15,14 @@
 #include <string.h>
 
 #define STATE_MAGIC 0x53545343u /* "CSTS" */
-#define STATE_VERSION 3u
+#define STATE_VERSION 4u
 /* the discrete modes and the running summaries, saved and restored field by field */
 #define STATE_MODES(X) \
     X(m_ring) X(m_car) X(m_rpi) X(m_mpi) X(m_eng) X(m_lag) X(m_trend) X(m_cell_f) X(m_cell_n)
 #define STATE_BOOK(X)                                                                    \
     X(T0) X(ke0) X(peak_T) X(peak_t) X(lockup_t) X(breakaway_t) X(edge_t) X(acct_t) X(slip_dur) \
-        X(edge_dur) X(peak_at_edge)
+        X(edge_dur) X(peak_at_edge) X(peak_out) X(peak_sump) X(Td0) X(Tpo0) X(Ts0) X(dmg_t)      \
+            X(ox_index) X(above_time) X(above_ks)
 
 typedef struct writer {
     unsigned char *p;
@@ -54,6 +55,18 @@ static void get(reader *r, void *dst, size_t n)
     }
     memcpy(dst, r->p + r->used, n);
     r->used += n;
+}
+
+/* A delay's history, oldest sample first. */
+static void put_history(writer *w, const htc_history *h)
+{
+    put(w, &h->count, sizeof(int));
+    put(w, &h->min_spacing, sizeof(double));
+    for (int i = 0; i < h->count; i++) {
+        const int k = (h->start + i) % h->cap;
+        put(w, &h->t[k], sizeof(double));
+        put(w, &h->v[k], sizeof(double));
+    }
 }
 
 static void write_state(const cst_model *m, writer *w)
@@ -94,13 +107,8 @@ static void write_state(const cst_model *m, writer *w)
     put(w, &m->anchor, sizeof(double));
     put(w, &m->ndbp, sizeof(int));
     put(w, m->dbp, (size_t)m->ndbp * sizeof(double));
-    put(w, &m->hist.count, sizeof(int));
-    put(w, &m->hist.min_spacing, sizeof(double));
-    for (int i = 0; i < m->hist.count; i++) {
-        const int k = (m->hist.start + i) % m->hist.cap;
-        put(w, &m->hist.t[k], sizeof(double));
-        put(w, &m->hist.v[k], sizeof(double));
-    }
+    put_history(w, &m->hist);
+    put_history(w, &m->hist_f); /* groove flow's delayed force (C8); empty otherwise */
     STATE_BOOK(PUT)
 #undef PUT
     put(w, &m->nev, sizeof(int));
@@ -212,6 +220,23 @@ static void adopt_setup(cst_model *m, saved_setup *s)
     m->initialized = 0;
 }
 
+/* A delay's history as put_history wrote it; 0, or 1 if damaged. */
+static int get_history(reader *r, htc_history *h)
+{
+    int count;
+    get(r, &count, sizeof count);
+    get(r, &h->min_spacing, sizeof(double));
+    if (count < 0 || count > CST_HISTORY_CAP || (count > 0 && !h->t))
+        return 1;
+    h->start = 0;
+    h->count = count;
+    for (int i = 0; i < count; i++) {
+        get(r, &h->t[i], sizeof(double));
+        get(r, &h->v[i], sizeof(double));
+    }
+    return 0;
+}
+
 /* The run state of a model initialised from the saved setup: solver, modes,
  * delayed breakpoints, HTC history, bookkeeping and event log, each count
  * checked before it is used. */
@@ -235,17 +260,8 @@ static int read_run_state(cst_model *m, reader *r)
     if (m->ndbp < 0 || m->ndbp > CST_DELAYED_BP_CAP)
         return set_error(m, CST_E_PARAM, "saved state is damaged (breakpoints)");
     get(r, m->dbp, (size_t)m->ndbp * sizeof(double));
-    int count;
-    get(r, &count, sizeof count);
-    get(r, &m->hist.min_spacing, sizeof(double));
-    if (count < 0 || count > CST_HISTORY_CAP || (count > 0 && !m->hist.t))
+    if (get_history(r, &m->hist) || get_history(r, &m->hist_f))
         return set_error(m, CST_E_PARAM, "saved state is damaged (HTC history)");
-    m->hist.start = 0;
-    m->hist.count = count;
-    for (int i = 0; i < count; i++) {
-        get(r, &m->hist.t[i], sizeof(double));
-        get(r, &m->hist.v[i], sizeof(double));
-    }
     STATE_BOOK(GET)
 #undef GET
     get(r, &m->nev, sizeof(int));

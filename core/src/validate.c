@@ -8,6 +8,25 @@
 
 #include <string.h>
 
+/* The cooling options' needs (docs/model.md, Cooling, section 7). */
+static int cooling_features(const cst_model *m)
+{
+    int f = 0;
+    const int groove = (int)P(m, HTC_MODEL) == CST_HTC_GROOVE_FLOW;
+    const int lim = (int)P(m, EFFECTIVENESS_LIMIT);
+    if (groove)
+        f |= CST_NEED_GROOVE | CST_NEED_STREAM;
+    if (lim == CST_LIMIT_ON || isfinite(P(m, SUMP_OIL_MASS)) || P(m, PACK_OIL_VOLUME) > 0.0)
+        f |= CST_NEED_STREAM;
+    if ((int)P(m, PACK_MODEL) == CST_PACK_THREE_NODE)
+        f |= CST_NEED_THREE_NODE;
+    if ((int)P(m, COOLER_COOLANT) != CST_COOLANT_NONE)
+        f |= CST_NEED_COOLER;
+    if (isnan(P(m, HTC_DELAY)))
+        f |= CST_NEED_FEED | CST_NEED_STREAM;
+    return f;
+}
+
 int model_features(const cst_model *m)
 {
     const int kin = (int)P(m, KINEMATICS), ctrl = (int)P(m, CLUTCH_CONTROL);
@@ -27,9 +46,13 @@ int model_features(const cst_model *m)
         f |= CST_NEED_FRICTION;
         if ((int)P(m, LOCKUP_MODEL) == CST_LOCKUP_SWITCH)
             f |= CST_NEED_TANH;
-    } else if (isnan(P(m, HTC)) && m->sig[CST_SIG_APPLIED_FORCE].n == 0) {
+    } else if (m->sig[CST_SIG_APPLIED_FORCE].n == 0 &&
+               ((isnan(P(m, HTC)) && (int)P(m, HTC_MODEL) == CST_HTC_THESIS) ||
+                ((int)P(m, HTC_MODEL) == CST_HTC_GROOVE_FLOW &&
+                 isfinite(P(m, HTC_PRESSURE_REFERENCE))))) {
         f |= CST_NEED_FRICTION; /* the force behind the torque, for the HTC table */
     }
+    f |= cooling_features(m);
     if (ctrl == CST_CTRL_PRESSURE_PI)
         f |= CST_NEED_PRESSURE_PI;
     if (ctrl == CST_CTRL_TORQUE_PI)
@@ -95,6 +118,41 @@ static void check_each_value(const cst_model *m, int flags, problems *pr)
     }
 }
 
+/* The cooling options' rules (docs/model.md, Cooling, section 7). */
+static void check_cooling(const cst_model *m, problems *pr)
+{
+    const double n_c = P(m, COOLED_FACES), phi = P(m, SEPARATOR_HEAT_FRACTION);
+    const double n_f = P(m, FRICTION_SURFACES), n_sep = P(m, SEPARATOR_DISCS);
+    const double faces = isnan(n_c) ? n_f / n_sep : n_c;
+    if (isfinite(n_c) && !(n_c > 0.0 && n_c <= 2.0))
+        problem(pr, "thermal.cooled_faces", "must lie in (0, 2] (got %g)", n_c);
+    if (isnan(n_c) && isfinite(faces) && !(faces <= 2.0))
+        problem(pr, "thermal.cooled_faces",
+                "defaults to clutch.friction_surfaces / clutch.separator_discs = %g, more than "
+                "the 2 faces a separator has; give it",
+                faces);
+    if (isfinite(phi) && !(phi <= 1.0))
+        problem(pr, "thermal.separator_heat_fraction", "must lie in [0, 1] (got %g)", phi);
+    if (P(m, HTC_BLEND_EXPONENT) < 2.0)
+        problem(pr, "thermal.htc_blend_exponent",
+                "must be >= 2, so that the HTC is C1 at zero slip (got %g)",
+                P(m, HTC_BLEND_EXPONENT));
+    if ((int)P(m, COOLER_COOLANT) != CST_COOLANT_NONE && isnan(P(m, SUMP_OIL_MASS)))
+        problem(pr, "cooler.coolant", "a cooler needs a sump (sump.oil_mass)");
+    if ((int)P(m, PACK_MODEL) == CST_PACK_THREE_NODE) {
+        if (isfinite(faces) && fabs(faces - n_f / n_sep) > 1e-12)
+            problem(pr, "thermal.cooled_faces",
+                    "must be clutch.friction_surfaces / clutch.separator_discs (%g) with the "
+                    "three-node pack",
+                    n_f / n_sep);
+        if ((int)P(m, HTC_MODEL) == CST_HTC_GROOVE_FLOW &&
+            !(P(m, LINING_THICKNESS) > P(m, GROOVE_DEPTH)))
+            problem(pr, "thermal.lining_thickness",
+                    "must exceed clutch.groove_depth with the three-node pack (%g m <= %g m)",
+                    P(m, LINING_THICKNESS), P(m, GROOVE_DEPTH));
+    }
+}
+
 /* Rules between parameters, and physical plausibility. */
 static void check_relations(const cst_model *m, problems *pr)
 {
@@ -124,12 +182,13 @@ static void check_relations(const cst_model *m, problems *pr)
     if ((P(m, HTC_RISE_TIME) > 0.0) != (P(m, HTC_FALL_TIME) > 0.0))
         problem(pr, "thermal.htc_rise_time",
                 "and thermal.htc_fall_time must both be > 0 (a lag) or both 0 (no lag)");
+    check_cooling(m, pr);
 }
 
 /* Whether the configuration has the tables and inputs it needs. */
 static void check_configuration(const cst_model *m, problems *pr)
 {
-    if (isnan(P(m, HTC)) && m->htc.nf == 0)
+    if (isnan(P(m, HTC)) && m->htc.nf == 0 && (int)P(m, HTC_MODEL) == CST_HTC_THESIS)
         problem(pr, "thermal.htc", "is neither a number nor a table");
     const int kin = (int)P(m, KINEMATICS), ctrl = (int)P(m, CLUTCH_CONTROL);
     if (kin == CST_KIN_PRESCRIBED_SLIP && (ctrl == CST_CTRL_TORQUE_PI || ctrl == CST_CTRL_PRESSURE_PI))

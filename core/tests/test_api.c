@@ -81,6 +81,18 @@ void test_enum_words(void)
         {"scenario.clutch_control", CST_CTRL_TORQUE_PI, "torque-pi"},
         {"scenario.clutch_control", CST_CTRL_PRESSURE_PI, "pressure-pi"},
         {"scenario.clutch_control", CST_CTRL_PRESSURE_COMMAND, "pressure-command"},
+        {"thermal.htc_model", CST_HTC_THESIS, "thesis"},
+        {"thermal.htc_model", CST_HTC_GROOVE_FLOW, "groove-flow"},
+        {"thermal.effectiveness_limit", CST_LIMIT_AUTO, "auto"},
+        {"thermal.effectiveness_limit", CST_LIMIT_ON, "true"},
+        {"thermal.effectiveness_limit", CST_LIMIT_OFF, "false"},
+        {"thermal.pack_model", CST_PACK_LUMPED, "lumped"},
+        {"thermal.pack_model", CST_PACK_THREE_NODE, "three-node"},
+        {"cooler.coolant", CST_COOLANT_NONE, "none"},
+        {"cooler.coolant", CST_COOLANT_WATER, "water"},
+        {"cooler.coolant", CST_COOLANT_AIR, "air"},
+        {"cooler.arrangement", CST_COOLER_COUNTERFLOW, "counterflow"},
+        {"cooler.arrangement", CST_COOLER_CROSSFLOW, "crossflow"},
     };
     enum { N_CONST = sizeof constants / sizeof constants[0] };
     int agree = 1;
@@ -113,7 +125,7 @@ void test_enum_words(void)
             every = 0;
         }
     }
-    check(every && n_enums == 6,
+    check(every && n_enums == 11,
           "enumerations: every word has a C constant, the check is CST_CHECK_ENUM(word count), "
           "the default is a code and the parameter is fixed (%d enumerated parameters)",
           n_enums);

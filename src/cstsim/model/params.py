@@ -8,8 +8,9 @@ the dotted parameter names of the C core's table (``cstsim params list``).
 
 Values are numbers in the parameter's own unit or strings with a unit
 (``"69 bar"``).  Enumerated parameters take words (``lockup_model =
-"stick-slip"``).  ``thermal.htc`` is either a number (a constant HTC) or the
-name of a built-in table or a path to a CSV table.
+"stick-slip"``).  ``thermal.htc`` is either a number (a constant HTC), the
+name of a built-in table or a path to a CSV table, or ``"groove-flow"`` (the
+HTC from the lube flow through the grooves, ``thermal.htc_model``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,12 @@ SPECIAL_WORDS: dict[str, str] = {
     "clutch.viscous_drag": "from-oil",
     "controller.lockup_pressure": "supply",
     "thermal.initial_temperature": "ambient",
+    "thermal.separator_heat_fraction": "effusivity",
+    "thermal.htc_delay": "from-flow",
 }
+# thermal.htc = "groove-flow" chooses the groove-flow HTC (thermal.htc_model) instead of a
+# constant or a table
+GROOVE_FLOW = "groove-flow"
 
 SECTIONS = sorted({p.section for p in PARAMETERS.values()} - {"scenario"})
 SET_KEYS = {"name", "description", "base", "source"}
@@ -129,8 +135,11 @@ class ParameterSet:
             for word, code in ENUMS[key].items():
                 if code == int(value):
                     return word
-        if key == "thermal.htc" and math.isnan(value) and self.htc_table is not None:
-            return self.htc_table.label
+        if key == "thermal.htc" and math.isnan(value):
+            if self.values.get("thermal.htc_model", 0.0) == ENUMS["thermal.htc_model"][GROOVE_FLOW]:
+                return GROOVE_FLOW
+            if self.htc_table is not None:
+                return self.htc_table.label
         if key in SPECIAL_WORDS and math.isnan(value):
             return SPECIAL_WORDS[key]
         return None if math.isnan(value) else value
@@ -243,17 +252,27 @@ def _apply(
     pset.values[key] = number
     pset.origin[key] = origin
     pset.text[key] = value
+    if key == "thermal.htc":  # a number or a table is the thesis's HTC, the word groove flow
+        model = GROOVE_FLOW if value == GROOVE_FLOW else "thesis"
+        pset.values["thermal.htc_model"] = float(ENUMS["thermal.htc_model"][model])
+        pset.origin["thermal.htc_model"] = origin
+        pset.text["thermal.htc_model"] = model
 
 
 def _parse(key: str, unit: str, value: object, base_dir: Path, pset: ParameterSet) -> float:
     if key in ENUMS:
         choices = ENUMS[key]
+        if isinstance(value, bool) and "true" in choices:  # TOML's true and false
+            value = "true" if value else "false"
         if not isinstance(value, str) or value not in choices:
             raise ValueError(
                 f"must be one of {', '.join(choices)} (got {value!r}){suggest(str(value), choices)}"
             )
         return float(choices[value])
     if key in SPECIAL_WORDS and value == SPECIAL_WORDS[key]:
+        return math.nan
+    if key == "thermal.htc" and value == GROOVE_FLOW:
+        pset.htc_table = None
         return math.nan
     if key == "thermal.htc" and isinstance(value, str):
         if value.strip()[:1].isdigit() or value.strip()[:1] in "+-.":

@@ -343,13 +343,27 @@ def make_summary(
             "note": "slip is prescribed: no drivetrain energy balance",
         }
     q, st, cool = s["clutch_heat"], s["stored_heat"], s["cooling_heat"]
-    th_res = q - st - cool
+    # (C37): the heat that left the stores, through the cooler, the case and into the
+    # constant-temperature oil; without a sump and a pack oil node the last is cooling_heat
+    # itself, and 0.0 + 0.0 + x = x, so the thesis's balance is unchanged bit for bit
+    gone = s["cooler_heat"] + s["case_heat"] + s["reservoir_heat"]
+    th_res = q - st - gone
     thermal = {
         "clutch_heat": q,
         "stored_heat": st,
         "cooling_heat": cool,
+        "cooler_heat": s["cooler_heat"],
+        "case_heat": s["case_heat"],
+        "reservoir_heat": s["reservoir_heat"],
         "residual": th_res,
-        "relative_residual": th_res / max(abs(q), abs(st), abs(cool), 1e-300),
+        "relative_residual": th_res / max(abs(q), abs(st), abs(gone), 1e-300),
+    }
+    cooling = {
+        "peak_outlet_temperature": json_number(s["peak_outlet_temperature"]),
+        "peak_sump_temperature": json_number(s["peak_sump_temperature"]),
+        "oxidation_index": s["oxidation_index"],
+        "time_above_limit": s["time_above_limit"],
+        "degree_seconds_above_limit": s["degree_seconds_above_limit"],
     }
     return {
         "scenario": scn.name,
@@ -362,6 +376,7 @@ def make_summary(
         "conveyor_breakaway_time": json_number(s["breakaway_time"]),
         "energy": {k: json_number(v) if isinstance(v, float) else v for k, v in energy.items()},
         "thermal_balance": thermal,
+        "cooling": cooling,
         "solver": {
             "method": "fixed-step Rodas4" if fixed_step > 0 else "Rodas4 (adaptive)",
             "rtol": rtol,
