@@ -334,8 +334,20 @@ double cst_get_time(const cst_model *m);
 int cst_get_stats(const cst_model *m, cst_stats *stats);
 int cst_get_summary(const cst_model *m, cst_summary *summary);
 /* Restart the summary's peaks (separator, oil outlet, sump) at the current time
- * and state, e.g. at each start of a duty. */
+ * and state. */
 int cst_reset_peaks(cst_model *m);
+
+/* Repeated starts (a duty, docs/model.md, Cooling): the thermal states that one
+ * start hands to the next, in this order: the separators' temperature, the HTC
+ * lag, the friction-disc cores', the pack oil's and the sump's [degC, W/(m^2 K),
+ * degC, degC, degC].  cst_set_carry keeps x for every later cst_initialize,
+ * which then starts the mechanics as usual and these states at x (a NaN entry,
+ * or a state the configuration does not have, keeps its usual initial value;
+ * x = NULL clears it).  cst_get_carry gives the current values, NaN for the
+ * states the configuration does not have. */
+enum { CST_CARRY_COUNT = 5 };
+int cst_set_carry(cst_model *m, const double *x);
+int cst_get_carry(const cst_model *m, double *x);
 int cst_event_count(const cst_model *m);
 int cst_event_get(const cst_model *m, int i, double *time, int *kind);
 const char *cst_last_error(const cst_model *m);

@@ -334,6 +334,24 @@ int cst_reset_peaks(cst_model *m)
     return 0;
 }
 
+int cst_set_carry(cst_model *m, const double *x)
+{
+    m->has_carry = x != NULL;
+    for (int k = 0; k < CST_CARRY_COUNT; k++)
+        m->carry[k] = x ? x[k] : NAN;
+    return 0;
+}
+
+int cst_get_carry(const cst_model *m, double *x)
+{
+    if (!m->initialized)
+        return CST_E_STATE;
+    const int ix[CST_CARRY_COUNT] = {m->ix_T, m->ix_h, m->ix_Td, m->ix_Tpo, m->ix_Ts};
+    for (int k = 0; k < CST_CARRY_COUNT; k++)
+        x[k] = ix[k] >= 0 ? m->w->y[ix[k]] : NAN;
+    return 0;
+}
+
 int cst_groove_flow_htc(const cst_model *m, double mdot_face, double w_slip, double F_app,
                         double T_sd, double T_in, double out[5])
 {

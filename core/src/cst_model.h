@@ -80,6 +80,9 @@ struct cst_model {
     disc_node dnode;
     double lube_flow, sump_mass, pack_oil_mass; /* Q [m^3/s], M_s, M_po [kg] */
     htc_history hist_f; /* F_app beside |omega_slip| in hist (groove-flow's delay, C8) */
+    /* the thermal states a duty carries into the next start (cst_set_carry) */
+    int has_carry;
+    double carry[CST_CARRY_COUNT];
 
     /* state layout (-1 = absent) */
     int n;

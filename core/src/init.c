@@ -351,6 +351,16 @@ static void initial_state(cst_model *m, double t0, double *y)
         y[m->ix_Tpo] = m->Tpo0;
     if (m->ix_Ts >= 0)
         y[m->ix_Ts] = m->Ts0;
+    if (m->has_carry) { /* a duty's next start: the temperatures carried over */
+        const int ix[] = {m->ix_T, m->ix_Td, m->ix_Tpo, m->ix_Ts};
+        const double *c[] = {&m->carry[0], &m->carry[2], &m->carry[3], &m->carry[4]};
+        for (int k = 0; k < 4; k++)
+            if (ix[k] >= 0 && isfinite(*c[k]))
+                y[ix[k]] = *c[k];
+        m->Td0 = m->ix_Td >= 0 ? y[m->ix_Td] : m->Td0;
+        m->Tpo0 = m->ix_Tpo >= 0 ? y[m->ix_Tpo] : m->Tpo0;
+        m->Ts0 = m->ix_Ts >= 0 ? y[m->ix_Ts] : m->Ts0;
+    }
 
     m->m_ring = initial_slip(m, t0, y) < 0.0 ? RING_SLIP_NEG : RING_SLIP_POS;
     m->m_car = CAR_FREE;
@@ -397,7 +407,7 @@ static int seed_htc(cst_model *m, double t0, double *y)
         history_append(&m->hist, t0, a.h_now, t0 - 1.0, 1);
     }
     if (m->ix_h >= 0)
-        y[m->ix_h] = a.h_now;
+        y[m->ix_h] = m->has_carry && isfinite(m->carry[1]) ? m->carry[1] : a.h_now;
     return 0;
 }
 

@@ -108,6 +108,8 @@ DERIVED: list[Channel] = [
     for i in range(lib.cst_derived_count())
 ]
 
+CARRY_COUNT = int(lib.CST_CARRY_COUNT)  # thermal states a duty carries into the next start
+CARRY_NAMES = ("separator", "htc", "disc_core", "pack_oil", "sump")
 E_NONFINITE = int(lib.CST_E_NONFINITE)  # the status of a run whose state became NaN
 BATCH_ERROR_WIDTH = 240  # bytes of a batch run's error message
 
@@ -206,6 +208,26 @@ class CoreModel:
         if rc != 0:
             raise SolverError(self.error())
         return rows[: n[0]]
+
+    def set_carry(self, x) -> None:
+        """The thermal states a duty carries into the next start (separator, HTC lag,
+        friction-disc cores, pack oil, sump; NaN: the usual initial value), used by every
+        later :meth:`initialize`; None clears them."""
+        if x is None:
+            lib.cst_set_carry(self._m, ffi.NULL)
+            return
+        xx = np.ascontiguousarray(x, dtype=np.float64)
+        if xx.shape != (CARRY_COUNT,):
+            raise ValueError(f"a carry has {CARRY_COUNT} values (got {xx.shape})")
+        lib.cst_set_carry(self._m, ffi.from_buffer("double[]", xx))
+
+    def carry(self) -> np.ndarray:
+        """The current values of the carried states, NaN for those the configuration does
+        not have (after :meth:`initialize`)."""
+        x = np.empty(CARRY_COUNT)
+        if lib.cst_get_carry(self._m, ffi.from_buffer("double[]", x)) != 0:
+            raise SolverError("carried states asked before initialize")
+        return x
 
     def advance(self, t_target: float) -> None:
         if lib.cst_advance(self._m, t_target) != 0:

@@ -50,6 +50,50 @@ class Signal:
 
 
 @dataclass
+class DutySpec:
+    """A ``[duty]`` table: repeated starts of the scenario (``cstsim duty``).
+
+    ``starts`` starts, one every ``interval`` seconds, each the scenario's start from its
+    own initial mechanical state with every temperature carried over; the limits are
+    those of the allowed starts per hour."""
+
+    starts: int = 10
+    interval: float = 360.0
+    separator_limit: float = 150.0
+    sump_limit: float = 80.0
+
+
+DUTY_KEYS = {"starts", "interval", "separator_limit", "sump_limit"}
+
+
+def read_duty(table: Mapping, label: str, problems: list[str]) -> DutySpec:
+    """The ``[duty]`` table of a scenario file; its problems are added to ``problems``."""
+    duty = DutySpec()
+    for key, value in table.items():
+        where = f"{label}: duty.{key}"
+        try:
+            if key == "starts":
+                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                    raise ValueError(f"must be a whole number >= 1 (got {value!r})")
+                duty.starts = value
+            elif key == "interval":
+                number = to_unit(value, "s")
+                if not (math.isfinite(number) and number > 0):
+                    raise ValueError(f"must be a time > 0 (got {value!r})")
+                duty.interval = number
+            elif key in ("separator_limit", "sump_limit"):
+                number = to_unit(value, "degC")
+                if not math.isfinite(number):
+                    raise ValueError(f"must be a temperature (got {value!r})")
+                setattr(duty, key, number)
+            else:
+                problems.append(f"{where}: unknown duty setting{suggest(key, DUTY_KEYS)}")
+        except (UnitError, ValueError) as exc:
+            problems.append(f"{where}: {exc}")
+    return duty
+
+
+@dataclass
 class Scenario:
     name: str
     description: str = ""
@@ -63,6 +107,7 @@ class Scenario:
     thesis: str = ""
     path: str = ""
     output: OutputOptions | None = None  # how its runs are written, if the file says
+    duty: DutySpec | None = None  # repeated starts, if the file has a [duty] table
 
     @property
     def pressure_driven(self) -> bool:
@@ -220,7 +265,13 @@ def _read_scenario(path: Path, label: str) -> Scenario:
                 scn.output = OutputOptions.from_table(output, label)
             except ParameterError as exc:
                 problems += exc.problems
-    tables = ["scenario", "inputs", "overrides", "output"]
+    duty = data.pop("duty", None)
+    if duty is not None:
+        if not isinstance(duty, Mapping):
+            problems.append(f"{label}: duty: must be a table [duty]")
+        else:
+            scn.duty = read_duty(duty, label, problems)
+    tables = ["scenario", "inputs", "overrides", "output", "duty"]
     for extra in data:
         problems.append(f"{label}: {extra}: unknown table{suggest(extra, tables)}")
     if not scn.params:
