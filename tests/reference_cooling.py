@@ -1623,6 +1623,7 @@ def with_options(cfg, **changes):
 
 CST_EXAMPLE_COOLING = {
     "thermal.htc": "groove-flow",
+    "thermal.cooled_faces": 2,
     "thermal.htc_delay": "from-flow",
     "thermal.pack_model": "three-node",
     "thermal.disc_core_thickness": "3 mm",

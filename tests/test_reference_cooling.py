@@ -12,9 +12,9 @@ import math
 import numpy as np
 import pytest
 import reference_cooling as rc
-from cstsim.validation import thermal_step_closed_form
 
 import cstsim
+from cstsim.analysis.validation import thermal_step_closed_form
 
 TIGHT = 1e-10
 RPM = rc.RPM
@@ -52,7 +52,12 @@ def test_defaults_are_the_thesis_model():
     assert cfg.faces == 1.0 and cfg.heat_fraction == 1.0
     assert not cfg.uses_stream_limit and not cfg.has_sump and not cfg.has_cooler
     assert cfg.pack_model == "lumped" and cfg.lube_flow is None
-    assert example().faces == 2.0  # cst-example: 24 friction surfaces, 12 separators
+    # cst-example: 24 friction surfaces, 12 separators; the shipped set keeps one cooled
+    # face (thermal.cooled_faces = 1, its numbers unchanged), so drop it for the default
+    values = rc.read_set("cst-example")
+    assert values.pop("thermal.cooled_faces") == 1
+    assert rc.cooling_from_dotted(values).faces == 2.0
+    assert example().faces == 2.0
 
 
 def test_thesis_step_closed_form():

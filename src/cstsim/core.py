@@ -7,6 +7,7 @@ names here can never drift from the model.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -228,6 +229,34 @@ class CoreModel:
         if lib.cst_get_carry(self._m, ffi.from_buffer("double[]", x)) != 0:
             raise SolverError("carried states asked before initialize")
         return x
+
+    def groove_flow_htc(
+        self,
+        w_slip: float,
+        applied_force: float,
+        separator_temperature: float,
+        inlet_temperature: float,
+        face_mass_flow: float = math.nan,
+    ) -> dict[str, float]:
+        """The core's groove-flow HTC (docs/model.md, Cooling: C15-C29b) of one face
+        with this model's grooves and oil (after :meth:`initialize`), for a face's oil
+        mass flow (NaN: the set's lube flow at the inlet temperature shared by the
+        faces): the groove term C_g h_g on the groove footprint, the slip term h_r, h on
+        A_clutch before the stream limit, the Reynolds number and h_eff after it."""
+        out = np.empty(5)
+        rc = lib.cst_groove_flow_htc(
+            self._m,
+            face_mass_flow,
+            w_slip,
+            applied_force,
+            separator_temperature,
+            inlet_temperature,
+            ffi.from_buffer("double[]", out),
+        )
+        if rc != 0:
+            raise SolverError("groove-flow HTC asked of a model without grooves or initialize")
+        keys = ("groove", "slip", "htc", "reynolds", "htc_effective")
+        return dict(zip(keys, (float(v) for v in out), strict=True))
 
     def advance(self, t_target: float) -> None:
         if lib.cst_advance(self._m, t_target) != 0:
