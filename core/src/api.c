@@ -53,6 +53,8 @@ void cst_free(cst_model *m)
     free(m->hist_f.v);
     free(m->scratch);
     free(m->dense_y);
+    free(m->oil_cache);
+    free(m->groove_cache);
     ros_destroy(m->w);
     free(m);
 }
@@ -72,6 +74,8 @@ cst_model *cst_clone_setup(const cst_model *src)
         return NULL;
     memcpy(m->p, src->p, sizeof m->p);
     m->rtol = src->rtol;
+    m->has_carry = src->has_carry;
+    memcpy(m->carry, src->carry, sizeof m->carry);
     m->max_step = src->max_step;
     m->fixed_step = src->fixed_step;
     if (src->htc.nf > 0 &&

@@ -131,6 +131,11 @@ double oil_conductivity(const oil_props *o, double T);
 double oil_prandtl(const oil_props *o, double T);
 double oil_enthalpy(const oil_props *o, double T);
 double oil_temperature_rise(const oil_props *o, double T, double dh);
+/* The properties at one temperature, computed once for every law that needs them. */
+typedef struct oil_point {
+    double T, rho, nu, cp, k, pr; /* [degC, kg/m^3, m^2/s, J/(kg K), W/(m K), -] */
+} oil_point;
+void oil_point_at(const oil_props *o, double T, oil_point *p);
 
 /* The grooves of one friction face and the coefficients of the groove-flow
  * HTC (C15-C24). */
@@ -145,6 +150,9 @@ typedef struct groove_law {
 } groove_law;
 
 double groove_turbulent_weight(double re);
+double groove_htc_at(const groove_law *g, const oil_point *b, const oil_point *w, double mdot_ch,
+                     double *re);
+double groove_slip_factor(const groove_law *g, const oil_point *f);
 double groove_htc(const groove_law *g, const oil_props *o, double mdot_ch, double T_b,
                   double T_w, double *re);
 double groove_slip_htc(const groove_law *g, const oil_props *o, double w_slip, double T_f);

@@ -104,6 +104,14 @@ struct cst_model {
     ros_work *w;
     double *scratch; /* one state vector */
     double *dense_y; /* another, for the damage integrals */
+    /* the oil's properties at the last T_in, T_SD and film temperature evaluated
+     * (most evaluations of a step, and the Jacobian's columns of the mechanical
+     * states, see the same temperatures); T = NaN: empty */
+    oil_point *oil_cache;
+    /* the groove-flow terms at the last (T_in, T_SD, mdot) evaluated, likewise */
+    struct groove_cache {
+        double T_in, T_sd, mdot, h_g, re, sf;
+    } *groove_cache;
 
     /* bookkeeping of the run */
     double t0, T0, ke0;
@@ -149,6 +157,7 @@ typedef struct alg {
     /* cooling: the oil path and the pack (docs/model.md, Cooling) */
     double mdot, T_in, T_out, T_d, T_po, T_s, T_air, q_cooler, q_case, q_pack, q_out;
     double h_eff, eps, re, dTd, dTpo, dTs;
+    double h_g; /* the groove term C_g h_g of groove flow (C21), before f_p and s_h */
     double w_ref, e_ring, u_ring, e_mot, u_mot;
     int ring_pi_active, motor_pi_active;
 } alg;

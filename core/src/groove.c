@@ -40,7 +40,8 @@ double groove_turbulent_weight(double re)
  * developing laminar flow at a constant wall temperature. [-] */
 static double nusselt_hausen(double gz)
 {
-    return 3.66 + 0.0668 * gz / (1.0 + 0.04 * pow(gz, 2.0 / 3.0));
+    const double c = cbrt(gz); /* gz^(2/3) = cbrt(gz)^2, cheaper than pow */
+    return 3.66 + 0.0668 * gz / (1.0 + 0.04 * c * c);
 }
 
 /* (C19) without the Prandtl-ratio factor: Gnielinski (1976) with Petukhov's
@@ -54,40 +55,55 @@ static double nusselt_gnielinski(double re, double pr, double dh_over_l)
 }
 
 /* (C15)-(C21): the groove term C_g h_g on the groove footprint of one face,
- * for the face's mass flow mdot_ch, the bulk temperature T_b and the wall
- * temperature T_w; *re gets the Reynolds number (may be NULL).
- * [W/(m^2 K)] from [kg/s], [degC], [degC] */
-double groove_htc(const groove_law *g, const oil_props *o, double mdot_ch, double T_b,
-                  double T_w, double *re)
+ * for the face's mass flow mdot_ch, the oil at the bulk temperature (b) and at
+ * the wall's (w); *re gets the Reynolds number (may be NULL).
+ * [W/(m^2 K)] from [kg/s] */
+double groove_htc_at(const groove_law *g, const oil_point *b, const oil_point *w, double mdot_ch,
+                     double *re)
 {
-    const double rho = oil_density(o, T_b);
-    const double u = mdot_ch / (rho * g->count * g->width * g->depth);
-    const double nu_b = oil_viscosity(o, T_b);
-    const double Re = u * g->dh / nu_b;
-    const double pr = oil_prandtl(o, T_b);
-    const double gz = Re * pr * g->dh / g->length;
-    const double mu_ratio = nu_b * rho / (oil_viscosity(o, T_w) * oil_density(o, T_w));
+    const double u = mdot_ch / (b->rho * g->count * g->width * g->depth);
+    const double Re = u * g->dh / b->nu;
+    const double gz = Re * b->pr * g->dh / g->length;
+    const double mu_ratio = b->nu * b->rho / (w->nu * w->rho);
     const double nu_lam = nusselt_hausen(gz) * pow(mu_ratio, 0.14);
     const double s = groove_turbulent_weight(Re);
     double nusselt = nu_lam;
     if (s > 0.0) {
         const double nu_turb =
-            nusselt_gnielinski(Re, pr, g->dh / g->length) * pow(pr / oil_prandtl(o, T_w), 0.11);
+            nusselt_gnielinski(Re, b->pr, g->dh / g->length) * pow(b->pr / w->pr, 0.11);
         nusselt = (1.0 - s) * nu_lam + s * nu_turb;
     }
     if (re)
         *re = Re;
-    return g->cg * nusselt * oil_conductivity(o, T_b) / g->dh;
+    return g->cg * nusselt * b->k / g->dh;
+}
+
+/* (C15)-(C21) at the bulk temperature T_b and the wall temperature T_w. */
+double groove_htc(const groove_law *g, const oil_props *o, double mdot_ch, double T_b,
+                  double T_w, double *re)
+{
+    oil_point b, w;
+    oil_point_at(o, T_b, &b);
+    oil_point_at(o, T_w, &w);
+    return groove_htc_at(g, &b, &w, mdot_ch, re);
+}
+
+/* (C22) without the slip: C_r k (1/nu)^(1/2) Pr^(1/3) of the oil at the film
+ * temperature, so that h_r = factor sqrt(|omega_slip|). [W s^(1/2)/(m^2 K)] */
+double groove_slip_factor(const groove_law *g, const oil_point *f)
+{
+    if (g->cr == 0.0)
+        return 0.0;
+    return g->cr * f->k / sqrt(f->nu) * cbrt(f->pr);
 }
 
 /* (C22): the rotating-disc term at the film temperature T_f. [W/(m^2 K)] from
  * [rad/s], [degC] */
 double groove_slip_htc(const groove_law *g, const oil_props *o, double w_slip, double T_f)
 {
-    if (g->cr == 0.0)
-        return 0.0;
-    return g->cr * oil_conductivity(o, T_f) * sqrt(fabs(w_slip) / oil_viscosity(o, T_f)) *
-           cbrt(oil_prandtl(o, T_f));
+    oil_point f;
+    oil_point_at(o, T_f, &f);
+    return groove_slip_factor(g, &f) * sqrt(fabs(w_slip));
 }
 
 /* (C24): the pressure factor 1/(1 + p_c/p_ref), p_c = F_app / A_clutch; 1

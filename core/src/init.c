@@ -284,7 +284,16 @@ static int lay_out_state(cst_model *m)
     m->w = ros_create(n, N_EV);
     m->scratch = calloc((size_t)n, sizeof(double));
     m->dense_y = calloc((size_t)n, sizeof(double));
-    if (!m->w || !m->scratch || !m->dense_y)
+    if (!m->oil_cache)
+        m->oil_cache = malloc(3 * sizeof *m->oil_cache);
+    if (m->oil_cache)
+        for (int k = 0; k < 3; k++)
+            m->oil_cache[k].T = NAN;
+    if (!m->groove_cache)
+        m->groove_cache = malloc(sizeof *m->groove_cache);
+    if (m->groove_cache)
+        m->groove_cache->T_in = NAN;
+    if (!m->w || !m->scratch || !m->dense_y || !m->oil_cache || !m->groove_cache)
         return set_error(m, CST_E_MEMORY, "out of memory");
     m->w->err = m->err;
     m->w->err_size = (int)sizeof m->err;

@@ -67,6 +67,15 @@ static void eval_oil_inlet(const cst_model *m, const double *y, alg *a)
     }
 }
 
+/* The oil's properties at T in cache slot k (0: T_in, 1: T_SD, 2: the film). */
+static const oil_point *oil_at(const cst_model *m, int k, double T)
+{
+    oil_point *p = &m->oil_cache[k];
+    if (!(p->T == T))
+        oil_point_at(&m->oil, T, p);
+    return p;
+}
+
 /* Disc and oil temperatures, and the friction coefficient of Eq. 4.3. */
 static void eval_temperatures(const cst_model *m, double t, const double *y, alg *a)
 {
@@ -178,9 +187,10 @@ static void eval_clutch(const cst_model *m, double t, const double *y, int locke
     } else if (m->drag_varies) {
         /* (C6): Eqs. 4.7-4.8 with the oil at the pack inlet */
         clutch_law c = m->clutch;
-        c.beta_v = cst_viscous_drag_from_oil(P(m, FRICTION_SURFACES), oil_viscosity(&m->oil, a->T_in),
-                                             oil_density(&m->oil, a->T_in), P(m, OUTER_RADIUS),
-                                             P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
+        const oil_point *o = oil_at(m, 0, a->T_in);
+        c.beta_v = cst_viscous_drag_from_oil(P(m, FRICTION_SURFACES), o->nu, o->rho,
+                                             P(m, OUTER_RADIUS), P(m, INNER_RADIUS),
+                                             P(m, PLATE_CLEARANCE));
         a->tau[2] = clutch_slip_torque(&c, a->cap, a->wR, m->m_ring == RING_SLIP_NEG);
     } else {
         a->tau[2] = clutch_slip_torque(&m->clutch, a->cap, a->wR, m->m_ring == RING_SLIP_NEG);
@@ -201,19 +211,10 @@ static int eval_gearbox(cst_model *m, double t, alg *a, const int fixed[3])
     return 0;
 }
 
-/* The groove-flow HTC (C21-C24) for the drivers |omega_slip| and F_app and
- * the temperatures of a: groove term at T_b = T_in, walls at T_SD, slip term
- * at the film temperature. [W/(m^2 K)] */
-static double groove_flow_htc(const cst_model *m, alg *a, double w_slip, double F_app)
-{
-    const double mdot_ch = a->mdot / m->dnode.faces;
-    const double h_g = groove_htc(&m->grv, &m->oil, mdot_ch, a->T_in, a->T, &a->re);
-    const double h_r = groove_slip_htc(&m->grv, &m->oil, w_slip, 0.5 * (a->T + a->T_in));
-    return groove_combine(&m->grv, h_g, h_r, F_app);
-}
-
 /* The HTC before the lag (Eq. 4.11; C8): the table or the constant read at the
- * delayed value, or groove flow with its slip and force delayed. */
+ * delayed value, or groove flow (C21-C24) with its slip and force delayed: the
+ * groove term at T_b = T_in with the wall at T_SD, the slip term at the film
+ * temperature, both of the current temperatures. */
 static void eval_htc(const cst_model *m, double t, const double *y, alg *a)
 {
     a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR, &a->F_lk,
@@ -221,13 +222,25 @@ static void eval_htc(const cst_model *m, double t, const double *y, alg *a)
     if (m->groove) {
         a->F_lk = dmax(a->F_app, 0.0);
         a->n_lk = fabs(a->wR);
-        a->h_now = groove_flow_htc(m, a, a->n_lk, a->F_lk);
+        struct groove_cache *gc = m->groove_cache;
+        if (!(gc->T_in == a->T_in && gc->T_sd == a->T && gc->mdot == a->mdot)) {
+            const oil_point *b = oil_at(m, 0, a->T_in), *w = oil_at(m, 1, a->T);
+            gc->h_g = groove_htc_at(&m->grv, b, w, a->mdot / m->dnode.faces, &gc->re);
+            gc->sf = groove_slip_factor(&m->grv, oil_at(m, 2, 0.5 * (a->T + a->T_in)));
+            gc->T_in = a->T_in;
+            gc->T_sd = a->T;
+            gc->mdot = a->mdot;
+        }
+        a->h_g = gc->h_g;
+        a->re = gc->re;
+        const double sf = gc->sf;
+        a->h_now = groove_combine(&m->grv, a->h_g, sf * sqrt(a->n_lk), a->F_lk);
         if (m->has_delay) {
             const double w_d = thermal_htc_delayed(&m->hist, m->delay, t, m->anchor);
-            const double F_d = thermal_htc_delayed(&m->hist_f, m->delay, t, m->anchor);
-            const double re = a->re;
-            a->h_in = groove_flow_htc(m, a, w_d, F_d);
-            a->re = re;
+            /* the force enters only the pressure factor (C24) */
+            const double F_d =
+                m->grv.has_pref ? thermal_htc_delayed(&m->hist_f, m->delay, t, m->anchor) : 0.0;
+            a->h_in = groove_combine(&m->grv, a->h_g, sf * sqrt(fabs(w_d)), F_d);
         } else {
             a->h_in = a->h_now;
         }
@@ -266,10 +279,8 @@ static void eval_three_node_pack(const cst_model *m, alg *a)
     const disc_node *dn = &m->dnode;
     const double ua_s = a->h * m->disc.area;
     double ua_d = 0.0;
-    if (dn->area_g > 0.0) {
-        double re;
-        const double h_gd = groove_htc(&m->grv, &m->oil, a->mdot / dn->faces, a->T_in, a->T, &re) *
-                            groove_pressure_factor(&m->grv, a->F_app) * m->grv.scale;
+    if (dn->area_g > 0.0) { /* the groove term of eval_htc, undelayed and unlagged */
+        const double h_gd = a->h_g * groove_pressure_factor(&m->grv, a->F_app) * m->grv.scale;
         if (h_gd > 0.0)
             ua_d = dn->area_g / (1.0 / h_gd + dn->r_bottom);
     }

@@ -126,16 +126,25 @@ static void gauss3(const cst_model *m, const ros_work *w, double a, double b, do
 
 /* The damage integrals over [a, b] inside the accepted piece: split where
  * T_SD crosses T_lim (a kink of the excess; found on eight samples and by
- * bisection to 1e-12 of the piece), Gauss on each part, and the time above.
+ * bisection to 1e-12 of the piece), Gauss on each part, and the time above;
+ * a piece 1 K or more below the limit at its ends and middle is one part.
  * out = {oxidation [h], K s above, s above}. */
 static void damage_over(const cst_model *m, const ros_work *w, double a, double b, double *out)
 {
     double *y = m->dense_y; /* a buffer of its own: the caller's scratch may be in use */
+    double ta = a, ga = above(m, w, a, y);
+    /* well below the limit at both ends and the middle (the usual case): no kink to
+     * find, nothing above it */
+    if (ga < -1.0 && above(m, w, b, y) < -1.0 && above(m, w, 0.5 * (a + b), y) < -1.0) {
+        double part[2] = {0.0, 0.0};
+        gauss3(m, w, a, b, y, part);
+        out[0] += part[0];
+        return;
+    }
     double edges[10];
     int ne = 0;
     edges[ne++] = a;
     const int ns = 8;
-    double ta = a, ga = above(m, w, a, y);
     for (int i = 1; i <= ns && b > a; i++) {
         const double tb = i == ns ? b : a + (b - a) * i / ns;
         const double gb = above(m, w, tb, y);

@@ -60,7 +60,9 @@ double oil_viscosity(const oil_props *o, double T)
 {
     if (!o->walther)
         return o->nu_ref;
-    return (pow(10.0, pow(10.0, o->wA - o->wB * log10(T + KELVIN))) - 0.7) * 1e-6;
+    /* 10^(10^x) as exp(ln 10 exp(ln 10 x)): two exponentials, cheaper than pow */
+    const double ln10 = 2.302585092994045684;
+    return (exp(ln10 * exp(ln10 * (o->wA - o->wB * log10(T + KELVIN)))) - 0.7) * 1e-6;
 }
 
 /* (C11): c_p(T). [J/(kg K)] from [degC] */
@@ -96,4 +98,15 @@ double oil_temperature_rise(const oil_props *o, double T, double dh)
 {
     const double c = oil_heat_capacity(o, T);
     return 2.0 * dh / (c + sqrt(c * c + 2.0 * o->cp_slope * dh));
+}
+
+/* (C10)-(C13) and Pr at T, each law evaluated once. */
+void oil_point_at(const oil_props *o, double T, oil_point *p)
+{
+    p->T = T;
+    p->rho = oil_density(o, T);
+    p->nu = oil_viscosity(o, T);
+    p->cp = oil_heat_capacity(o, T);
+    p->k = oil_conductivity(o, T);
+    p->pr = p->nu * p->rho * p->cp / p->k;
 }

@@ -36,7 +36,8 @@ double cooler_crossflow(double ntu, double cr)
         return 0.0;
     if (cr < 1e-12)
         return -expm1(-ntu);
-    return -expm1(pow(ntu, 0.22) / cr * expm1(-cr * pow(ntu, 0.78)));
+    const double p22 = pow(ntu, 0.22); /* and NTU^0.78 = NTU / NTU^0.22 */
+    return -expm1(p22 / cr * expm1(-cr * (ntu / p22)));
 }
 
 /* (C33)-(C35): the heat the cooler takes from oil of capacity rate c_oil at
