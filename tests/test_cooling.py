@@ -9,6 +9,8 @@ equations. Each tolerance says why."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import reference_cooling as rc
@@ -343,3 +345,45 @@ def test_duty_of_ten_cst_starts_closes_its_energy():
     assert all(b > a for a, b in zip(peaks, peaks[1:], strict=False))
     assert peaks[0] == pytest.approx(128.95, abs=0.1)
     assert peaks[-1] == pytest.approx(147.42, abs=0.5)
+
+
+# ---------------------------------------------------------------------------------------
+# Calibration and the command line
+# ---------------------------------------------------------------------------------------
+
+
+def test_fit_of_the_shipped_map():
+    """docs/cooling.md 2.9: the shipped illustrative map with ivanovic2009's grooves is
+    reproduced to RMS < 20 W/m^2K and < 5 %; the coefficients are the reference's fit
+    (C_g = 0.721, C_r = 2.04, p_ref = 3.56 MPa) to the least-squares tolerances of both
+    (xtol 1e-12 on the log-coefficients; 1e-5 allows for the two h_eff's rounding)."""
+    from cstsim.analysis.htcfit import fit_htc_map
+
+    fit = fit_htc_map("ivanovic2009-illustrative", "ivanovic2009")
+    assert fit.rms < 20.0 and fit.rms_relative < 0.05
+    cfg = rc.cooling_for_set("ivanovic2009", rc.IVANOVIC2009_GROOVES)
+    table = rc.HtcTable(rc.DATA / "htc" / "ivanovic2009-illustrative.csv")
+    ref = rc.fit_htc_map(cfg, table)
+    for key, value in ref["coefficients"].items():
+        assert fit.coefficients[key] == pytest.approx(value, rel=1e-5), key
+    assert fit.rms == pytest.approx(ref["rms"], rel=1e-5)
+
+
+def test_duty_and_fit_commands(tmp_path, capsys):
+    from conftest import ROOT
+
+    from cstsim.cli import main
+
+    out = tmp_path / "duty"
+    example_file = str(ROOT / "examples" / "cst-duty.toml")
+    assert main(["duty", example_file, "--starts", "2", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [s["index"] for s in summary["per_start"]] == [1, 2]
+    assert summary["interval"] == 360.0  # the [duty] table's "6 min"
+    assert (out / "duty.png").is_file() and (out / "duty_timeseries.csv").is_file()
+    first = summary["per_start"][0]["peak_separator_temperature"]
+    assert first == pytest.approx(128.95, abs=0.1)  # as test_cst_start_on_the_cooled_set
+    toml = tmp_path / "fit.toml"
+    assert main(["htc", "fit", "ivanovic2009-illustrative", "--out", str(toml)]) == 0
+    text = toml.read_text()
+    assert "groove_coefficient = 0.72" in text and "[thermal]" in text

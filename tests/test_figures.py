@@ -438,6 +438,18 @@ def test_sweep_figures_read_well(sweeps):
         assert fig.texts[0].get_text().startswith("sweep of cst-start on cst-example")
 
 
+@pytest.fixture(scope="module")
+def duty_figure(record, tmp_path_factory):
+    out = tmp_path_factory.mktemp("duty")
+    _run("duty", "--params", "cst-example-cooled", "--starts", "3", "--out", out / "duty")
+    return _pngs(out / "duty", record)["duty.png"]
+
+
+def test_duty_figure_reads_well(duty_figure):
+    assert figure_problems(duty_figure) == []
+    assert duty_figure.texts[0].get_text().startswith("duty of cst-start on cst-example-cooled")
+
+
 # ---- each fix of the figures --------------------------------------------------------------
 
 

@@ -1,7 +1,8 @@
 """The ``cstsim`` command line.
 
-Each command group lives in a module of its own (:mod:`.run`, :mod:`.duty`, :mod:`.sweep`,
-:mod:`.params`, :mod:`.sensitivity`, :mod:`.logs`, :mod:`.fmu`, :mod:`.validate`) with an
+Each command group lives in a module of its own (:mod:`.run`, :mod:`.duty`, :mod:`.htc`,
+:mod:`.sweep`, :mod:`.params`, :mod:`.sensitivity`, :mod:`.logs`, :mod:`.fmu`, :mod:`.validate`)
+with an
 ``add_commands(sub, common)`` that adds its parsers; the modules import the model and
 the analyses only when a command runs, so that ``cstsim --help`` starts quickly.
 """
@@ -13,9 +14,9 @@ import sys
 
 from .. import __version__
 from ..errors import CstError
-from . import duty, fmu, logs, params, run, sensitivity, sweep, validate
+from . import duty, fmu, htc, logs, params, run, sensitivity, sweep, validate
 
-GROUPS = (run, duty, sweep, params, sensitivity, logs, fmu, validate)
+GROUPS = (run, duty, htc, sweep, params, sensitivity, logs, fmu, validate)
 
 
 def build_parser() -> argparse.ArgumentParser:
