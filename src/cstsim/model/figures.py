@@ -164,7 +164,13 @@ def overview(result, path: str | Path | None = None):
     _temperature(axes[3], result, t)
 
     ax = axes[4]
-    ax.plot(t, result.outputs["htc_table"], lw=0.9, label="table (undelayed)")
+    groove = result.params.display("thermal.htc") == "groove-flow"
+    ax.plot(
+        t,
+        result.outputs["htc_table"],
+        lw=0.9,
+        label="groove flow (undelayed)" if groove else "table (undelayed)",
+    )
     ax.plot(t, result.outputs["htc"], label="after delay and lag")
     ax.set_ylabel("HTC [W/m²K]")
     ax.set_xlabel("time [s]")
@@ -247,7 +253,15 @@ def _pressure_and_force(ax, result, t) -> None:
 def _temperature(ax, result, t) -> None:
     out = result.outputs
     ax.plot(t, out["disc_temperature"], color="C3", label="separator disc")
-    ax.plot(t, out["ambient_temperature"], ":", color="0.4", label="oil (ambient)")
+    if out["lube_mass_flow"].max() > 0.0:  # an oil path (docs/model.md section 11)
+        if result.params.display("thermal.pack_model") == "three-node":
+            ax.plot(t, out["disc_core_temperature"], color="C5", lw=0.9, label="friction discs")
+        ax.plot(t, out["oil_outlet_temperature"], color="C0", lw=0.9, label="oil, pack outlet")
+        ax.plot(t, out["oil_inlet_temperature"], ":", color="0.4", label="oil, pack inlet")
+        if "sump.oil_mass" in result.params.values:
+            ax.plot(t, out["sump_temperature"], color="C2", lw=0.9, label="sump")
+    else:
+        ax.plot(t, out["ambient_temperature"], ":", color="0.4", label="oil (ambient)")
     ax.set_ylabel("temperature [°C]")
     ax2 = ax.twinx()
     ax2.plot(

@@ -182,7 +182,31 @@ def assess(
         *_start_outcome(scn, pset, out, summary, values),
         *_accuracy(summary, values, fixed_step),
         *_table_edge(pset, summary, values),
+        *_cooling(out, summary, values),
     ]
+
+
+def _cooling(out: Outputs, summary: dict, values: dict) -> list[str]:
+    """The cooling's warnings (docs/model.md section 11): the oil leaving the pack hotter
+    than the separators (a table or constant HTC without the stream limit, at a small
+    lube flow), and the separators above the lining's limit."""
+    warnings = []
+    if out["lube_mass_flow"].max() > 0.0:
+        excess = out["oil_outlet_temperature"] - out["disc_temperature"]
+        if excess.max() > 1e-6:
+            warnings.append(
+                f"the oil left the pack up to {excess.max():.3g} K hotter than the "
+                "separators: the HTC exceeds what the lube flow can carry; set "
+                "thermal.effectiveness_limit = true"
+            )
+    above = summary["cooling"]["time_above_limit"]
+    if above > 0.0:
+        warnings.append(
+            f"the separators were above thermal.separator_limit "
+            f"({values['thermal.separator_limit']:g} degC) for {above:.1f} s "
+            f"({summary['cooling']['degree_seconds_above_limit']:.3g} K s)"
+        )
+    return warnings
 
 
 def _unusual_inputs(scn: Scenario, values: dict, summary: dict) -> list[str]:
