@@ -387,3 +387,22 @@ def test_duty_and_fit_commands(tmp_path, capsys):
     assert main(["htc", "fit", "ivanovic2009-illustrative", "--out", str(toml)]) == 0
     text = toml.read_text()
     assert "groove_coefficient = 0.72" in text and "[thermal]" in text
+
+
+def test_allowed_starts_per_hour_as_the_reference():
+    """docs/cooling.md section 11: 10.98 starts per hour for a 150 degC separator and an
+    80 degC sump, the separator binding (sump 73.9 degC there). The reference is one-way:
+    its drive, cst-start's mechanics with the oil at 40 degC, does not feel the hotter oil
+    of a duty, whose lower viscosity lowers the open clutch's drag heat before the
+    engagement (11.09 per hour in the core as shipped). With the drag held at its 40 degC
+    value (Eq. 4.7: 83.245 N m s) the core's duty is the reference's. The reference
+    bisects to 0.01 per hour, this search to 0.05: 0.06 apart at most."""
+    from cstsim.analysis.duty import allowed_starts_per_hour
+
+    scn, pset = prepare("cst-start", "cst-example-cooled", {"clutch.viscous_drag": 83.2447347})
+    res = allowed_starts_per_hour(DutyRunner(scn, pset), 150.0, 80.0, n_tol=0.05)
+    assert res.starts_per_hour == pytest.approx(10.98, abs=0.06)
+    assert res.whole_starts == 10 and res.binding == "separator"
+    assert res.state is not None and res.state.report.peak_sump_temperature is not None
+    assert res.state.report.peak_sump_temperature == pytest.approx(73.9, abs=0.2)
+    assert res.state.report.peak_separator_temperature <= 150.0
