@@ -66,6 +66,7 @@ UNITS = {
     "bar": 1e5,
     "bar*s/rad": 1e5,
     "bar/rad": 1e5,
+    "L/min": 1e-3 / 60.0,  # the lube flow of the cooling (not used by this reference)
 }
 
 

@@ -51,7 +51,9 @@ def test_defaults_are_the_thesis_model():
     # for bit; phi = 1.0 exactly; no stream, no sump, no cooler, one node
     assert cfg.faces == 1.0 and cfg.heat_fraction == 1.0
     assert not cfg.uses_stream_limit and not cfg.has_sump and not cfg.has_cooler
-    assert cfg.pack_model == "lumped" and cfg.lube_flow is None
+    # (ivanovic2009 carries a lube flow for the calibration only: with a constant or a
+    # table HTC it feeds no stream limit and no sump)
+    assert cfg.pack_model == "lumped" and cfg.htc_model == "constant"
     # cst-example: 24 friction surfaces, 12 separators; the shipped set keeps one cooled
     # face (thermal.cooled_faces = 1, its numbers unchanged), so drop it for the default
     values = rc.read_set("cst-example")

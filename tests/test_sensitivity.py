@@ -628,14 +628,24 @@ def test_nominal_values_of_the_nan_rules_are_those_the_model_uses(tmp_path):
     from cstsim.analysis.study import model_value
     from cstsim.model.params import SPECIAL_WORDS, load_parameter_set
 
-    pset = load_parameter_set("cst-example")
+    # each rule on a set that leaves it to the rule: cst-example, cst-example-cooled (the
+    # HTC delay from the flow) or cst-example with the effusivity split
+    sets = [
+        load_parameter_set("cst-example"),
+        load_parameter_set("cst-example-cooled"),
+        load_parameter_set("cst-example").with_overrides(
+            {"thermal.separator_heat_fraction": "effusivity"}, "test"
+        ),
+    ]
+    pset = sets[0]
     base = pset.resolved()
-    nominal = cstsim.simulate("cst-start", pset, duration=100.0).summary
     for name, word in SPECIAL_WORDS.items():
-        assert math.isnan(base[name]), name  # cst-example leaves them to their rule
-        value = model_value(name, base)
+        ps = next((s for s in sets if math.isnan(s.resolved()[name])), None)
+        assert ps is not None, name  # some set leaves it to its rule
+        nominal = cstsim.simulate("cst-start", ps, duration=100.0).summary
+        value = model_value(name, ps.resolved())
         assert math.isfinite(value), (name, word)
-        run = cstsim.simulate("cst-start", pset, duration=100.0, overrides={name: value})
+        run = cstsim.simulate("cst-start", ps, duration=100.0, overrides={name: value})
         for key in ("peak_disc_temperature", "clutch_heat", "lockup_time"):
             assert run.summary[key] == nominal[key], (name, key)
     # controller.lockup_pressure = "supply" used to have "no nominal value"

@@ -422,6 +422,10 @@ double cst_effective_radius(double outer_radius, double inner_radius);
  * limit, Re, h_eff after it (C29b)} [W/(m^2 K), -]. */
 int cst_groove_flow_htc(const cst_model *m, double mdot_face, double w_slip, double F_app,
                         double T_sd, double T_in, double out[5]);
+/* (C4): the share of frictional heat entering the separators, e_s/(e_s + e_l),
+ * e = sqrt(k rho c) of the steel and of the lining */
+double cst_effusivity_split(double k_steel, double rho_steel, double c_steel, double k_lining,
+                            double rho_lining, double c_lining);
 /* Eq. 4.7 with Eq. 4.8 */
 double cst_viscous_drag_from_oil(double friction_surfaces, double kinematic_viscosity,
                                  double oil_density, double outer_radius,

@@ -338,6 +338,12 @@ int cst_reset_peaks(cst_model *m)
     return 0;
 }
 
+double cst_effusivity_split(double k_steel, double rho_steel, double c_steel, double k_lining,
+                            double rho_lining, double c_lining)
+{
+    return thermal_effusivity_split(k_steel, rho_steel, c_steel, k_lining, rho_lining, c_lining);
+}
+
 int cst_set_carry(cst_model *m, const double *x)
 {
     m->has_carry = x != NULL;

@@ -129,6 +129,9 @@ struct cst_model {
     /* damage indices (C51, C52), integrated from the dense output of each
      * accepted piece (no states: a thesis run takes the same steps), to dmg_t */
     double dmg_t, ox_index, above_time, above_ks;
+    /* the rates at dmg_t, for the trapezoids of model exchange (cst_completed_step),
+     * where no dense output exists */
+    double dmg_ox_rate, dmg_gap; /* [h/s], T_SD - T_lim [K] */
     /* the same at the output row being written (model_outputs), if dmg_row */
     int dmg_row;
     double row_ox, row_above_time, row_above_ks;
@@ -198,6 +201,8 @@ double model_next_breakpoint(void *ctx, double t);
 int model_record_htc(cst_model *m, double t, const double *y, int force);
 void model_note_oil_peaks(cst_model *m, double T_out, double T_sump);
 void model_note_damage(cst_model *m, const ros_work *w, double t0, double t1, double t_row);
+void model_start_damage(cst_model *m, double t, const double *y);
+void model_note_damage_at(cst_model *m, double t, const double *y);
 void model_add_delayed_breakpoint(cst_model *m, double t);
 int model_build_breakpoints(cst_model *m);
 int model_table_at_edge(const cst_model *m);

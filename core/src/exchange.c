@@ -106,6 +106,7 @@ int cst_completed_step(cst_model *m)
         return rc;
     model_note_time(m, t);
     model_note_peak(m, t, y[m->ix_T]);
+    model_note_damage_at(m, t, y); /* no dense output here: trapezoids (C51, C52) */
     return 0;
 }
 

@@ -384,9 +384,6 @@ static void initial_state(cst_model *m, double t0, double *y)
     m->lockup_t = m->breakaway_t = m->edge_t = NAN;
     m->acct_t = t0;
     m->slip_dur = m->edge_dur = 0.0;
-    m->dmg_t = t0;
-    m->ox_index = m->above_time = m->above_ks = 0.0;
-    m->dmg_row = 0;
 }
 
 /* The table value at t0 gives the grid cells, seeds the delay history and
@@ -510,6 +507,7 @@ static void start(cst_model *m, double t0, const double *y)
     m->peak_T = y[m->ix_T];
     m->peak_t = t0;
     m->peak_out = m->peak_sump = -INFINITY;
+    model_start_damage(m, t0, y);
     m->peak_at_edge = m->m_ring != RING_LOCKED && model_table_at_edge(m);
     m->rows = NULL;
     m->initialized = 1;

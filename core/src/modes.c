@@ -199,6 +199,43 @@ void model_note_damage(cst_model *m, const ros_work *w, double t0, double t1, do
     m->dmg_row = 1;
 }
 
+/* The damage integrals' start at (t, y): nothing integrated, the rates there. */
+void model_start_damage(cst_model *m, double t, const double *y)
+{
+    double exc;
+    m->dmg_t = t;
+    m->ox_index = m->above_time = m->above_ks = 0.0;
+    m->dmg_row = 0;
+    damage_rates(m, t, y, &m->dmg_ox_rate, &exc);
+    m->dmg_gap = y[m->ix_T] - P(m, SEPARATOR_LIMIT);
+}
+
+/* Model exchange (no dense output): the damage integrals from dmg_t to t on the
+ * importer's completed steps, the oxidation by the trapezoid rule, the lining
+ * index with T_SD - T_lim linear over the step (its crossing interpolated). */
+void model_note_damage_at(cst_model *m, double t, const double *y)
+{
+    const double dt = t - m->dmg_t;
+    if (!(dt > 0.0))
+        return;
+    double ox, exc;
+    damage_rates(m, t, y, &ox, &exc);
+    m->ox_index += 0.5 * dt * (ox + m->dmg_ox_rate);
+    const double g0 = m->dmg_gap, g1 = y[m->ix_T] - P(m, SEPARATOR_LIMIT);
+    if (g0 > 0.0 && g1 > 0.0) {
+        m->above_time += dt;
+        m->above_ks += 0.5 * dt * (g0 + g1);
+    } else if (g0 > 0.0 || g1 > 0.0) {
+        const double f = g0 / (g0 - g1); /* the crossing's share of the step */
+        const double up = g0 > 0.0 ? f * dt : (1.0 - f) * dt;
+        m->above_time += up;
+        m->above_ks += 0.5 * up * (g0 > 0.0 ? g0 : g1);
+    }
+    m->dmg_t = t;
+    m->dmg_ox_rate = ox;
+    m->dmg_gap = g1;
+}
+
 /* ---- the HTC delay's history -------------------------------------------------- */
 
 void model_add_delayed_breakpoint(cst_model *m, double t)

@@ -22,7 +22,7 @@
 #define STATE_BOOK(X)                                                                    \
     X(T0) X(ke0) X(peak_T) X(peak_t) X(lockup_t) X(breakaway_t) X(edge_t) X(acct_t) X(slip_dur) \
         X(edge_dur) X(peak_at_edge) X(peak_out) X(peak_sump) X(Td0) X(Tpo0) X(Ts0) X(dmg_t)      \
-            X(ox_index) X(above_time) X(above_ks)
+            X(ox_index) X(above_time) X(above_ks) X(dmg_ox_rate) X(dmg_gap)
 
 typedef struct writer {
     unsigned char *p;

@@ -423,6 +423,14 @@ def effective_radius(outer_radius: float, inner_radius: float) -> float:
     return float(lib.cst_effective_radius(outer_radius, inner_radius))
 
 
+def effusivity_split(k_steel, rho_steel, c_steel, k_lining, rho_lining, c_lining) -> float:
+    """The share of frictional heat entering the separators, e_s/(e_s + e_l) with
+    e = sqrt(k rho c) (docs/model.md section 11, C4). [-]"""
+    return float(
+        lib.cst_effusivity_split(k_steel, rho_steel, c_steel, k_lining, rho_lining, c_lining)
+    )
+
+
 def viscous_drag_from_oil(
     friction_surfaces, kinematic_viscosity, oil_density, outer_radius, inner_radius, plate_clearance
 ) -> float:

@@ -56,7 +56,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from ..core import PARAMETERS, viscous_drag_from_oil
+from ..core import PARAMETERS, effusivity_split, viscous_drag_from_oil
 from ..errors import ParameterError
 from ..files import builtin_names, builtin_path, read_toml, resolve_builtin
 from ..model.simulation import DEFAULT_RTOL
@@ -211,12 +211,22 @@ def _drag_from_oil(base: Mapping[str, float]) -> float:
 
 
 # the value the core uses for a parameter left NaN: one rule for each word of
-# params.SPECIAL_WORDS ("from-oil", "supply", "ambient"), as the core's derive() and
-# initial state apply them
+# params.SPECIAL_WORDS ("from-oil", "supply", "ambient", "effusivity", "from-flow"), as the
+# core's derive() and initial state apply them
 NAN_RULES = {
     "clutch.viscous_drag": _drag_from_oil,
     "controller.lockup_pressure": lambda base: base["actuator.supply_pressure"],
     "thermal.initial_temperature": lambda base: base["thermal.ambient_temperature"],
+    # docs/model.md section 11: the effusivity split (C4), the delay from the flow (C7)
+    "thermal.separator_heat_fraction": lambda base: effusivity_split(
+        base["thermal.separator_conductivity"],
+        base["thermal.separator_density"],
+        base["thermal.separator_heat_capacity"],
+        base["thermal.lining_conductivity"],
+        base["thermal.lining_density"],
+        base["thermal.lining_heat_capacity"],
+    ),
+    "thermal.htc_delay": lambda base: base["oil.feed_volume"] / base["oil.lube_flow"],
 }
 
 
