@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "cstsim"
 # rank of each layer: a module may import from a lower rank, or from its own layer
 # (its own subpackage); layers of equal rank (analysis, export) may not import each
 # other. The foundation is the top-level modules: the binding, errors, text, files.
-LAYERS = {"": 0, "model": 1, "io": 2, "analysis": 3, "export": 3, "cli": 4}
+LAYERS = {"": 0, "model": 1, "io": 2, "analysis": 3, "export": 3, "observe": 4, "cli": 5}
 BINDING = "cstsim.core"
 TOP = {"cstsim", "cstsim.__main__"}  # the package's front: may import any layer
 

@@ -212,6 +212,37 @@ class CoreModel:
         if lib.cst_advance(self._m, t_target) != 0:
             raise SolverError(self.error())
 
+    def set_input(self, name: str, value: float, smooth: bool = False) -> None:
+        """Set input ``name`` to a constant ``value`` during a run (co-simulation).
+
+        The signal must have been given (:meth:`set_signal`) before :meth:`initialize`.
+        The new value is a discontinuity at the current time, which the modes follow,
+        unless ``smooth``: then it is a point of a continuous input trajectory."""
+        flags = lib.CST_INPUT_SMOOTH if smooth else 0
+        if lib.cst_set_input(self._m, SIGNALS[name].id, float(value), flags) != 0:
+            raise SolverError(self.error())
+
+    def time(self) -> float:
+        """The model's current time (NaN before :meth:`initialize`). [s]"""
+        return float(lib.cst_get_time(self._m))
+
+    def save_state(self) -> bytes:
+        """The whole model, setup and run state, as bytes (for :meth:`restore_state`)."""
+        size = lib.cst_state_size(self._m)
+        buf = ffi.new("char[]", size)
+        if lib.cst_state_save(self._m, buf, size) != 0:
+            raise SolverError(self.error() or "cst_state_save failed")
+        return bytes(ffi.buffer(buf, size))
+
+    def restore_state(self, data: bytes) -> None:
+        """Replace this model's setup and run state with one from :meth:`save_state`.
+
+        The core checks the bytes before it writes into the model; a refused state
+        raises :class:`~cstsim.errors.SolverError` with the core's reason."""
+        buf = ffi.from_buffer("char[]", data)
+        if lib.cst_state_restore(self._m, buf, len(data)) != 0:
+            raise SolverError(f"cannot restore the model state: {self.error()}")
+
     def state_names(self) -> list[str]:
         """Names of the continuous states, in the order of the state vector (after
         :meth:`initialize`)."""
