@@ -1,7 +1,7 @@
 """The ``cstsim`` command line.
 
 Each command group lives in a module of its own (:mod:`.run`, :mod:`.sweep`, :mod:`.params`,
-:mod:`.sensitivity`, :mod:`.logs`, :mod:`.fmu`, :mod:`.validate`) with an
+:mod:`.sensitivity`, :mod:`.logs`, :mod:`.fmu`, :mod:`.validate`, :mod:`.observe`) with an
 ``add_commands(sub, common)`` that adds its parsers; the modules import the model and
 the analyses only when a command runs, so that ``cstsim --help`` starts quickly.
 """
@@ -13,9 +13,9 @@ import sys
 
 from .. import __version__
 from ..errors import CstError
-from . import fmu, logs, params, run, sensitivity, sweep, validate
+from . import fmu, logs, observe, params, run, sensitivity, sweep, validate
 
-GROUPS = (run, sweep, params, sensitivity, logs, fmu, validate)
+GROUPS = (run, sweep, params, sensitivity, logs, fmu, validate, observe)
 
 
 def build_parser() -> argparse.ArgumentParser:

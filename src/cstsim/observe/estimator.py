@@ -32,6 +32,7 @@ as a CST's do, gets the replay's threshold.
 
 from __future__ import annotations
 
+import json
 import math
 from collections import deque
 from dataclasses import asdict, dataclass, field
@@ -49,7 +50,9 @@ from ..model.simulation import build_model
 
 OUT = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 SETTLED = 0.95  # a forecast holds the pressure once the ring has slowed below this share
-IDLE_LEVEL_PERCENTILE = 5.0  # the replay's idle level: 5th percentile of free-running pressure
+IDLE_LEVEL_PERCENTILE = 5.0
+KEEP_STARTS = 20  # finished starts kept in memory (the history has them all)
+SNAPSHOT_VERSION = 1  # the replay's idle level: 5th percentile of free-running pressure
 
 
 @dataclass
@@ -198,8 +201,8 @@ class DriveEstimator:
         values = self.pset.resolved()
         self.gear = gear_model(self.pset)
         per_motor = kinematics(self.gear, [1.0, 0.0], [0.0, 1.0])[2][0]
-        self.ring_free = abs(per_motor * values["motor.speed"])
-        self.tau_visc = viscous_input_torque(self.gear)
+        self.ring_free = float(abs(per_motor * values["motor.speed"]))
+        self.tau_visc = float(viscous_input_torque(self.gear))
         self.min_rise = 0.02 * values["actuator.supply_pressure"]
         self.top = values["actuator.supply_pressure"]
         self.ramp_rate = self.ring_free / values["controller.ramp_time"]
@@ -214,12 +217,84 @@ class DriveEstimator:
         self._base_at = -math.inf
         self.state = "idle"
         self.current: Start | None = None
-        self.starts: list[Start] = []
+        self.starts: list[Start] = []  # the last KEEP_STARTS finished starts
+        self.count = 0  # starts begun
         self.pending: list[Row] = []  # slow samples waiting for the lockup decision
         self.prev_end = math.nan  # idle windows begin no earlier than this
         self.forecast: Forecast | None = None
         self._forecast_at = -math.inf
         self.warnings: list[str] = []
+
+    # -- checkpoints --------------------------------------------------------------------
+    def snapshot(self) -> tuple[bytes, dict]:
+        """The whole estimator: the C model's state, and the rest as JSON-ready data."""
+        rows = list(self.recent)
+        index = {id(r): k for k, r in enumerate(rows)}
+
+        def row(r: Row) -> list:
+            return [getattr(r, name) for name in Row.__slots__]
+
+        meta = {
+            "version": SNAPSHOT_VERSION,
+            "parameters": self.pset.resolved(),
+            "t0": self.t0,
+            "recent": [row(r) for r in rows],
+            "last": row(self.last) if self.last is not None else None,
+            "pending": [index[id(r)] for r in self.pending],
+            "free_p": list(self.free_p),
+            "base": [self.base, self._base_at, self.top],
+            "state": self.state,
+            "current": asdict(self.current) if self.current is not None else None,
+            "current_done": self.current is not None and self.current in self.starts,
+            "starts": [asdict(s) for s in self.starts],
+            "count": self.count,
+            "prev_end": self.prev_end,
+            "forecast": [asdict(self.forecast) if self.forecast else None, self._forecast_at],
+        }
+        return (self.model.save_state() if self.model is not None else b""), meta
+
+    def restore(self, model: bytes, meta: dict) -> None:
+        """Continue from a :meth:`snapshot` (of an estimator with the same parameters)."""
+        if meta.get("version") != SNAPSHOT_VERSION:
+            raise ValueError(
+                f"a checkpoint of version {meta.get('version')!r}, not {SNAPSHOT_VERSION}"
+            )
+        if json.dumps(meta.get("parameters"), sort_keys=True) != json.dumps(
+            self.pset.resolved(), sort_keys=True
+        ):  # as text: NaN (not set) equals NaN
+            raise ValueError("the checkpoint was made with other parameter values")
+
+        def row(values: list) -> Row:
+            r = Row.__new__(Row)
+            for name, v in zip(Row.__slots__, values, strict=True):
+                setattr(r, name, v)
+            return r
+
+        rows = [row(v) for v in meta["recent"]]
+        if model:
+            m = CoreModel()
+            m.restore_state(model)
+            self.model = m
+        self.t0 = meta["t0"]
+        self.recent = deque(rows)
+        last = meta["last"]
+        self.last = None if last is None else next((r for r in rows if r.t == last[0]), row(last))
+        self.pending = [rows[k] for k in meta["pending"]]
+        self.free_p = deque(tuple(x) for x in meta["free_p"])
+        self.base, self._base_at, self.top = meta["base"]
+        self.state = meta["state"]
+        self.starts = [Start(**s) for s in meta["starts"]]
+        cur = meta["current"]
+        if cur is None:
+            self.current = None
+        elif meta["current_done"] and self.starts:
+            self.current = self.starts[-1]
+        else:
+            self.current = Start(**cur)
+        self.count = meta["count"]
+        self.prev_end = meta["prev_end"]
+        forecast, self._forecast_at = meta["forecast"]
+        self.forecast = Forecast(**forecast) if forecast else None
 
     # -- the stages ---------------------------------------------------------------------
     def push(self, sample: Sample) -> list[Estimate]:
@@ -322,21 +397,21 @@ class DriveEstimator:
             i -= 1
         first = rows[i]
         held = abs(first.ring) < self.options.replay.lock_fraction * self.ring_free
-        cur = Start(
-            index=len(self.starts) + 1, start=first.t, crossing=row.t, threshold=thr, held=held
-        )
+        cur = Start(index=self.count + 1, start=first.t, crossing=row.t, threshold=thr, held=held)
         cur.q_start = first.q if first is not row else math.nan
         if held:
             cur.notes.append(
                 f"a pressure rise at t = {first.t:.1f} s with the ring already standing "
                 "still (clutch locked): not an engagement"
             )
-        elif first is rows[0] and len(self.starts) == 0 and self.last is None:
+        elif first is rows[0] and self.count == 0 and self.last is None:
             cur.notes.append(
                 "under way at the first sample: its start, heat and metrics miss what came "
                 "before the observer"
             )
         self._idle_torque(cur, rows)
+        if not held:
+            self.count += 1
         self.current = cur
         self.state = "locked" if held else "slipping"
         self.forecast = None
@@ -387,6 +462,7 @@ class DriveEstimator:
             cur.notes.append(f"never locks up (released at t = {row.t:.1f} s)")
         if not cur.held:
             self.starts.append(cur)
+            del self.starts[:-KEEP_STARTS]
         self.prev_end = row.t + RELEASE_SETTLE
         self.state = "idle"
         self.forecast = None

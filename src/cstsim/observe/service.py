@@ -1,0 +1,185 @@
+"""The observer service: inputs, estimators, history and outputs of every drive, in
+one asyncio loop.
+
+Each drive has an input (OPC UA, Modbus TCP or a replayed log), a frame assembler, an
+estimator and its alarms. The service writes the history in batches and the
+estimators' checkpoints with them; at start it restores each drive's checkpoint and
+asks its input for what came after it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections.abc import Callable
+
+from .config import DriveConfig, ServiceConfig
+from .estimator import DriveEstimator, Estimate, Sample
+from .frames import FrameAssembler, Reading
+from .history import Checkpoint, History, HistoryError
+
+log = logging.getLogger("cstsim.observe")
+
+Listener = Callable[[str, Estimate], None]
+
+
+class DriveRuntime:
+    """One drive: its assembler, its estimator and where its estimates go."""
+
+    def __init__(self, cfg: DriveConfig, history: History, signals: tuple[str, ...]):
+        self.cfg = cfg
+        self.history = history
+        self.estimator = DriveEstimator(
+            cfg.params, cfg.overrides, oil_temperature="oil_temperature" in signals
+        )
+        required = tuple(s for s in signals if s != "oil_temperature")
+        self.assembler = FrameAssembler(
+            signals, required, cfg.max_delay, cfg.max_hold, cfg.frozen_after
+        )
+        self.last_input = -math.inf  # source time of the last sample the estimator took
+        self.last_wall = time.monotonic()  # when it took it
+        self.latest: Estimate | None = None
+        self.listeners: list[Listener] = []
+        self._reported = 0  # finished starts written
+        self.restored = False
+        cp = history.load_checkpoint(cfg.name)
+        if cp is not None:
+            try:
+                self.estimator.restore(cp.model, cp.meta)
+            except (ValueError, KeyError, TypeError) as exc:
+                raise HistoryError(
+                    f"{history.url}: the checkpoint of drive {cfg.name} cannot be used: {exc} "
+                    "(delete it to start the drive afresh: cstsim history --drop-checkpoint)"
+                ) from None
+            self.last_input = cp.t
+            self._reported = self.estimator.count
+            self.restored = True
+            log.info("%s: continues from its checkpoint at t = %.3f s", cfg.name, cp.t)
+
+    def on_readings(self, readings: list[Reading]) -> None:
+        for r in readings:
+            for s in self.assembler.add(r):
+                self.on_sample(s)
+        self._events()
+
+    def expire(self, now: float) -> None:
+        for s in self.assembler.expire(now):
+            self.on_sample(s)
+        self._events()
+
+    def on_sample(self, s: Sample) -> None:
+        if s.time <= self.last_input:  # taken before a restart
+            return
+        for est in self.estimator.push(s):
+            self.history.add_sample(self.cfg.name, est)
+            self.latest = est
+            for fn in self.listeners:
+                fn(self.cfg.name, est)
+        self.last_input = s.time
+        self.last_wall = time.monotonic()
+
+    def _events(self) -> None:
+        a = self.assembler
+        for e in a.events:
+            log.warning("%s: %s", self.cfg.name, e.message)
+            self.history.journal(self.cfg.name, e.time, "link", e.signal, e.kind, e.message)
+        a.events.clear()
+
+    def queue_starts(self) -> None:
+        est = self.estimator
+        done = [s for s in est.starts if s.index > self._reported]
+        for s in done:
+            self.history.put_start(self.cfg.name, s.as_dict())
+            self._reported = s.index
+        cur = est.current
+        if cur is not None and not cur.held and cur not in est.starts:
+            self.history.put_start(self.cfg.name, cur.as_dict())
+
+    def checkpoint(self) -> Checkpoint:
+        model, meta = self.estimator.snapshot()
+        return Checkpoint(self.cfg.name, self.last_input, model, meta)
+
+
+class Observer:
+    """The service: ``await Observer(cfg).run(stop)`` until ``stop`` is set."""
+
+    def __init__(self, cfg: ServiceConfig, *, exit_when_done: bool = False):
+        self.cfg = cfg
+        self.exit_when_done = exit_when_done
+        self.history = History(cfg.history, cfg.retention)
+        self.drives: dict[str, DriveRuntime] = {}
+        self.inputs: dict[str, object] = {}
+        self._checkpoint_at = 0.0
+
+    def _make_input(self, d: DriveConfig):
+        if d.input == "csv":
+            from .csvinput import CsvInput
+
+            return CsvInput(d.csv_path, d.csv_map, d.speed)
+        raise HistoryError(f"{d.name}: input {d.input!r} is not available")
+
+    def setup(self) -> None:
+        self.history.open()
+        for d in self.cfg.drives:
+            inp = self._make_input(d)
+            self.inputs[d.name] = inp
+            self.drives[d.name] = DriveRuntime(d, self.history, inp.signals)
+
+    async def run(self, stop: asyncio.Event) -> None:
+        if not self.drives:
+            self.setup()
+        tasks = [
+            asyncio.create_task(
+                inp.run(self.drives[name].on_readings, self.drives[name].last_input),  # type: ignore[attr-defined]
+                name=f"input {name}",
+            )
+            for name, inp in self.inputs.items()
+        ]
+        writer = asyncio.create_task(self._writer(stop), name="history")
+        try:
+            while not stop.is_set():
+                waiter = asyncio.create_task(stop.wait())
+                done, _ = await asyncio.wait(
+                    [waiter, *tasks], timeout=1.0, return_when=asyncio.FIRST_COMPLETED
+                )
+                waiter.cancel()
+                for t in done:
+                    if t is not waiter and t.exception() is not None:
+                        raise t.exception()  # type: ignore[misc]
+                if self.exit_when_done and all(t.done() for t in tasks):
+                    break
+                now = time.time()
+                for rt in self.drives.values():
+                    if rt.cfg.input != "csv":
+                        rt.expire(now)
+        finally:
+            for t in tasks:
+                t.cancel()
+            await asyncio.gather(*tasks, return_exceptions=True)
+            writer.cancel()
+            await asyncio.gather(writer, return_exceptions=True)
+            for rt in self.drives.values():
+                rt.expire(math.inf)
+            self.write(checkpoint=True)
+            self.history.close()
+
+    def write(self, checkpoint: bool = False) -> int:
+        """Queue the starts (and the checkpoints, when due) and write the batch."""
+        wall = time.monotonic()
+        due = checkpoint or wall - self._checkpoint_at >= self.cfg.checkpoint_interval
+        for rt in self.drives.values():
+            rt.queue_starts()
+            if due:
+                self.history.checkpoint(rt.checkpoint())
+        if due:
+            self._checkpoint_at = wall
+        n = self.history.flush()
+        self.history.prune()
+        return n
+
+    async def _writer(self, stop: asyncio.Event) -> None:
+        while not stop.is_set():
+            await asyncio.sleep(self.cfg.batch_interval)
+            self.write()
