@@ -104,6 +104,7 @@ class DriveConfig:
     input: str
     signals: dict[str, SignalSource]
     endpoint: str = ""  # OPC UA: opc.tcp://..., Modbus: host:port
+    max_backoff: float = 30.0  # s, longest wait between reconnection attempts
     unit_id: int = 1  # Modbus
     poll_interval: float = 0.1  # s, Modbus
     csv_path: str = ""
@@ -352,8 +353,11 @@ def _link(p: _Problems, d: Mapping, cfg: DriveConfig, where: str, base_dir: Path
         return
     w = f"{where}{kind}."
     if kind == "opcua":
-        p.unknown(table, ("endpoint",), w)
+        p.unknown(table, ("endpoint", "max_backoff"), w)
         cfg.endpoint = _str(p, table, "endpoint", w)
+        cfg.max_backoff = _time(p, table, "max_backoff", w, cfg.max_backoff)
+        if cfg.max_backoff < 0.1:
+            p.add(f"{w}max_backoff", "must be at least 0.1 s")
         if not cfg.endpoint.startswith("opc.tcp://"):
             p.add(f"{w}endpoint", f"an opc.tcp:// address is required, got {cfg.endpoint!r}")
     elif kind == "modbus":

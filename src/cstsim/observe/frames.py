@@ -14,7 +14,8 @@ A reading is one signal's value at one source time, with its status. The rules:
   ``reorder_window`` seconds newer has begun (0 by default: at once). A reading older
   than a newer one is counted as reordered and used if its frame is still open.
 * **Late**: a reading for a time already emitted is counted and dropped (the model
-  cannot go back).
+  cannot go back); the last frame's readings sent again (the first notification of a
+  new subscription) are counted as repeated, quietly.
 * **Frozen**: a signal whose value has not changed at all for ``frozen_after`` seconds
   is used, with a note: a live sensor has noise; a frozen one is a stuck input card or
   a PLC holding its last value.
@@ -61,6 +62,7 @@ class Counters:
     readings: int = 0
     frames: int = 0
     late: int = 0
+    repeated: int = 0
     reordered: int = 0
     bad: int = 0
     uncertain: int = 0
@@ -88,12 +90,16 @@ class FrameAssembler:
     _good: dict[str, _Held] = field(default_factory=dict)
     _bad: dict[str, Reading] = field(default_factory=dict)
     _frozen: set[str] = field(default_factory=set)
+    _last_frame: dict[str, tuple[float]] = field(default_factory=dict)  # signal -> (its time,)
 
     def add(self, r: Reading) -> list[Sample]:
         """Take one reading; the frames it completes, oldest first."""
         c = self.counters
         c.readings += 1
         if r.signal not in self.signals:
+            return []
+        if r.time == self.last_emitted and r.time in self._last_frame.get(r.signal, ()):
+            c.repeated += 1  # the current value sent again (a new subscription's first)
             return []
         if r.time <= self.last_emitted:
             c.late += 1
@@ -146,6 +152,7 @@ class FrameAssembler:
     def _emit(self, t: float) -> list[Sample]:
         got = self._open.pop(t)
         self.last_emitted = t
+        self._last_frame = {name: (t,) for name in got}
         values: dict[str, float] = {}
         notes: list[str] = []
         missing: list[str] = []

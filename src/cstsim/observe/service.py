@@ -14,11 +14,15 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from .config import DriveConfig, ServiceConfig
 from .estimator import DriveEstimator, Estimate, Sample
 from .frames import FrameAssembler, Reading
 from .history import Checkpoint, History, HistoryError
+
+if TYPE_CHECKING:
+    from .opcua import ObserverServer
 
 log = logging.getLogger("cstsim.observe")
 
@@ -40,6 +44,7 @@ class DriveRuntime:
         )
         self.last_input = -math.inf  # source time of the last sample the estimator took
         self.last_wall = time.monotonic()  # when it took it
+        self.arrived = self.last_wall  # when the last readings arrived
         self.latest: Estimate | None = None
         self.listeners: list[Listener] = []
         self._reported = 0  # finished starts written
@@ -59,6 +64,7 @@ class DriveRuntime:
             log.info("%s: continues from its checkpoint at t = %.3f s", cfg.name, cp.t)
 
     def on_readings(self, readings: list[Reading]) -> None:
+        self.arrived = time.monotonic()
         for r in readings:
             for s in self.assembler.add(r):
                 self.on_sample(s)
@@ -112,12 +118,42 @@ class Observer:
         self.drives: dict[str, DriveRuntime] = {}
         self.inputs: dict[str, object] = {}
         self._checkpoint_at = 0.0
+        self.server: ObserverServer | None = None
+        self._unpublished: dict[str, Estimate] = {}
+        self._publish = asyncio.Event()
+        self.latency: list[float] = []  # s from a sample's arrival to its publication
+        self.age: list[float] = []  # s from a sample's source time to its publication
+
+    def _to_publish(self, drive: str, est: Estimate) -> None:
+        self._unpublished[drive] = est
+        self._publish.set()
+
+    async def _publisher(self) -> None:
+        """Publish the newest estimate of each drive as soon as the loop is free."""
+        assert self.server is not None
+        while True:
+            await self._publish.wait()
+            self._publish.clear()
+            batch, self._unpublished = self._unpublished, {}
+            for drive, est in batch.items():
+                await self.server.publish(drive, est, est.state)
+                rt = self.drives[drive]
+                self.latency.append(time.monotonic() - rt.arrived)
+                self.age.append(time.time() - est.time)
+            del self.age[:-100_000]
+            del self.latency[:-100_000]
 
     def _make_input(self, d: DriveConfig):
         if d.input == "csv":
             from .csvinput import CsvInput
 
             return CsvInput(d.csv_path, d.csv_map, d.speed)
+        if d.input == "opcua":
+            from .opcua import OpcUaInput
+
+            return OpcUaInput(
+                d.endpoint, d.signals, backoff=(min(0.5, d.max_backoff), d.max_backoff)
+            )
         raise HistoryError(f"{d.name}: input {d.input!r} is not available")
 
     def setup(self) -> None:
@@ -138,6 +174,14 @@ class Observer:
             for name, inp in self.inputs.items()
         ]
         writer = asyncio.create_task(self._writer(stop), name="history")
+        if self.cfg.server_endpoint:
+            from .opcua import ObserverServer
+
+            self.server = ObserverServer(self.cfg.server_endpoint, list(self.drives))
+            await self.server.start()
+            for rt in self.drives.values():
+                rt.listeners.append(self._to_publish)
+            tasks.append(asyncio.create_task(self._publisher(), name="server"))
         try:
             while not stop.is_set():
                 waiter = asyncio.create_task(stop.wait())
@@ -151,6 +195,10 @@ class Observer:
                 if self.exit_when_done and all(t.done() for t in tasks):
                     break
                 now = time.time()
+                for name, inp in self.inputs.items():
+                    for _, kind, message in getattr(inp, "events", []):
+                        self.history.journal(name, None, "link", "", kind, message)
+                    getattr(inp, "events", []).clear()
                 for rt in self.drives.values():
                     if rt.cfg.input != "csv":
                         rt.expire(now)
@@ -164,6 +212,8 @@ class Observer:
                 rt.expire(math.inf)
             self.write(checkpoint=True)
             self.history.close()
+            if self.server is not None:
+                await self.server.stop()
 
     def write(self, checkpoint: bool = False) -> int:
         """Queue the starts (and the checkpoints, when due) and write the batch."""
