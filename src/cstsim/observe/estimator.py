@@ -129,7 +129,13 @@ class Start:
     idle_bias: float | None = None
     idle_window: list[float] | None = None
     q_start: float = math.nan
+    start_temperature: float = math.nan  # degC, the discs' at the start
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def rise(self) -> float:
+        """The disc temperature's rise from the start to the peak. [K]"""
+        return self.peak_disc_temperature - self.start_temperature
 
     @property
     def end(self) -> float | None:
@@ -399,6 +405,7 @@ class DriveEstimator:
         held = abs(first.ring) < self.options.replay.lock_fraction * self.ring_free
         cur = Start(index=self.count + 1, start=first.t, crossing=row.t, threshold=thr, held=held)
         cur.q_start = first.q if first is not row else math.nan
+        cur.start_temperature = first.temp if first is not row else math.nan
         if held:
             cur.notes.append(
                 f"a pressure rise at t = {first.t:.1f} s with the ring already standing "
@@ -517,7 +524,7 @@ class DriveEstimator:
         if cur is None or cur.held:
             return
         if math.isnan(cur.q_start):
-            cur.q_start = r.q
+            cur.q_start, cur.start_temperature = r.q, r.temp
         in_slip = cur.lockup is None or r.t <= cur.lockup
         if in_slip and (cur.release is None or r.t < cur.release):
             cur.heat_model = r.q - cur.q_start

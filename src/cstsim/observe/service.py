@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+from .alarms import DriveAlarms, Flood
 from .config import DriveConfig, ServiceConfig
 from .estimator import DriveEstimator, Estimate, Sample
 from .frames import FrameAssembler, Reading
@@ -49,6 +50,9 @@ class DriveRuntime:
         self.listeners: list[Listener] = []
         self._reported = 0  # finished starts written
         self.restored = False
+        self.alarms = DriveAlarms(cfg.name, cfg.alarms)
+        self.flood: Flood | None = None
+        self.oil: float | None = None
         cp = history.load_checkpoint(cfg.name)
         if cp is not None:
             try:
@@ -58,6 +62,9 @@ class DriveRuntime:
                     f"{history.url}: the checkpoint of drive {cfg.name} cannot be used: {exc} "
                     "(delete it to start the drive afresh: cstsim history --drop-checkpoint)"
                 ) from None
+            for name, state in cp.meta.get("alarms", {}).items():
+                if name in self.alarms.alarms:
+                    self.alarms.alarms[name].restore(state)
             self.last_input = cp.t
             self._reported = self.estimator.count
             self.restored = True
@@ -78,13 +85,56 @@ class DriveRuntime:
     def on_sample(self, s: Sample) -> None:
         if s.time <= self.last_input:  # taken before a restart
             return
+        self.oil = s.values.get("oil_temperature", self.oil)
         for est in self.estimator.push(s):
             self.history.add_sample(self.cfg.name, est)
             self.latest = est
+            self._alarms(est)
             for fn in self.listeners:
                 fn(self.cfg.name, est)
         self.last_input = s.time
         self.last_wall = time.monotonic()
+
+    def _alarms(self, est: Estimate) -> None:
+        last = self.estimator.starts[-1] if self.estimator.starts else None
+        rise = last.rise if last is not None else None
+        for c in self.alarms.evaluate(est, self.oil, rise, time.time()):
+            self.journal(c)
+            alarm = self.alarms.alarms[c.alarm]
+            if c.state == "unack_active" and self.flood is not None and alarm.annunciated:
+                self.flood.add(time.time())
+
+    def journal(self, c) -> None:
+        log.info(
+            "%s: alarm %s: %s: %s%s",
+            c.drive,
+            c.alarm,
+            c.state,
+            c.message,
+            f" (by {c.user})" if c.user else "",
+        )
+        self.history.journal(c.drive, c.t, "alarm", c.alarm, c.state, c.message, c.user)
+
+    def act(self, alarm: str, action: str, user: str = "", duration: float | None = None):
+        """An operator's action on one of the drive's alarms: acknowledge, shelve (for
+        ``duration`` s, or one-shot), unshelve, out_of_service, in_service."""
+        a = self.alarms.get(alarm)
+        wall = time.time()
+        if action == "acknowledge":
+            change = a.acknowledge(user)
+        elif action == "shelve":
+            change = a.shelve(wall, duration, user)
+        elif action == "unshelve":
+            change = a.unshelve(user)
+        elif action in ("out_of_service", "in_service"):
+            change = a.set_out_of_service(action == "out_of_service", user)
+        else:
+            from .alarms import AlarmError
+
+            raise AlarmError(f"unknown action {action!r}")
+        if change is not None:
+            self.journal(change)
+        return a.as_dict()
 
     def _events(self) -> None:
         a = self.assembler
@@ -105,6 +155,7 @@ class DriveRuntime:
 
     def checkpoint(self) -> Checkpoint:
         model, meta = self.estimator.snapshot()
+        meta["alarms"] = {name: a.snapshot() for name, a in self.alarms.alarms.items()}
         return Checkpoint(self.cfg.name, self.last_input, model, meta)
 
 
@@ -116,6 +167,7 @@ class Observer:
         self.exit_when_done = exit_when_done
         self.history = History(cfg.history, cfg.retention)
         self.drives: dict[str, DriveRuntime] = {}
+        self.flood = Flood()
         self.inputs: dict[str, object] = {}
         self._checkpoint_at = 0.0
         self.server: ObserverServer | None = None
@@ -136,8 +188,9 @@ class Observer:
             self._publish.clear()
             batch, self._unpublished = self._unpublished, {}
             for drive, est in batch.items():
-                await self.server.publish(drive, est, est.state)
                 rt = self.drives[drive]
+                shown = [a.name for a in rt.alarms.alarms.values() if a.annunciated]
+                await self.server.publish(drive, est, est.state, ",".join(shown), rt.alarms.blocked)
                 self.latency.append(time.monotonic() - rt.arrived)
                 self.age.append(time.time() - est.time)
             del self.age[:-100_000]
@@ -162,6 +215,7 @@ class Observer:
             inp = self._make_input(d)
             self.inputs[d.name] = inp
             self.drives[d.name] = DriveRuntime(d, self.history, inp.signals)
+            self.drives[d.name].flood = self.flood
 
     async def run(self, stop: asyncio.Event) -> None:
         if not self.drives:
