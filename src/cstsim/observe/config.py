@@ -110,6 +110,7 @@ class DriveConfig:
     csv_path: str = ""
     csv_map: str = ""
     speed: float = 1.0  # CSV playback speed: 1 = real time, 0 = as fast as possible
+    csv_start: float = -math.inf  # s: the first log time played
     max_delay: float = 2.0
     max_hold: float = 5.0
     frozen_after: float = 30.0
@@ -368,7 +369,8 @@ def _link(p: _Problems, d: Mapping, cfg: DriveConfig, where: str, base_dir: Path
         cfg.unit_id = table.get("unit_id", 1)
         cfg.poll_interval = _time(p, table, "poll_interval", w, 0.1) or 0.1
     elif kind == "csv":
-        p.unknown(table, ("path", "map", "speed"), w)
+        p.unknown(table, ("path", "map", "speed", "start"), w)
+        cfg.csv_start = _time(p, table, "start", w, -math.inf) if "start" in table else -math.inf
         path = _str(p, table, "path", w)
         if not path:
             p.add(f"{w}path", "the log file is required")

@@ -13,9 +13,10 @@ from .frames import Reading
 
 
 class CsvInput:
-    def __init__(self, path: str, map_path: str = "", speed: float = 1.0):
+    def __init__(self, path: str, map_path: str = "", speed: float = 1.0, start=-float("inf")):
         self.log = read_log(path, map_path or None)
         self.speed = speed
+        self.start = start
         self.done = False
 
     @property
@@ -25,7 +26,8 @@ class CsvInput:
     async def run(self, emit: Callable[[list[Reading]], None], after: float = -float("inf")):
         """Emit each row later than ``after`` as readings, at ``speed`` times real time
         (0: as fast as the observer takes them)."""
-        data = self.log.data[self.log.data["time"] > after]
+        t = self.log.data["time"]
+        data = self.log.data[(t > after) & (t >= self.start)]
         names = self.signals
         columns = [data[n].to_numpy(float) for n in names]
         times = data["time"].to_numpy(float)

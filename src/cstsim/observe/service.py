@@ -23,6 +23,7 @@ from .frames import FrameAssembler, Reading
 from .history import Checkpoint, History, HistoryError
 
 if TYPE_CHECKING:
+    from .dashboard import Dashboard
     from .opcua import ObserverServer
 
 log = logging.getLogger("cstsim.observe")
@@ -171,6 +172,7 @@ class Observer:
         self.inputs: dict[str, object] = {}
         self._checkpoint_at = 0.0
         self.server: ObserverServer | None = None
+        self.dashboard: Dashboard | None = None
         self._unpublished: dict[str, Estimate] = {}
         self._publish = asyncio.Event()
         self.latency: list[float] = []  # s from a sample's arrival to its publication
@@ -200,7 +202,7 @@ class Observer:
         if d.input == "csv":
             from .csvinput import CsvInput
 
-            return CsvInput(d.csv_path, d.csv_map, d.speed)
+            return CsvInput(d.csv_path, d.csv_map, d.speed, d.csv_start)
         if d.input == "opcua":
             from .opcua import OpcUaInput
 
@@ -218,16 +220,27 @@ class Observer:
             self.drives[d.name].flood = self.flood
 
     async def run(self, stop: asyncio.Event) -> None:
+        """Start, watch, stop: the inputs and outputs run until ``stop`` is set (or,
+        with ``exit_when_done``, until every input has ended); then the history gets
+        its last batch and every drive's checkpoint."""
         if not self.drives:
             self.setup()
-        tasks = [
+        inputs = [
             asyncio.create_task(
                 inp.run(self.drives[name].on_readings, self.drives[name].last_input),  # type: ignore[attr-defined]
                 name=f"input {name}",
             )
             for name, inp in self.inputs.items()
         ]
-        writer = asyncio.create_task(self._writer(stop), name="history")
+        services = [asyncio.create_task(self._writer(stop), name="history")]
+        try:
+            services += await self._start_outputs()
+            await self._watch(stop, inputs, services)
+        finally:
+            await self._shutdown(inputs + services)
+
+    async def _start_outputs(self) -> list[asyncio.Task]:
+        tasks = []
         if self.cfg.server_endpoint:
             from .opcua import ObserverServer
 
@@ -236,38 +249,50 @@ class Observer:
             for rt in self.drives.values():
                 rt.listeners.append(self._to_publish)
             tasks.append(asyncio.create_task(self._publisher(), name="server"))
-        try:
-            while not stop.is_set():
-                waiter = asyncio.create_task(stop.wait())
-                done, _ = await asyncio.wait(
-                    [waiter, *tasks], timeout=1.0, return_when=asyncio.FIRST_COMPLETED
-                )
-                waiter.cancel()
-                for t in done:
-                    if t is not waiter and t.exception() is not None:
-                        raise t.exception()  # type: ignore[misc]
-                if self.exit_when_done and all(t.done() for t in tasks):
-                    break
-                now = time.time()
-                for name, inp in self.inputs.items():
-                    for _, kind, message in getattr(inp, "events", []):
-                        self.history.journal(name, None, "link", "", kind, message)
-                    getattr(inp, "events", []).clear()
-                for rt in self.drives.values():
-                    if rt.cfg.input != "csv":
-                        rt.expire(now)
-        finally:
-            for t in tasks:
-                t.cancel()
-            await asyncio.gather(*tasks, return_exceptions=True)
-            writer.cancel()
-            await asyncio.gather(writer, return_exceptions=True)
+        if self.cfg.dashboard:
+            from .dashboard import Dashboard
+
+            self.dashboard = Dashboard(self, self.cfg.dashboard)
+            await self.dashboard.start()
+            tasks.append(asyncio.create_task(self.dashboard.run_pushes(), name="dashboard"))
+        return tasks
+
+    async def _watch(self, stop: asyncio.Event, inputs: list, services: list) -> None:
+        """Once a second: a task that failed stops the service with its error; the
+        links' events go to the journal; frames of links gone quiet are closed."""
+        while not stop.is_set():
+            waiter = asyncio.create_task(stop.wait())
+            done, _ = await asyncio.wait(
+                [waiter, *inputs, *services], timeout=1.0, return_when=asyncio.FIRST_COMPLETED
+            )
+            waiter.cancel()
+            for t in done:
+                if t is not waiter and t.exception() is not None:
+                    raise t.exception()
+            if self.exit_when_done and all(t.done() for t in inputs):
+                return
+            now = time.time()
+            for name, inp in self.inputs.items():
+                events = getattr(inp, "events", [])
+                for _, kind, message in events:
+                    self.history.journal(name, None, "link", "", kind, message)
+                events.clear()
             for rt in self.drives.values():
-                rt.expire(math.inf)
-            self.write(checkpoint=True)
-            self.history.close()
-            if self.server is not None:
-                await self.server.stop()
+                if rt.cfg.input != "csv":
+                    rt.expire(now)
+
+    async def _shutdown(self, tasks: list) -> None:
+        for t in tasks:
+            t.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for rt in self.drives.values():
+            rt.expire(math.inf)
+        self.write(checkpoint=True)
+        self.history.close()
+        if self.server is not None:
+            await self.server.stop()
+        if self.dashboard is not None:
+            await self.dashboard.stop()
 
     def write(self, checkpoint: bool = False) -> int:
         """Queue the starts (and the checkpoints, when due) and write the batch."""
