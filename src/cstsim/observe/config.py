@@ -362,11 +362,21 @@ def _link(p: _Problems, d: Mapping, cfg: DriveConfig, where: str, base_dir: Path
         if not cfg.endpoint.startswith("opc.tcp://"):
             p.add(f"{w}endpoint", f"an opc.tcp:// address is required, got {cfg.endpoint!r}")
     elif kind == "modbus":
-        p.unknown(table, ("endpoint", "unit_id", "poll_interval"), w)
+        p.unknown(table, ("endpoint", "unit_id", "poll_interval", "max_backoff"), w)
         cfg.endpoint = _str(p, table, "endpoint", w)
+        cfg.max_backoff = _time(p, table, "max_backoff", w, cfg.max_backoff)
         if not re.match(r"^[\w.-]+:\d+$", cfg.endpoint):
             p.add(f"{w}endpoint", f"HOST:PORT is required, got {cfg.endpoint!r}")
         cfg.unit_id = table.get("unit_id", 1)
+        if (
+            isinstance(cfg.unit_id, bool)
+            or not isinstance(cfg.unit_id, int)
+            or not (0 <= cfg.unit_id <= 247)
+        ):
+            p.add(f"{w}unit_id", f"must be a whole number 0 .. 247, got {cfg.unit_id!r}")
+        for name, src in cfg.signals.items():
+            if not src.address.isdigit() or int(src.address) > 65535:
+                p.add(f"{where}signals.{name}.register", f"must be 0 .. 65535, got {src.address!r}")
         cfg.poll_interval = _time(p, table, "poll_interval", w, 0.1) or 0.1
     elif kind == "csv":
         p.unknown(table, ("path", "map", "speed", "start"), w)

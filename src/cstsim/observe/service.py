@@ -209,6 +209,16 @@ class Observer:
             return OpcUaInput(
                 d.endpoint, d.signals, backoff=(min(0.5, d.max_backoff), d.max_backoff)
             )
+        if d.input == "modbus":
+            from .modbus import ModbusInput
+
+            return ModbusInput(
+                d.endpoint,
+                d.signals,
+                unit_id=d.unit_id,
+                poll_interval=d.poll_interval,
+                backoff=(min(0.5, d.max_backoff), d.max_backoff),
+            )
         raise HistoryError(f"{d.name}: input {d.input!r} is not available")
 
     def setup(self) -> None:
