@@ -232,3 +232,28 @@ def test_retention_deletes_old_samples_only(tmp_path):
     assert h.query("SELECT MIN(t), COUNT(*) FROM samples")[0] == (1020.0, 601)
     assert len(h.query("SELECT * FROM starts")) == 2  # starts are kept
     h.close()
+
+
+def test_history_command_lists_starts_as_table_csv_and_figure(reference, tmp_path, capsys):
+    assert main(["history", str(reference)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split() == ["drive", "#", "start", "duration", "heat", "heat", "(P_in)", "peak"]
+    assert out[2].split()[:4] == ["CV-101", "1", "296.0", "s"] and out[2].split()[4] == "63.0"
+    csv = tmp_path / "starts.csv"
+    png = tmp_path / "starts.png"
+    assert main(["history", str(reference), "--csv", str(csv), "--figure", str(png)]) == 0
+    import pandas as pd
+
+    df = pd.read_csv(csv)
+    assert list(df["start_no"]) == [1, 2] and df["heat_model"].iloc[0] > 1e7
+    assert png.stat().st_size > 10_000
+    assert main(["history", str(tmp_path / "none.db")]) == 2
+
+
+def test_history_drops_a_checkpoint(tmp_path, capsys):
+    cfg = write_config(tmp_path, speed=0)
+    run_in_process(cfg)
+    assert main(["history", str(cfg), "--drop-checkpoint", "CV-101"]) == 0
+    assert "deleted" in capsys.readouterr().out
+    with sqlite3.connect(tmp_path / "history.db") as c:
+        assert c.execute("SELECT COUNT(*) FROM checkpoints").fetchone()[0] == 0

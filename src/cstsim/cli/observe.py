@@ -4,6 +4,7 @@ a simulated CST PLC to observe, and queries of the observer's history."""
 from __future__ import annotations
 
 import argparse
+from datetime import datetime
 
 
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
@@ -44,6 +45,24 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     s.add_argument("--end", type=float, default=None, help="last log time played [s]")
     s.add_argument("--loop", action="store_true", help="play the log again and again")
     s.set_defaults(func=cmd_plc_sim)
+
+    h = sub.add_parser(
+        "history", parents=[common], help="past starts and the journal from the observer's history"
+    )
+    h.add_argument("store", help="the observer's config, its SQLite file or a postgresql:// URL")
+    h.add_argument("--drive", default=None, help="one drive only")
+    h.add_argument(
+        "--csv", metavar="FILE", default=None, help="write the starts as CSV ('-': stdout)"
+    )
+    h.add_argument("--figure", metavar="PNG", default=None, help="heat and peak per start")
+    h.add_argument("--journal", action="store_true", help="the latest link and alarm events")
+    h.add_argument(
+        "--drop-checkpoint",
+        metavar="DRIVE",
+        default=None,
+        help="delete a drive's checkpoint (it then starts afresh at the next start)",
+    )
+    h.set_defaults(func=cmd_history)
 
 
 def _logging(level: str) -> None:
@@ -123,4 +142,93 @@ def cmd_plc_sim(args) -> int:
     import asyncio
 
     run_until_stopped(main)
+    return 0
+
+
+COLUMNS = (  # title, unit, width
+    ("drive", "", 10),
+    ("#", "", 4),
+    ("start", "", 20),
+    ("duration", "[s]", 9),
+    ("heat", "[MJ]", 9),
+    ("heat (P_in)", "[MJ]", 11),
+    ("peak", "[degC]", 8),
+)
+
+
+def _cells(r) -> list[str]:
+    def missing(x) -> bool:
+        return x is None or x != x  # NaN
+
+    when = (
+        datetime.fromtimestamp(r.start).isoformat(sep=" ", timespec="seconds")
+        if r.start > 1e8
+        else f"{r.start:.1f} s"
+    )
+    return [
+        str(r.drive),
+        str(r.start_no),
+        when,
+        "under way" if missing(r.duration) else f"{r.duration:.1f}",
+        f"{r.heat_model / 1e6:.3f}",
+        "-" if missing(r.heat_static) else f"{r.heat_static / 1e6:.3f}",
+        f"{r.peak_disc_temperature:.1f}",
+    ]
+
+
+def _starts_text(df) -> str:
+    if df.empty:
+        return "no starts in the history"
+    rows = [[c[0] for c in COLUMNS], [c[1] for c in COLUMNS]]
+    rows += [_cells(r) for r in df.itertuples()]
+    return "\n".join(
+        " ".join(
+            cell.ljust(w) if k == 0 else cell.rjust(w)
+            for k, (cell, (_, _, w)) in enumerate(zip(row, COLUMNS, strict=True))
+        )
+        for row in rows
+    )
+
+
+def _figure(df, path: str) -> None:
+    from ..model.figures import plt
+
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, constrained_layout=True)
+    for drive, part in df.groupby("drive"):
+        a1.plot(part["start_no"], part["heat_model"] / 1e6, "o-", label=str(drive))
+        a2.plot(part["start_no"], part["peak_disc_temperature"], "o-", label=str(drive))
+    a1.set_ylabel("clutch heat [MJ]")
+    a2.set_ylabel("peak disc temperature [°C]")
+    a2.set_xlabel("start [-]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("cstsim observer: heat and peak per start", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def cmd_history(args) -> int:
+    import sys
+
+    from ..observe.history import drop_checkpoint, journal_frame, open_history, starts_frame
+
+    h = open_history(args.store)
+    try:
+        if args.drop_checkpoint:
+            gone = drop_checkpoint(h, args.drop_checkpoint)
+            print(f"checkpoint of {args.drop_checkpoint}: {'deleted' if gone else 'none found'}")
+            return 0
+        if args.journal:
+            print(journal_frame(h, args.drive).to_string(index=False))
+            return 0
+        df = starts_frame(h, args.drive)
+        if args.csv:
+            df.to_csv(sys.stdout if args.csv == "-" else args.csv, index=False, float_format="%.9g")
+        if args.figure:
+            _figure(df, args.figure)
+        if not args.csv or args.csv != "-":
+            print(_starts_text(df))
+    finally:
+        h.close()
     return 0

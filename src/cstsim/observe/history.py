@@ -304,3 +304,60 @@ def _connect_pg(url: str):
         return psycopg.connect(url, connect_timeout=10)
     except psycopg.Error as exc:
         raise HistoryError(f"{_safe(url)}: cannot connect: {exc}".strip()) from None
+
+
+def open_history(ref: str) -> History:
+    """The history named by ``ref``: an observer config file (its [service] history), a
+    SQLite file or a postgresql:// URL."""
+    if ref.endswith(".toml"):
+        from .config import load_config
+
+        return History(load_config(ref).history).open()
+    if "://" not in ref and not Path(ref).is_file():
+        raise HistoryError(
+            f"{ref}: no such history file (give the observer's config, a "
+            "SQLite file or a postgresql:// URL)"
+        )
+    return History(ref).open()
+
+
+def starts_frame(h: History, drive: str | None = None):
+    """The past starts as a table: one row per start, SI units (J, degC, s)."""
+    import pandas as pd
+
+    cols = (
+        "drive",
+        "idx",
+        "start",
+        "lockup",
+        "release",
+        "duration",
+        "heat_model",
+        "heat_static",
+        "peak_disc_temperature",
+        "time_of_peak",
+        "tau_comp",
+        "notes",
+    )
+    where, args = (" WHERE drive = ?", (drive,)) if drive else ("", ())
+    rows = h.query(f"SELECT {', '.join(cols)} FROM starts{where} ORDER BY drive, idx", args)
+    df = pd.DataFrame(rows, columns=list(cols)).rename(columns={"idx": "start_no"})
+    df["notes"] = [("; ".join(json.loads(n)) if n else "") for n in df["notes"]]
+    return df
+
+
+def journal_frame(h: History, drive: str | None = None, limit: int = 200):
+    import pandas as pd
+
+    cols = ("wall", "drive", "t", "kind", "name", "state", "message", "by_user")
+    where, args = (" WHERE drive = ?", (drive,)) if drive else ("", ())
+    rows = h.query(
+        f"SELECT {', '.join(cols)} FROM journal{where} ORDER BY wall DESC LIMIT {int(limit)}", args
+    )
+    return pd.DataFrame(rows[::-1], columns=list(cols))
+
+
+def drop_checkpoint(h: History, drive: str) -> bool:
+    with h._transaction() as cur:
+        cur.execute(h._sql("DELETE FROM checkpoints WHERE drive = ?"), (drive,))
+        return bool(cur.rowcount)
