@@ -189,10 +189,22 @@ def test_faults_are_reported_and_handled_and_no_bad_value_is_used(tmp_path):
         faults=faults,
     )
     obs = asyncio.run(
-        asyncio.wait_for(observe_play(tmp_path, sim, drive_extra='frozen_after = "10 s"'), 90)
+        asyncio.wait_for(
+            observe_play(tmp_path, sim, drive_extra='frozen_after = "10 s"\nstale_after = "1 s"'),
+            90,
+        )
     )
     journal = {(kind, state) for kind, state in query(tmp_path, "SELECT kind, state FROM journal")}
-    for expected in ("bad", "recovered", "frozen", "unfrozen", "late", "lost", "connected"):
+    for expected in (
+        "bad",
+        "recovered",
+        "frozen",
+        "unfrozen",
+        "late",
+        "lost",
+        "connected",
+        "stale",
+    ):
         assert ("link", expected) in journal, expected
     c = obs.drives["CV-101"].assembler.counters
     assert c.bad >= 3 and c.late >= 1 and c.reordered >= 1 and c.held >= 3

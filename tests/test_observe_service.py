@@ -257,3 +257,11 @@ def test_history_drops_a_checkpoint(tmp_path, capsys):
     assert "deleted" in capsys.readouterr().out
     with sqlite3.connect(tmp_path / "history.db") as c:
         assert c.execute("SELECT COUNT(*) FROM checkpoints").fetchone()[0] == 0
+
+
+@pytest.mark.parametrize("name", ["plc-sim", "replay"])
+def test_the_shipped_configurations_are_valid_and_keep_history_here(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config(name)
+    assert Path(cfg.history).parent == tmp_path
+    assert len(cfg.drives) == 1 and cfg.drives[0].overrides

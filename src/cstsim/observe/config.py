@@ -399,9 +399,26 @@ def _link(p: _Problems, d: Mapping, cfg: DriveConfig, where: str, base_dir: Path
 SERVICE_KEYS = ("history", "batch_interval", "checkpoint_interval", "retention")
 
 
-def load_config(path: str | Path) -> ServiceConfig:
-    """Read and check the observer's configuration file; raise :class:`ConfigError`
-    listing every problem."""
+BUILTIN = ("plc-sim", "replay")  # shipped configurations (cstsim/data/observe)
+
+
+def resolve_config(ref: str | Path) -> tuple[Path, Path | None]:
+    """(the file, where its history goes) for a config file or a shipped name: a shipped
+    configuration keeps its history in the current folder, not in the package."""
+    path = Path(ref)
+    if path.is_file() or str(ref) not in BUILTIN:
+        return path, None
+    from ..files import data_dir
+
+    return data_dir() / "observe" / f"{ref}.toml", Path.cwd()
+
+
+def load_config(ref: str | Path) -> ServiceConfig:
+    """Read and check the observer's configuration file (or a shipped one by name:
+    ``plc-sim``, ``replay``); raise :class:`ConfigError` listing every problem."""
+    path, history_dir = resolve_config(ref)
+    if not path.is_file():
+        raise ConfigError(f"{ref}: no such file (shipped configurations: {', '.join(BUILTIN)})")
     src = str(path)
     doc = read_toml(path, error=ConfigError)
     base_dir = Path(path).resolve().parent
@@ -415,7 +432,7 @@ def load_config(path: str | Path) -> ServiceConfig:
     cfg = ServiceConfig(src, [], base_dir=base_dir)
     history = _str(p, service, "history", "service.", "observer.db")
     is_url = "://" in history
-    cfg.history = history if is_url else str(base_dir / history)
+    cfg.history = history if is_url else str((history_dir or base_dir) / history)
     if is_url and not history.startswith(("postgresql://", "postgres://", "sqlite:///")):
         p.add(
             "service.history", f"a file name, sqlite:///PATH or postgresql://... , got {history!r}"

@@ -341,5 +341,25 @@ class ObserverServer:
             ua.DataValue(ua.Variant(bool(blocked), ua.VariantType.Boolean), SourceTimestamp=ts),
         )
 
+    async def mark_stale(self, drive: str, reason: str) -> None:
+        """The drive's values kept, their StatusCode Uncertain: the link has gone quiet."""
+        nodes = self.nodes[drive]
+        code = ua.StatusCode(ua.StatusCodes.UncertainLastUsableValue)
+        for bname, _, _ in PUBLISHED:
+            dv = await nodes[bname].read_data_value()
+            if dv.StatusCode.is_good():
+                await self.server.write_attribute_value(
+                    nodes[bname].nodeid,
+                    ua.DataValue(
+                        dv.Value,
+                        StatusCode=code,
+                        SourceTimestamp=dv.SourceTimestamp,
+                        ServerTimestamp=datetime.now(UTC),
+                    ),
+                )
+        await self.server.write_attribute_value(
+            nodes["Quality"].nodeid, ua.DataValue(ua.Variant(reason, ua.VariantType.String))
+        )
+
     async def stop(self) -> None:
         await self.server.stop()

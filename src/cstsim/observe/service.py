@@ -51,6 +51,7 @@ class DriveRuntime:
         self.listeners: list[Listener] = []
         self._reported = 0  # finished starts written
         self.restored = False
+        self.stale = False  # reported stale, and no frame since
         self.alarms = DriveAlarms(cfg.name, cfg.alarms)
         self.flood: Flood | None = None
         self.oil: float | None = None
@@ -290,6 +291,22 @@ class Observer:
             for rt in self.drives.values():
                 if rt.cfg.input != "csv":
                     rt.expire(now)
+            await self._stale()
+
+    async def _stale(self) -> None:
+        """A drive without a frame for ``stale_after``: reported once, and its values on
+        the OPC UA server made Uncertain, until frames come again."""
+        for name, rt in self.drives.items():
+            quiet = time.monotonic() - rt.last_wall
+            if quiet < rt.cfg.stale_after or rt.stale:
+                rt.stale = quiet >= rt.cfg.stale_after
+                continue
+            rt.stale = True
+            reason = f"stale: no data for {quiet:.0f} s"
+            log.warning("%s: %s", name, reason)
+            self.history.journal(name, None, "link", "", "stale", reason)
+            if self.server is not None and rt.latest is not None:
+                await self.server.mark_stale(name, reason)
 
     async def _shutdown(self, tasks: list) -> None:
         for t in tasks:
