@@ -134,7 +134,7 @@ def test_the_dashboard_shows_live_values_and_acknowledges_an_alarm(service):
             "the sump alarm new",
             lambda: css(By.CSS_SELECTOR, row).get_attribute("class") == "unack_active",
         )
-        css(By.CSS_SELECTOR, f"{row} button.ack").click()
+        css(By.CSS_SELECTOR, f"{row} button.ack").click()  # the row stays while its state does
         wait(
             "the sump alarm acknowledged",
             lambda: css(By.CSS_SELECTOR, row).get_attribute("class") == "ack_active",
