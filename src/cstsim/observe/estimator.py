@@ -64,7 +64,7 @@ class EstimatorOptions:
     max_substep: float = 0.1  # s, longest step between input changes
     idle_level_window: float = 600.0  # s of free running whose pressures give the idle level
     idle_level_refresh: float = 5.0  # s between recomputations of the idle level
-    memory: float = 120.0  # s of recent samples kept (walk-back, idle window)
+    memory: float = 60.0  # s of recent samples kept: the idle window, its gap, the walk-back
     forecast_interval: float = 1.0  # s between forecasts while the clutch slips
     forecast_step: float = 0.5  # s, step of the forecast run
     forecast_horizon: float = 600.0  # s, longest forecast
@@ -218,7 +218,7 @@ class DriveEstimator:
         self.t0 = math.nan  # time of the first sample: the model's zero
         self.last: Row | None = None  # the last sample the model was advanced to
         self.recent: deque[Row] = deque()
-        self.free_p: deque[tuple[float, float]] = deque()
+        self.free_p = TimedValues(self.options.idle_level_window)
         self.base = math.nan
         self._base_at = -math.inf
         self.state = "idle"
@@ -247,7 +247,7 @@ class DriveEstimator:
             "recent": [row(r) for r in rows],
             "last": row(self.last) if self.last is not None else None,
             "pending": [index[id(r)] for r in self.pending],
-            "free_p": list(self.free_p),
+            "free_p": self.free_p.items(),
             "base": [self.base, self._base_at, self.top],
             "state": self.state,
             "current": asdict(self.current) if self.current is not None else None,
@@ -286,7 +286,7 @@ class DriveEstimator:
         last = meta["last"]
         self.last = None if last is None else next((r for r in rows if r.t == last[0]), row(last))
         self.pending = [rows[k] for k in meta["pending"]]
-        self.free_p = deque(tuple(x) for x in meta["free_p"])
+        self.free_p = TimedValues(self.options.idle_level_window, meta["free_p"])
         self.base, self._base_at, self.top = meta["base"]
         self.state = meta["state"]
         self.starts = [Start(**s) for s in meta["starts"]]
@@ -334,10 +334,10 @@ class DriveEstimator:
     def _threshold(self, t: float) -> tuple[float, float]:
         """(threshold, idle level) of the pressure rise, as the replay's find_engagements."""
         if t - self._base_at >= self.options.idle_level_refresh or math.isnan(self.base):
-            pressures = [p for _, p in self.free_p]
+            pressures = self.free_p.values()
             if len(pressures) < 3:
-                pressures = [r.p for r in self.recent]
-            if pressures:
+                pressures = np.array([r.p for r in self.recent])
+            if len(pressures):
                 self.base = float(np.percentile(pressures, IDLE_LEVEL_PERCENTILE))
                 self._base_at = t
         base = self.base
@@ -347,12 +347,11 @@ class DriveEstimator:
     def _remember(self, row: Row) -> None:
         o = self.options
         self.recent.append(row)
-        while self.recent and self.recent[0].t < row.t - o.memory:
+        keep = max(o.memory, o.replay.idle_window + IDLE_WINDOW_GAP + 20.0)
+        while self.recent and self.recent[0].t < row.t - keep:
             self.recent.popleft()
         if row.ring > FREE_RUNNING * self.ring_free:
-            self.free_p.append((row.t, row.p))
-            while self.free_p and self.free_p[0][0] < row.t - o.idle_level_window:
-                self.free_p.popleft()
+            self.free_p.add(row.t, row.p)
         self.top = max(self.top, row.p)
 
     def _detect(self, row: Row) -> list[Row]:
@@ -598,6 +597,39 @@ class DriveEstimator:
             forecast=self.forecast if self.state == "slipping" else None,
             notes=list(r.notes),
         )
+
+
+class TimedValues:
+    """The values of the last ``window`` seconds, in a ring of fixed size (numpy): its
+    memory does not grow, and does not depend on how long the service runs. At more
+    than ``capacity / window`` samples a second the oldest go first (a shorter window)."""
+
+    def __init__(self, window: float, items=(), capacity: int = 8192):
+        self.window = window
+        self.t = np.full(capacity, -np.inf)
+        self.v = np.zeros(capacity)
+        self.n = 0  # values added in all
+        for t, v in items:
+            self.add(t, v)
+
+    def add(self, t: float, v: float) -> None:
+        k = self.n % len(self.t)
+        self.t[k], self.v[k] = t, v
+        self.n += 1
+        self.newest = t
+
+    def values(self) -> np.ndarray:
+        if self.n == 0:
+            return self.v[:0]
+        return self.v[self.t >= self.newest - self.window]
+
+    def items(self) -> list[list[float]]:
+        """(time, value) pairs, oldest first (for a checkpoint)."""
+        if self.n == 0:
+            return []
+        k = np.argsort(self.t)
+        keep = self.t[k] >= self.newest - self.window
+        return [[float(a), float(b)] for a, b in zip(self.t[k][keep], self.v[k][keep], strict=True)]
 
 
 def step(model: CoreModel, a: dict, b: dict, t_a: float, t_b: float, max_substep: float) -> None:
