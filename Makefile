@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_replay.py
 	$(BIN)/python bench/bench_fmu.py
 	$(BIN)/python bench/bench_frontdoor.py
+	$(BIN)/python bench/bench_optimise.py
 
 # the C core alone (core/Makefile, flags from core/flags.mk): library and C tests
 core-test:

@@ -684,3 +684,38 @@ def _pset(name):
     from cstsim.model.params import load_parameter_set
 
     return load_parameter_set(name)
+
+
+OPT_STUDY = """
+[optimise]
+name = "fig"
+scenario = "cst-start"
+duration = "120 s"
+objectives = ["clutch_heat", "peak_disc_temperature"]
+constraints = ["lockup_time <= 70 s"]
+[nsga2]
+population = 8
+generations = 3
+[[variable]]
+name = "controller.ramp_time"
+low = "30 s"
+high = "60 s"
+[[variable]]
+name = "controller.pretension_speed"
+low = 0
+high = 0.2
+[[variable]]
+name = "controller.pretension_time"
+low = "0 s"
+high = "10 s"
+"""
+
+
+def test_optimise_figures_read_well(record, tmp_path):
+    study = tmp_path / "fig.toml"
+    study.write_text(OPT_STUDY)
+    _run("optimise", study, "--out", tmp_path / "opt", "--workers", "1")
+    figs = _pngs(tmp_path / "opt", record)
+    assert set(figs) == {"search.png", "profiles.png", "best_vs_default.png"}
+    for name, fig in figs.items():
+        assert figure_problems(fig) == [], name

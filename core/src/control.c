@@ -69,16 +69,32 @@ double pi_bumpless_integrator(const pi_gains *g, double output, double e)
 /* ---- ring-speed reference ------------------------------------------------- */
 
 /* The ring-speed reference of a start: the free ring speed (carrier at rest,
- * motor at speed) until ramp_start, then a linear ramp to zero over
- * ramp_time (a step for ramp_time = 0).  The piece is chosen by the anchor
- * time, since the ramp's ends are breakpoints. [rad/s] */
-double ring_reference_ramp(double w_free, double ramp_start, double ramp_time, double t,
-                           double anchor)
+ * motor at speed) until ramp_start, then a fall to zero.  Written as the
+ * belt's fraction of full speed b, w_ref = w_free (1 - b):
+ *   pre-tension  ramp_start .. t1 = ramp_start + tp: b = bp (t - ramp_start) / tp
+ *   main ramp    t1 .. t1 + T: b = bp + (1 - bp) s(u), u = (t - t1) / T, with
+ *                s(u) = u (linear) or (1 - cos(pi u)) / 2 (s-curve)
+ *   after        b = 1
+ * With no pre-tension and the linear shape this is the thesis's ramp; a step
+ * for T = 0.  The piece is chosen by the anchor time, since the pieces' ends
+ * are breakpoints. [rad/s] */
+double ring_reference_ramp(const ring_ramp *r, double w_free, double t, double anchor)
 {
-    if (!isfinite(ramp_start) || anchor < ramp_start)
+    if (!isfinite(r->start) || anchor < r->start)
         return w_free;
-    if (ramp_time > 0.0 && anchor < ramp_start + ramp_time)
-        return w_free * (1.0 - (t - ramp_start) / ramp_time);
+    const double t1 = r->start + r->pre_time;
+    if (r->pre_time > 0.0 && anchor < t1)
+        return w_free * (1.0 - r->pre_speed * (t - r->start) / r->pre_time);
+    if (r->time > 0.0 && anchor < t1 + r->time) {
+        const double u = (t - t1) / r->time;
+        if (r->shape == CST_RAMP_S_CURVE) {
+            const double b = r->pre_speed + (1.0 - r->pre_speed) * 0.5 * (1.0 - cos(CST_PI * u));
+            return w_free * (1.0 - b);
+        }
+        if (r->pre_speed == 0.0)
+            return w_free * (1.0 - (t - r->start) / r->time); /* the thesis's expression */
+        return w_free * (1.0 - r->pre_speed - (1.0 - r->pre_speed) * u);
+    }
     return 0.0;
 }
 

@@ -156,8 +156,12 @@ double pi_rate(const pi_gains *g, double e, double u, int mode);
 double pi_bumpless_integrator(const pi_gains *g, double output, double e);
 
 /* Ring-speed reference and valve sequence of a start (thesis Ch. 5). */
-double ring_reference_ramp(double w_free, double ramp_start, double ramp_time, double t,
-                           double anchor);
+typedef struct ring_ramp {
+    double start, time;         /* s: ramp_start, the main ramp's duration T */
+    double pre_speed, pre_time; /* pre-tension: fraction of full belt speed, s */
+    int shape;                  /* CST_RAMP_LINEAR or CST_RAMP_S_CURVE */
+} ring_ramp;
+double ring_reference_ramp(const ring_ramp *r, double w_free, double t, double anchor);
 
 typedef struct valve_sequence {
     double fill_time, ramp_start, release_time; /* s */

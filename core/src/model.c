@@ -62,8 +62,11 @@ static void eval_ring_reference(const cst_model *m, double t, alg *a)
     if (model_has_signal(m, CST_SIG_RING_SPEED_REFERENCE))
         a->w_ref = model_signal(m, CST_SIG_RING_SPEED_REFERENCE, t);
     else
-        a->w_ref = ring_reference_ramp(m->w_ring_free, P(m, RAMP_START), P(m, RAMP_TIME), t,
-                                       m->anchor);
+    {
+        const ring_ramp r = {P(m, RAMP_START), P(m, RAMP_TIME), P(m, PRETENSION_SPEED),
+                             P(m, PRETENSION_TIME), (int)P(m, RAMP_SHAPE)};
+        a->w_ref = ring_reference_ramp(&r, m->w_ring_free, t, m->anchor);
+    }
     a->e_ring = a->wR - a->w_ref;
 }
 

@@ -352,7 +352,9 @@ int model_build_breakpoints(cst_model *m)
     }
     if (!model_has_signal(m, CST_SIG_RING_SPEED_REFERENCE)) { /* the ramp, a controller's or an output's */
         n = add_bp(m->bp, n, P(m, RAMP_START));
-        n = add_bp(m->bp, n, P(m, RAMP_START) + P(m, RAMP_TIME));
+        n = add_bp(m->bp, n, P(m, RAMP_START) + P(m, PRETENSION_TIME) + P(m, RAMP_TIME));
+        if (P(m, PRETENSION_TIME) > 0.0)
+            n = add_bp(m->bp, n, P(m, RAMP_START) + P(m, PRETENSION_TIME));
     }
     if (m->has_delay) {
         const int n0 = n;

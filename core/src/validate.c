@@ -124,6 +124,10 @@ static void check_relations(const cst_model *m, problems *pr)
     if ((P(m, HTC_RISE_TIME) > 0.0) != (P(m, HTC_FALL_TIME) > 0.0))
         problem(pr, "thermal.htc_rise_time",
                 "and thermal.htc_fall_time must both be > 0 (a lag) or both 0 (no lag)");
+    if (P(m, PRETENSION_SPEED) >= 1.0)
+        problem(pr, "controller.pretension_speed",
+                "must be below 1, a fraction of the belt's full speed (got %g)",
+                P(m, PRETENSION_SPEED));
 }
 
 /* Whether the configuration has the tables and inputs it needs. */

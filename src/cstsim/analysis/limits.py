@@ -41,10 +41,7 @@ class Limit:
     op: str
     value: float
     text: str  # as given
-
-    @property
-    def unit(self) -> str:
-        return RESULT_UNITS.get(self.name) or CHANNEL_UNITS.get(self.name, "")
+    unit: str = ""  # of the value (SI)
 
     @property
     def upper(self) -> bool:
@@ -70,10 +67,14 @@ class Limit:
         return f"{self.name} = {got} ({self.op} {self.value * f:.4g}{u})"
 
 
-def parse_limits(texts: Sequence[str] | None, where: str = "--limit") -> list[Limit]:
-    """Limits from ``NAME<=VALUE`` texts; every bad one is reported at once."""
+def parse_limits(
+    texts: Sequence[str] | None, where: str = "--limit", extra: Mapping[str, str] | None = None
+) -> list[Limit]:
+    """Limits from ``NAME<=VALUE`` texts; every bad one is reported at once. ``extra``:
+    more names a caller judges itself (name -> SI unit)."""
     limits, problems = [], []
-    known = [*RESULT_NAMES, *CHANNEL_UNITS]
+    units = {**CHANNEL_UNITS, **RESULT_UNITS, **(extra or {})}
+    known = list(units)
     for text in texts or []:
         m = _FORM.match(text)
         if not m:
@@ -83,13 +84,13 @@ def parse_limits(texts: Sequence[str] | None, where: str = "--limit") -> list[Li
             )
             continue
         name, op, raw = m.groups()
-        if name not in RESULT_NAMES and name not in CHANNEL_UNITS:
+        if name not in units:
             problems.append(
                 f"{where} {text}: {name!r} is neither a run result nor an output"
                 f"{suggest(name, known)}"
             )
             continue
-        unit = RESULT_UNITS.get(name) or CHANNEL_UNITS[name]
+        unit = units[name]
         try:
             value = to_unit(_spaced(raw), unit)
         except UnitError as exc:
@@ -98,7 +99,7 @@ def parse_limits(texts: Sequence[str] | None, where: str = "--limit") -> list[Li
         if not math.isfinite(value):
             problems.append(f"{where} {text}: the limit must be a finite number")
             continue
-        limits.append(Limit(name, op, value, text))
+        limits.append(Limit(name, op, value, text, unit))
     if problems:
         raise ParameterError(problems)
     return limits

@@ -13,9 +13,9 @@ import sys
 
 from .. import __version__
 from ..errors import CstError
-from . import fmu, logs, params, run, sensitivity, sweep, validate
+from . import fmu, logs, optimise, params, run, sensitivity, sweep, validate
 
-GROUPS = (run, sweep, params, sensitivity, logs, fmu, validate)
+GROUPS = (run, sweep, params, sensitivity, optimise, logs, fmu, validate)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -21,6 +21,21 @@ def write(out: Path, save: Callable[[], T]) -> T:
         raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
 
 
+def whole_number(low: int):
+    """An argparse type: a whole number >= ``low``, refused with a usage message."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low} (got {value})")
+        return value
+
+    return parse
+
+
 def fmt_time(t: float | None) -> str:
     return "none" if t is None else f"{t:.3f} s"
 
