@@ -23,6 +23,16 @@ static int ratios(const cst_model *m, gear_ratio *g)
     return 0;
 }
 
+int replay_torque_ratios(const cst_model *m, double *theta_clutch, double *theta_load)
+{
+    gear_ratio g;
+    if (ratios(m, &g))
+        return CST_E_PARAM;
+    *theta_clutch = g.n12 / g.alpha;          /* Eq. 7.3: (r_2 r_R) / (r_1 r_S) */
+    *theta_load = g.n12 * (1.0 + 1.0 / g.alpha); /* Eq. 7.2: (r_2 / r_1) (1 + r_R / r_S) */
+    return 0;
+}
+
 int cst_replay_kinematics(const cst_model *m, int n, const double *motor_speed,
                           const double *output_speed, double *omega_sun, double *omega_carrier,
                           double *omega_ring)
@@ -31,11 +41,11 @@ int cst_replay_kinematics(const cst_model *m, int n, const double *motor_speed,
     if (ratios(m, &g))
         return CST_E_PARAM;
     for (int i = 0; i < n; i++) {
-        const double wS = -motor_speed[i] / g.n12; /* Eq. 3.2: the sun turns negative */
-        const double wC = -output_speed[i];        /* forward output is negative */
+        const double wS = gearbox_sun_speed(g.n12, motor_speed[i]); /* Eq. 3.2 */
+        const double wC = -output_speed[i]; /* forward output is negative */
         omega_sun[i] = wS;
         omega_carrier[i] = wC;
-        omega_ring[i] = wC * (1.0 + g.alpha) - g.alpha * wS; /* Eq. 3.1 / 6.1 */
+        omega_ring[i] = gearbox_ring_speed(g.alpha, wS, wC); /* Eq. 3.1 / 6.1 */
     }
     return 0;
 }
@@ -44,11 +54,9 @@ int cst_replay_torques(const cst_model *m, int n, const double *input_power,
                        const double *motor_speed, const double *bias, const double *ring_accel,
                        double *tau_in, double *tau_clutch, double *tau_load)
 {
-    gear_ratio g;
-    if (ratios(m, &g))
+    double theta_clutch, theta_load;
+    if (replay_torque_ratios(m, &theta_clutch, &theta_load))
         return CST_E_PARAM;
-    const double theta_clutch = g.n12 / g.alpha;          /* Eq. 7.3 */
-    const double theta_load = g.n12 * (1.0 + 1.0 / g.alpha); /* Eq. 7.2 */
     const double J_R = P(m, RING_INERTIA);
     for (int i = 0; i < n; i++) {
         const double w = motor_speed[i];
@@ -73,7 +81,7 @@ double cst_replay_viscous_input_torque(const cst_model *m)
                                          P(m, OIL_DENSITY), P(m, OUTER_RADIUS),
                                          P(m, INNER_RADIUS), P(m, PLATE_CLEARANCE));
     /* the ring turns fastest with the load at rest and the motor at speed */
-    const double w_ring_max = g.alpha * P(m, MOTOR_SPEED) / g.n12;
+    const double w_ring_max = gearbox_free_ring_speed(g.alpha, g.n12, P(m, MOTOR_SPEED));
     const double tau_clutch = beta * w_ring_max;  /* Eq. 7.6 */
     return tau_clutch / (g.n12 / g.alpha);        /* Eq. 7.7, at the input */
 }

@@ -83,34 +83,33 @@ OUTPUT_NAMES = [c.name for c in OUTPUTS]
 # event functions an importer of the FMU's Model Exchange interface watches
 EVENT_INDICATOR_COUNT = int(lib.cst_event_indicator_count())
 
-# words accepted for enumerated parameters, and the C codes they stand for
+# words accepted for enumerated parameters, and the C codes they stand for (the index
+# of the word in the parameter table's words column)
 ENUMS: dict[str, dict[str, int]] = {
-    "clutch.lockup_model": {
-        "switch": lib.CST_LOCKUP_SWITCH,
-        "stick-slip": lib.CST_LOCKUP_STICK_SLIP,
-    },
-    "thermal.htc_map_scaling": {
-        "raw": lib.CST_HTC_MAP_RAW,
-        "equivalent": lib.CST_HTC_MAP_EQUIVALENT,
-    },
-    "motor.model": {
-        "speed-source": lib.CST_MOTOR_SPEED_SOURCE,
-        "pi": lib.CST_MOTOR_PI,
-        "torque": lib.CST_MOTOR_TORQUE,
-    },
-    "load.model": {"torque": lib.CST_LOAD_TORQUE, "conveyor": lib.CST_LOAD_CONVEYOR},
-    "scenario.kinematics": {
-        "gearbox": lib.CST_KIN_GEARBOX,
-        "prescribed-slip": lib.CST_KIN_PRESCRIBED_SLIP,
-    },
-    "scenario.clutch_control": {
-        "prescribed-torque": lib.CST_CTRL_PRESCRIBED_TORQUE,
-        "prescribed-force": lib.CST_CTRL_PRESCRIBED_FORCE,
-        "torque-pi": lib.CST_CTRL_TORQUE_PI,
-        "pressure-pi": lib.CST_CTRL_PRESSURE_PI,
-        "pressure-command": lib.CST_CTRL_PRESSURE_COMMAND,
-    },
+    info.name: {
+        _str(lib.cst_param_word(info.id, k)): k for k in range(lib.cst_param_word_count(info.id))
+    }
+    for info in PARAMETERS.values()
+    if lib.cst_param_word_count(info.id) > 0
 }
+
+BATCH_RESULTS: list[Channel] = [
+    Channel(i, _str(lib.cst_batch_name(i)), _str(lib.cst_batch_unit(i)))
+    for i in range(lib.cst_batch_count())
+]
+
+DERIVED: list[Channel] = [
+    Channel(
+        i,
+        _str(lib.cst_derived_name(i)),
+        _str(lib.cst_derived_unit(i)),
+        _str(lib.cst_derived_description(i)),
+    )
+    for i in range(lib.cst_derived_count())
+]
+
+E_NONFINITE = int(lib.CST_E_NONFINITE)  # the status of a run whose state became NaN
+BATCH_ERROR_WIDTH = 240  # bytes of a batch run's error message
 
 EVENT_KINDS = {
     lib.CST_EV_LOCKUP: "lockup",
@@ -284,6 +283,63 @@ class CoreModel:
         s = ffi.new("cst_summary *")
         lib.cst_get_summary(self._m, s)
         return {name: float(getattr(s, name)) for name in dir(s)}
+
+    def derived(self) -> dict[str, float]:
+        """The quantities the core derives from the parameters (cstsim_derived.def:
+        effective radius, touch-point pressure, ...), after :meth:`initialize`; NaN where
+        the configuration does not use one."""
+        out = np.empty(len(DERIVED))
+        if lib.cst_get_derived(self._m, ffi.from_buffer("double[]", out)) != 0:
+            raise SolverError(self.error() or "derived quantities asked before initialize")
+        return {c.name: float(out[c.id]) for c in DERIVED}
+
+    def batch_run(self, t_end: float, param_ids, values, series_ids=(), n_samples: int = 0):
+        """Runs of this set-up model (left unchanged) from t = 0 to ``t_end``, run r with
+        parameter ``param_ids[j]`` at ``values[r, j]``: (results runs x BATCH_RESULTS,
+        status per run, error message per run, series runs x n_samples x len(series_ids)
+        or None)."""
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        n = values.shape[0]
+        ids = ffi.new("int[]", list(param_ids) or [0])
+        out = np.empty((n, len(BATCH_RESULTS)))
+        status = np.empty(n, dtype=np.intc)
+        errors = ffi.new("char[]", max(n, 1) * BATCH_ERROR_WIDTH)
+        sids = list(series_ids)
+        ser = np.empty((n, n_samples, len(sids))) if sids else np.empty(1)
+        # the buffers stay referenced here while the C core writes into them
+        c_values = ffi.from_buffer("double[]", values) if values.size else ffi.NULL
+        c_out = ffi.from_buffer("double[]", out)
+        c_status = ffi.from_buffer("int[]", status)
+        c_sids = ffi.new("int[]", sids or [0])
+        c_ser = ffi.from_buffer("double[]", ser)
+        spec = ffi.new(
+            "cst_batch_spec *",
+            {
+                "tmpl": self._m,
+                "t0": 0.0,
+                "t_end": t_end,
+                "n_runs": n,
+                "n_vary": len(param_ids),
+                "param_ids": ids,
+                "values": c_values,
+                "results": c_out,
+                "status": c_status,
+                "errors": errors,
+                "err_stride": BATCH_ERROR_WIDTH,
+                "n_series": len(sids),
+                "series_ids": c_sids,
+                "n_samples": n_samples if sids else 0,
+                "series": c_ser,
+                "progress": ffi.NULL,
+            },
+        )
+        rc = lib.cst_batch_run(spec)
+        if rc < 0:
+            raise SolverError(f"the batch was refused (code {rc}): {self.error()}")
+        msgs = [
+            ffi.string(errors + i * BATCH_ERROR_WIDTH).decode(errors="replace") for i in range(n)
+        ]
+        return out, status, msgs, ser if sids else None
 
     # -- replay relations (thesis Ch. 7), on the set's values; no initialisation needed
     def replay_kinematics(self, motor_speed, output_speed) -> tuple[np.ndarray, ...]:

@@ -32,19 +32,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .._core import ffi, lib
-from ..core import OUTPUT_NAMES, PARAMETERS, CoreModel
+from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreModel
 from ..errors import ParameterError
 from ..model.params import ParameterSet
 from ..model.scenario import Scenario
 from ..model.simulation import DEFAULT_RTOL, build_model, prepare
 from .derived import SCALES, check_names, expand, to_parameters
 
-RESULT_NAMES = [ffi.string(lib.cst_batch_name(i)).decode() for i in range(lib.cst_batch_count())]
-RESULT_UNITS = {
-    name: ffi.string(lib.cst_batch_unit(i)).decode() for i, name in enumerate(RESULT_NAMES)
-}
-ERROR_WIDTH = 240
+RESULT_NAMES = [c.name for c in BATCH_RESULTS]
+RESULT_UNITS = {c.name: c.unit for c in BATCH_RESULTS}
 
 
 @dataclass(frozen=True)
@@ -152,36 +148,12 @@ def run_chunk(
     if series:
         check_samples(n_samples)
     model = spec.template()
-    values = np.ascontiguousarray(values, dtype=np.float64)
-    n = values.shape[0]
-    ids = ffi.new("int[]", [PARAMETERS[k].id for k in names] or [0])
-    out = np.empty((n, len(RESULT_NAMES)))
-    status = np.empty(n, dtype=np.intc)
-    errors = ffi.new("char[]", max(n, 1) * ERROR_WIDTH)
+    ids = [PARAMETERS[k].id for k in names]
     sids = [OUTPUT_NAMES.index(c) for c in series]
-    ser = np.empty((n, n_samples, len(sids))) if sids else np.empty(1)
-    rc = lib.cst_batch_run(
-        model._m,
-        0.0,
-        spec.duration,
-        n,
-        len(names),
-        ids,
-        ffi.from_buffer("double[]", values) if values.size else ffi.NULL,
-        ffi.from_buffer("double[]", out),
-        ffi.from_buffer("int[]", status),
-        errors,
-        ERROR_WIDTH,
-        len(sids),
-        ffi.new("int[]", sids or [0]),
-        n_samples if sids else 0,
-        ffi.from_buffer("double[]", ser),
-        ffi.NULL,
+    out, status, msgs, ser = model.batch_run(
+        spec.duration, ids, values, sids, n_samples if sids else 0
     )
-    if rc < 0:
-        raise RuntimeError(f"cst_batch_run refused the batch (code {rc})")
-    msgs = [ffi.string(errors + i * ERROR_WIDTH).decode(errors="replace") for i in range(n)]
-    return ChunkResult(start, out, status, msgs, ser if sids else None)
+    return ChunkResult(start, out, status, msgs, ser)
 
 
 @dataclass
@@ -253,7 +225,7 @@ class FunctionTask:
     def __call__(self, values: np.ndarray, start: int) -> ChunkResult:
         out = np.asarray(self.fn(values), dtype=float).reshape(len(values), -1)
         ok = np.isfinite(out).all(axis=1)
-        status = np.where(ok, 0, lib.CST_E_NONFINITE).astype(np.intc)
+        status = np.where(ok, 0, E_NONFINITE).astype(np.intc)
         errors = ["" if g else "non-finite result" for g in ok]
         return ChunkResult(start, out, status, errors, None)
 

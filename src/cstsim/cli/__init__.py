@@ -13,9 +13,9 @@ import sys
 
 from .. import __version__
 from ..errors import CstError
-from . import fmu, logs, observe, params, run, sensitivity, sweep, validate
+from . import fmu, logs, observe, optimise, params, run, sensitivity, sweep, validate
 
-GROUPS = (run, sweep, params, sensitivity, logs, fmu, validate, observe)
+GROUPS = (run, sweep, params, sensitivity, optimise, logs, fmu, validate, observe)
 
 
 def build_parser() -> argparse.ArgumentParser:
