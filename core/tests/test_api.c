@@ -81,6 +81,8 @@ void test_enum_words(void)
         {"scenario.clutch_control", CST_CTRL_TORQUE_PI, "torque-pi"},
         {"scenario.clutch_control", CST_CTRL_PRESSURE_PI, "pressure-pi"},
         {"scenario.clutch_control", CST_CTRL_PRESSURE_COMMAND, "pressure-command"},
+        {"controller.ramp_shape", CST_RAMP_LINEAR, "linear"},
+        {"controller.ramp_shape", CST_RAMP_S_CURVE, "s-curve"},
     };
     enum { N_CONST = sizeof constants / sizeof constants[0] };
     int agree = 1;
@@ -113,7 +115,10 @@ void test_enum_words(void)
             every = 0;
         }
     }
-    check(every && n_enums == 6,
+    int n_listed = 0; /* the parameters the constants above name */
+    for (int i = 0; i < N_CONST; i++)
+        n_listed += i == 0 || strcmp(constants[i].param, constants[i - 1].param) != 0;
+    check(every && n_enums == n_listed,
           "enumerations: every word has a C constant, the check is CST_CHECK_ENUM(word count), "
           "the default is a code and the parameter is fixed (%d enumerated parameters)",
           n_enums);
