@@ -1,4 +1,4 @@
-"""An independent reference of the elastic belt (docs/model.md section 11), written from
+"""An independent reference of the elastic belt (docs/model.md section 12), written from
 the equations there and not from the C: the loop of 2N Kelvin-Voigt elements between
 lumped masses, with the drive pulley's surface speed given as a function of time. Used
 by tests/test_belt.py and bench/bench_belt.py with scipy's BDF and a sparse Jacobian

@@ -35,7 +35,7 @@ def derived(**over):
 
 
 def test_rigid_load_from_din22101():
-    # the hand calculation of DIN 22101 on the set's data (docs/model.md section 11)
+    # the hand calculation of DIN 22101 on the set's data (docs/model.md section 12)
     v = values()
     L, H, r = v["belt.length"], v["belt.lift"], v["belt.pulley_radius"]
     mB, mG = v["belt.mass_per_metre"], v["belt.load_per_metre"]

@@ -1,6 +1,6 @@
 /*
  * The conveyor belt behind the drive pulley (load.model = belt); see
- * cst_belt.h for the element and state layout, docs/model.md section 11 for
+ * cst_belt.h for the element and state layout, docs/model.md section 12 for
  * the equations and their sources.
  *
  * Resistances follow DIN 22101: the main resistance F_H = f L g [m'_R +
@@ -66,7 +66,7 @@ void belt_setup(belt_line *b, const double *p, double w_carrier_nominal)
     b->v_stribeck = p[CST_P_BELT_STRIBECK_SPEED];
 
     /* a steel-cord belt stretches about 0.2 % at its working tension, a
-     * seventh of its breaking strength (docs/model.md section 11) */
+     * seventh of its breaking strength (docs/model.md section 12) */
     b->EA = isfinite(p[CST_P_BELT_EA])
                 ? p[CST_P_BELT_EA]
                 : p[CST_P_BELT_CORD_RATING] * p[CST_P_BELT_WIDTH] / 7.0 / 0.002;
@@ -267,7 +267,7 @@ double belt_kinetic_energy(const belt_line *b, const double *yb)
 
 /* The rigid belt's tensions at the drive pulley: the slack side at the
  * take-up tension less the return strand's resistance while the belt moves
- * (docs/model.md section 11), the tight side the drive force above it. */
+ * (docs/model.md section 12), the tight side the drive force above it. */
 void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int moving,
                          double *t1, double *t2)
 {

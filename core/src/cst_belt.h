@@ -2,7 +2,7 @@
  * The conveyor belt behind the drive pulley (belt.c): its constants from the
  * belt data (DIN 22101), the rigid load they give at the carrier, and the
  * elastic belt of lumped masses joined by Kelvin-Voigt elements.
- * docs/model.md section 11 has the equations and their sources.
+ * docs/model.md section 12 has the equations and their sources.
  *
  * The elastic belt is a closed loop of 2N elements of length l = L / N: the
  * return strand r_0 .. r_{N-1} runs from the drive pulley (head) to the tail

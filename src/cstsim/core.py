@@ -7,6 +7,7 @@ names here can never drift from the model.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,6 +130,8 @@ BELT_SUMMARY: list[Channel] = [
     for i in range(lib.cst_belt_summary_count())
 ]
 
+CARRY_COUNT = int(lib.CST_CARRY_COUNT)  # thermal states a duty carries into the next start
+CARRY_NAMES = ("separator", "htc", "disc_core", "pack_oil", "sump")
 E_NONFINITE = int(lib.CST_E_NONFINITE)  # the status of a run whose state became NaN
 BATCH_ERROR_WIDTH = 240  # bytes of a batch run's error message
 
@@ -272,10 +275,88 @@ class CoreModel:
         out = [ffi.new("int *") for _ in range(4)]
         lib.cst_jacobian_structure(self._m, *out)
         return int(out[0][0]), int(out[1][0]), int(out[2][0]), int(out[3][0])
+    def set_carry(self, x) -> None:
+        """The thermal states a duty carries into the next start (separator, HTC lag,
+        friction-disc cores, pack oil, sump; NaN: the usual initial value), used by every
+        later :meth:`initialize`; None clears them."""
+        if x is None:
+            lib.cst_set_carry(self._m, ffi.NULL)
+            return
+        xx = np.ascontiguousarray(x, dtype=np.float64)
+        if xx.shape != (CARRY_COUNT,):
+            raise ValueError(f"a carry has {CARRY_COUNT} values (got {xx.shape})")
+        lib.cst_set_carry(self._m, ffi.from_buffer("double[]", xx))
+
+    def carry(self) -> np.ndarray:
+        """The current values of the carried states, NaN for those the configuration does
+        not have (after :meth:`initialize`)."""
+        x = np.empty(CARRY_COUNT)
+        if lib.cst_get_carry(self._m, ffi.from_buffer("double[]", x)) != 0:
+            raise SolverError("carried states asked before initialize")
+        return x
+
+    def groove_flow_htc(
+        self,
+        w_slip: float,
+        applied_force: float,
+        separator_temperature: float,
+        inlet_temperature: float,
+        face_mass_flow: float = math.nan,
+    ) -> dict[str, float]:
+        """The core's groove-flow HTC (docs/model.md, Cooling: C15-C29b) of one face
+        with this model's grooves and oil (after :meth:`initialize`), for a face's oil
+        mass flow (NaN: the set's lube flow at the inlet temperature shared by the
+        faces): the groove term C_g h_g on the groove footprint, the slip term h_r, h on
+        A_clutch before the stream limit, the Reynolds number and h_eff after it."""
+        out = np.empty(5)
+        rc = lib.cst_groove_flow_htc(
+            self._m,
+            face_mass_flow,
+            w_slip,
+            applied_force,
+            separator_temperature,
+            inlet_temperature,
+            ffi.from_buffer("double[]", out),
+        )
+        if rc != 0:
+            raise SolverError("groove-flow HTC asked of a model without grooves or initialize")
+        keys = ("groove", "slip", "htc", "reynolds", "htc_effective")
+        return dict(zip(keys, (float(v) for v in out), strict=True))
 
     def advance(self, t_target: float) -> None:
         if lib.cst_advance(self._m, t_target) != 0:
             raise SolverError(self.error())
+
+    def set_input(self, name: str, value: float, smooth: bool = False) -> None:
+        """Set input ``name`` to a constant ``value`` during a run (co-simulation).
+
+        The signal must have been given (:meth:`set_signal`) before :meth:`initialize`.
+        The new value is a discontinuity at the current time, which the modes follow,
+        unless ``smooth``: then it is a point of a continuous input trajectory."""
+        flags = lib.CST_INPUT_SMOOTH if smooth else 0
+        if lib.cst_set_input(self._m, SIGNALS[name].id, float(value), flags) != 0:
+            raise SolverError(self.error())
+
+    def time(self) -> float:
+        """The model's current time (NaN before :meth:`initialize`). [s]"""
+        return float(lib.cst_get_time(self._m))
+
+    def save_state(self) -> bytes:
+        """The whole model, setup and run state, as bytes (for :meth:`restore_state`)."""
+        size = lib.cst_state_size(self._m)
+        buf = ffi.new("char[]", size)
+        if lib.cst_state_save(self._m, buf, size) != 0:
+            raise SolverError(self.error() or "cst_state_save failed")
+        return bytes(ffi.buffer(buf, size))
+
+    def restore_state(self, data: bytes) -> None:
+        """Replace this model's setup and run state with one from :meth:`save_state`.
+
+        The core checks the bytes before it writes into the model; a refused state
+        raises :class:`~cstsim.errors.SolverError` with the core's reason."""
+        buf = ffi.from_buffer("char[]", data)
+        if lib.cst_state_restore(self._m, buf, len(data)) != 0:
+            raise SolverError(f"cannot restore the model state: {self.error()}")
 
     def state_names(self) -> list[str]:
         """Names of the continuous states, in the order of the state vector (after
@@ -436,6 +517,14 @@ def gearbox_accelerations(inertias, radii, torques) -> tuple[float, float, float
 def effective_radius(outer_radius: float, inner_radius: float) -> float:
     """Effective friction radius, thesis Eq. 4.5. [m]"""
     return float(lib.cst_effective_radius(outer_radius, inner_radius))
+
+
+def effusivity_split(k_steel, rho_steel, c_steel, k_lining, rho_lining, c_lining) -> float:
+    """The share of frictional heat entering the separators, e_s/(e_s + e_l) with
+    e = sqrt(k rho c) (docs/model.md section 11, C4). [-]"""
+    return float(
+        lib.cst_effusivity_split(k_steel, rho_steel, c_steel, k_lining, rho_lining, c_lining)
+    )
 
 
 def viscous_drag_from_oil(

@@ -110,7 +110,7 @@ def belt_summary(model: CoreModel, derived: dict, drives: int, energy: dict) -> 
 def belt_energy(summary_core: dict, end: dict, start: dict, drives: int) -> dict:
     """Input work of all drives = their clutch heat + their drivetrains' kinetic energy +
     the belt's kinetic and strain energy + the take-up's potential energy + the work of
-    the resistances, dampers and take-up friction (docs/model.md section 11)."""
+    the resistances, dampers and take-up friction (docs/model.md section 12)."""
     w_in = drives * summary_core["input_work"]
     q = drives * summary_core["clutch_heat"]
     dke_drive = drives * (summary_core["kinetic_energy_end"] - summary_core["kinetic_energy_start"])

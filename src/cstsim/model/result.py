@@ -202,7 +202,31 @@ def assess(
         *_start_outcome(scn, pset, out, summary, values),
         *_accuracy(summary, values, fixed_step),
         *_table_edge(pset, summary, values),
+        *_cooling(out, summary, values),
     ]
+
+
+def _cooling(out: Outputs, summary: dict, values: dict) -> list[str]:
+    """The cooling's warnings (docs/model.md section 11): the oil leaving the pack hotter
+    than the separators (a table or constant HTC without the stream limit, at a small
+    lube flow), and the separators above the lining's limit."""
+    warnings = []
+    if out["lube_mass_flow"].max() > 0.0:
+        excess = out["oil_outlet_temperature"] - out["disc_temperature"]
+        if excess.max() > 1e-6:
+            warnings.append(
+                f"the oil left the pack up to {excess.max():.3g} K hotter than the "
+                "separators: the HTC exceeds what the lube flow can carry; set "
+                "thermal.effectiveness_limit = true"
+            )
+    above = summary["cooling"]["time_above_limit"]
+    if above > 0.0:
+        warnings.append(
+            f"the separators were above thermal.separator_limit "
+            f"({values['thermal.separator_limit']:g} degC) for {above:.1f} s "
+            f"({summary['cooling']['degree_seconds_above_limit']:.3g} K s)"
+        )
+    return warnings
 
 
 def _unusual_inputs(scn: Scenario, values: dict, summary: dict) -> list[str]:
@@ -363,13 +387,27 @@ def make_summary(
             "note": "slip is prescribed: no drivetrain energy balance",
         }
     q, st, cool = s["clutch_heat"], s["stored_heat"], s["cooling_heat"]
-    th_res = q - st - cool
+    # (C37): the heat that left the stores, through the cooler, the case and into the
+    # constant-temperature oil; without a sump and a pack oil node the last is cooling_heat
+    # itself, and 0.0 + 0.0 + x = x, so the thesis's balance is unchanged bit for bit
+    gone = s["cooler_heat"] + s["case_heat"] + s["reservoir_heat"]
+    th_res = q - st - gone
     thermal = {
         "clutch_heat": q,
         "stored_heat": st,
         "cooling_heat": cool,
+        "cooler_heat": s["cooler_heat"],
+        "case_heat": s["case_heat"],
+        "reservoir_heat": s["reservoir_heat"],
         "residual": th_res,
-        "relative_residual": th_res / max(abs(q), abs(st), abs(cool), 1e-300),
+        "relative_residual": th_res / max(abs(q), abs(st), abs(gone), 1e-300),
+    }
+    cooling = {
+        "peak_outlet_temperature": json_number(s["peak_outlet_temperature"]),
+        "peak_sump_temperature": json_number(s["peak_sump_temperature"]),
+        "oxidation_index": s["oxidation_index"],
+        "time_above_limit": s["time_above_limit"],
+        "degree_seconds_above_limit": s["degree_seconds_above_limit"],
     }
     return {
         "scenario": scn.name,
@@ -382,6 +420,7 @@ def make_summary(
         "conveyor_breakaway_time": json_number(s["breakaway_time"]),
         "energy": {k: json_number(v) if isinstance(v, float) else v for k, v in energy.items()},
         "thermal_balance": thermal,
+        "cooling": cooling,
         "solver": {
             "method": "fixed-step Rodas4" if fixed_step > 0 else "Rodas4 (adaptive)",
             "rtol": rtol,
