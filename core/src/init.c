@@ -310,6 +310,7 @@ static int lay_out_state(cst_model *m)
             m->ix_Wfric = n++;
             m->ix_x = n++;
         }
+    }
     if (m->pack_oil && !m->sump)
         m->ix_Qres = n++;
     if (m->sump) {

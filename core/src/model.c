@@ -396,7 +396,7 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
         f[m->ix_h] = thermal_htc_lag_rate(a.h_in, a.h, m->m_lag, P(m, HTC_RISE_TIME),
                                           P(m, HTC_FALL_TIME));
     f[m->ix_Q] = a.power;
-    f[m->ix_Qcool] = m->disc.discs * a.P_rem;
+    f[m->ix_Qcool] = a.q_pack;
     if (m->ix_belt >= 0) {
         const belt_line *b = &m->belt;
         belt_forces bf;
@@ -407,7 +407,7 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
             f[m->ix_Wfric] = bf.p_fric;
             f[m->ix_x] = bf.xdot;
         }
-    f[m->ix_Qcool] = a.q_pack;
+    }
     if (m->ix_Td >= 0)
         f[m->ix_Td] = a.dTd;
     if (m->ix_Tpo >= 0)
@@ -596,10 +596,9 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
                 break;
             model_note_damage(m, w, t0, t1, to);
             ros_dense(w, to, y);
-            model_outputs(m, to, y, m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
-            model_belt_row(m, m->nrows, to, y);
             double *row = m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS;
             model_outputs(m, to, y, row);
+            model_belt_row(m, m->nrows, to, y);
             if (m->stream || m->sump)
                 model_note_oil_peaks(m, row[CST_OUT_OIL_OUTLET_TEMPERATURE],
                                      row[CST_OUT_SUMP_TEMPERATURE]);

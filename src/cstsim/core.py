@@ -275,6 +275,7 @@ class CoreModel:
         out = [ffi.new("int *") for _ in range(4)]
         lib.cst_jacobian_structure(self._m, *out)
         return int(out[0][0]), int(out[1][0]), int(out[2][0]), int(out[3][0])
+
     def set_carry(self, x) -> None:
         """The thermal states a duty carries into the next start (separator, HTC lag,
         friction-disc cores, pack oil, sump; NaN: the usual initial value), used by every
