@@ -100,7 +100,9 @@ async def run(args) -> dict:
         await obs.server.start()
     # each drive's window: 10 min from its own offset, so that its start comes when it does
     offsets = [int(round((200.0 + (k * 6.0) % 594.0) / dt)) for k in range(args.drives)]
-    latencies: list[float] = []
+    # preallocated, so that the benchmark's own records do not grow the memory it measures
+    latencies = np.full(n_ticks * args.drives, np.nan)
+    n_lat = 0
     memory = []
     cpu0, wall0 = time.process_time(), time.perf_counter()
     for i in range(n_ticks):
@@ -115,9 +117,12 @@ async def run(args) -> dict:
                 est = rt.latest
                 if est is not None and est.time == t:
                     await obs.server.publish(name, est, est.state, "", rt.alarms.blocked)
-                    latencies.append(time.perf_counter() - arrived[name])
+                    latencies[n_lat] = time.perf_counter() - arrived[name]
+                    n_lat += 1
         else:
-            latencies += [time.perf_counter() - a for a in arrived.values()]
+            for a in arrived.values():
+                latencies[n_lat] = time.perf_counter() - a
+                n_lat += 1
         if i % 10 == 9:  # once a simulated second: the history batch
             obs.write()
         if i % 600 == 0:
@@ -131,7 +136,7 @@ async def run(args) -> dict:
     obs.history.close()
     if obs.server is not None:
         await obs.server.stop()
-    lat = np.array(latencies) * 1e3
+    lat = latencies[:n_lat] * 1e3
     return {
         "drives": args.drives,
         "simulated": n_ticks * dt,

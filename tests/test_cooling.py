@@ -389,6 +389,34 @@ def test_duty_and_fit_commands(tmp_path, capsys):
     assert "groove_coefficient = 0.72" in text and "[thermal]" in text
 
 
+def test_duty_limits_judge_each_start_and_exit_3(tmp_path, capsys):
+    """--limit on a duty: every start judged on its own (its peak, and a channel's extreme
+    over its own rows); a failing start makes the exit status 3."""
+    from conftest import ROOT
+
+    from cstsim.cli import main
+    from cstsim.files import read_table
+
+    example_file = str(ROOT / "examples" / "cst-duty.toml")
+    args = ["duty", example_file, "--starts", "2", "--no-plot"]
+    # the first start peaks at 128.95 degC, the second hotter (the carried heat)
+    keep = [*args, "--limit", "disc_temperature<=200degC", "--limit", "sump_temperature<=80degC"]
+    assert main([*keep, "--out", str(tmp_path / "a")]) == 0
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summary["limits_passed"] is True
+    assert [v["start"] for v in summary["limits"]] == [1, 1, 2, 2]
+    sump = [v["value"] for v in summary["limits"] if v["name"] == "sump_temperature"]
+    peaks = [s["peak_sump_temperature"] for s in summary["per_start"]]
+    assert sump == pytest.approx(peaks, abs=0.5)  # the rows' 1 s grid against the peak
+    assert main([*args, "--limit", "disc_temperature<=130degC", "--out", str(tmp_path / "b")]) == 3
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert [v["passed"] for v in summary["limits"]] == [True, False]
+    assert "start 2: FAIL" in capsys.readouterr().out
+    # the duty's time series names its units, as every table cstsim writes
+    table = read_table(tmp_path / "b" / "duty_timeseries.csv")
+    assert table.attrs["units"]["disc_temperature"] == "degC"
+
+
 def test_allowed_starts_per_hour_as_the_reference():
     """docs/cooling.md section 11: 10.98 starts per hour for a 150 degC separator and an
     80 degC sump, the separator binding (sump 73.9 degC there). The reference is one-way:

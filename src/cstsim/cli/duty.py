@@ -4,10 +4,19 @@ heats and damage per start, and the allowed starts per hour."""
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
+from ..core import OUTPUTS
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
-from .common import add_output_options, add_params_option, add_set_option, write
+from .common import (
+    LIMIT_FAILED,
+    add_limit_option,
+    add_output_options,
+    add_params_option,
+    add_set_option,
+    write,
+)
 
 
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
@@ -49,6 +58,7 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     d.add_argument("--output-interval", type=float, default=1.0, help="seconds between rows")
     d.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="solver relative tolerance")
     d.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
+    add_limit_option(d)
     add_output_options(d, table=False)
     d.set_defaults(func=cmd_duty)
 
@@ -75,11 +85,13 @@ def print_duty(result, limits: tuple[float, float]) -> None:
 
 def cmd_duty(args) -> int:
     from ..analysis.duty import allowed_starts_per_hour, plot_duty, prepare_duty
-    from ..files import RunOutput, json_ready
+    from ..analysis.limits import parse_limits
+    from ..files import RunOutput, json_ready, write_table
     from ..model.figures import set_overrides
     from ..model.params import parse_assignments
 
     overrides = parse_assignments(args.set)
+    limits = parse_limits(args.limit)
     runner, spec = prepare_duty(args.scenario, args.params, overrides, args.rtol, "--set")
     starts = args.starts if args.starts is not None else spec.starts
     interval = args.interval if args.interval is not None else spec.interval
@@ -88,7 +100,13 @@ def cmd_duty(args) -> int:
     result = runner.duty(starts, interval, dt_out=args.output_interval)
     print_duty(result, (sep, sump))
     summary = result.summary()
-    summary["limits"] = {"separator": sep, "sump": sump}
+    verdicts = judge_starts(limits, result)
+    if limits:
+        summary["limits"] = [
+            {"start": k, **v.describe()} for k, vs in enumerate(verdicts, 1) for v in vs
+        ]
+        summary["limits_passed"] = all(v.passed for vs in verdicts for v in vs)
+    summary["duty_limits"] = {"separator": sep, "sump": sump}  # of --allowed
     summary["overrides"] = {k: str(v) for k, v in overrides.items()}
     if args.allowed:
         allowed = allowed_starts_per_hour(runner, sep, sump)
@@ -117,7 +135,8 @@ def cmd_duty(args) -> int:
             from ..core import OUTPUTS
 
             frame = pd.DataFrame(result.rows, columns=[c.name for c in OUTPUTS])
-            frame.to_csv(run.path("duty_timeseries.csv"), index=False)
+            frame.attrs["units"] = {c.name: c.unit for c in OUTPUTS}
+            write_table(run.path("duty_timeseries.csv"), frame, "csv", False, run.run_id)
             if not args.no_plot:
                 plot_duty(
                     result,
@@ -131,4 +150,36 @@ def cmd_duty(args) -> int:
 
     files = write(out, save)
     print(f"  wrote {', '.join(f.name for f in files)} to {out}/")
-    return 0
+    failed = 0
+    for k, vs in enumerate(verdicts, 1):
+        for v in vs:
+            if not v.passed or k == len(verdicts):
+                print(f"  start {k}: {v}")
+            failed += not v.passed
+    if failed:
+        print(f"  {failed} limit verdicts failed over {len(verdicts)} starts")
+    return LIMIT_FAILED if failed else 0
+
+
+def judge_starts(limits, result) -> list:
+    """Each start's verdicts: its run results (peak, heat, lockup) and, for a limit on an
+    output channel (sump_temperature, ...), that channel's extreme over the start's own
+    rows."""
+    from ..analysis.limits import judge
+
+    out = []
+    t = result.rows[:, 0] if result.rows is not None else None
+    for k, s in enumerate(result.starts):
+        values = {
+            "peak_disc_temperature": s.peak_separator_temperature,
+            "time_of_peak": s.time_of_peak,
+            "clutch_heat": s.clutch_heat,
+            "lockup_time": math.nan if s.lockup_time is None else s.lockup_time,
+        }
+        series = None
+        if t is not None:
+            end = result.starts[k + 1].start_time if k + 1 < len(result.starts) else math.inf
+            rows = result.rows[(t >= s.start_time) & (t < end)]
+            series = {c.name: rows[:, c.id] for c in OUTPUTS}
+        out.append(judge(limits, values, series))
+    return out
