@@ -738,3 +738,23 @@ def test_optimise_figures_read_well(record, tmp_path):
     assert set(figs) == {"search.png", "profiles.png", "best_vs_default.png"}
     for name, fig in figs.items():
         assert figure_problems(fig) == [], name
+
+
+def test_history_figure_reads_well(record, tmp_path):
+    """``cstsim history --figure``: heat and peak per start of the observer's store (drawn
+    here from a table of starts as the store gives it)."""
+    import pandas as pd
+
+    from cstsim.cli.observe import _figure
+
+    starts = pd.DataFrame(
+        {
+            "drive": ["CV-101"] * 3 + ["CV-102"] * 3,
+            "start_no": [1, 2, 3] * 2,
+            "heat_model": [14.9e6, 15.1e6, 14.7e6, 13.2e6, 13.9e6, 13.5e6],
+            "peak_disc_temperature": [121.0, 124.5, 119.8, 110.2, 115.0, 112.3],
+        }
+    )
+    path = tmp_path / "starts.png"
+    _figure(starts, str(path))
+    assert figure_problems(record[path]) == []

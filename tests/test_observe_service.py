@@ -242,10 +242,11 @@ def test_history_command_lists_starts_as_table_csv_and_figure(reference, tmp_pat
     csv = tmp_path / "starts.csv"
     png = tmp_path / "starts.png"
     assert main(["history", str(reference), "--csv", str(csv), "--figure", str(png)]) == 0
-    import pandas as pd
+    from cstsim.files import read_table
 
-    df = pd.read_csv(csv)
+    df = read_table(csv)  # the units in the header, as every table cstsim writes
     assert list(df["start_no"]) == [1, 2] and df["heat_model"].iloc[0] > 1e7
+    assert df.attrs["units"]["heat_model"] == "J"
     assert png.stat().st_size > 10_000
     assert main(["history", str(tmp_path / "none.db")]) == 2
 

@@ -190,6 +190,31 @@ def _starts_text(df) -> str:
     )
 
 
+# the units of the starts' table (docs/replay.md: the same columns as a replay's)
+STARTS_UNITS = {
+    "start": "s",
+    "lockup": "s",
+    "release": "s",
+    "duration": "s",
+    "heat_model": "J",
+    "heat_static": "J",
+    "peak_disc_temperature": "degC",
+    "time_of_peak": "s",
+    "tau_comp": "N*m",
+}
+
+
+def _starts_csv(df, target: str) -> None:
+    """The starts as CSV with each column's unit in its header, as every table cstsim
+    writes (to standard output for ``-``)."""
+    import sys
+
+    from ..files import column_header
+
+    named = df.rename(columns={c: column_header(c, STARTS_UNITS.get(c, "")) for c in df.columns})
+    named.to_csv(sys.stdout if target == "-" else target, index=False)
+
+
 def _figure(df, path: str) -> None:
     from ..model.figures import plt
 
@@ -209,7 +234,6 @@ def _figure(df, path: str) -> None:
 
 
 def cmd_history(args) -> int:
-    import sys
 
     from ..observe.history import drop_checkpoint, journal_frame, open_history, starts_frame
 
@@ -224,7 +248,7 @@ def cmd_history(args) -> int:
             return 0
         df = starts_frame(h, args.drive)
         if args.csv:
-            df.to_csv(sys.stdout if args.csv == "-" else args.csv, index=False, float_format="%.9g")
+            _starts_csv(df, args.csv)
         if args.figure:
             _figure(df, args.figure)
         if not args.csv or args.csv != "-":
