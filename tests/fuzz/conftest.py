@@ -39,6 +39,57 @@ def fuzz_seeds(request):
     return seeds
 
 
+@pytest.fixture(scope="session")
+def fmu_target(fuzz_work):
+    """The default FMU, exported once per session, and the fuzz driver built for it."""
+    import fam_fmu
+
+    work = fuzz_work / "fmu-build"
+    return fam_fmu.export(work), fam_fmu.build_driver(work)
+
+
+@pytest.fixture(scope="session")
+def fmu_calls(fmu_target, fuzz_work):
+    """run(*calls, timeout) -> CompletedProcess of fmu_calls.c on the session's FMU, or
+    None if it had to be killed (a hang)."""
+    import subprocess
+
+    import doors
+
+    fmu, _ = fmu_target
+    exe = fuzz_work / "fmu-build" / "fmu_calls"
+    cmd = [
+        doors.gcc(),
+        "-std=c11",
+        "-O1",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        f"-I{doors.fmi_headers()}",
+        str(HERE / "fmu_calls.c"),
+        "-o",
+        str(exe),
+        "-ldl",
+        "-lm",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+
+    def run(*calls, timeout=10.0):
+        try:
+            return subprocess.run(
+                [str(exe), str(fmu["so"]), str(fmu["vars"]), fmu["guid"], *calls],
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+            )
+        except subprocess.TimeoutExpired as exc:
+            exc.stdout = exc.stdout.decode() if isinstance(exc.stdout, bytes) else exc.stdout
+            return exc
+
+    return run
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     if not harness.REPORTS and not harness.EXTRA_LINES:
         return

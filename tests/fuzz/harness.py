@@ -87,6 +87,11 @@ class Case:
     forbid: tuple[str, ...] = ()  # text that must appear in no message nor output
     readonly: tuple[str, ...] = ()  # case-relative folders made read-only
     cwd_writes: bool = False  # the case writes into the current folder on purpose
+    cwd: str = ""  # case-relative folder to run in (default: the worker's folder)
+    # case-relative folder every output must be in: any other new file in the case's
+    # folder is a stray write (names taken from file contents, ../ in options)
+    outputs_in: str = ""
+    inspect: tuple[str, ...] = ()  # case-relative paths reported after the run
     symlinks: dict[str, str] = field(default_factory=dict)  # link -> target ("{d}" allowed)
 
 
@@ -448,8 +453,15 @@ def findings_of(case: Case, res: dict, folder: Path, strays: list[str]) -> list[
                 f"{cmd} quotes file content ({text!r}) in a message",
                 blob[max(0, i - 80) : i + 40],
             )
-    for s in strays:
-        add("stray-write", f"{cmd} writes outside --out ({s})", s)
+    if strays:
+        # one finding per case: named by where the files went (relative to the case)
+        tops = sorted({s.split("/")[0] if "/" in s else s for s in strays})
+        shown = ", ".join(strays[:4]) + (f" and {len(strays) - 4} more" if len(strays) > 4 else "")
+        add(
+            "stray-write",
+            f"{cmd} writes outside the output folder ({tops[0]}{', ...' if len(tops) > 1 else ''})",
+            shown,
+        )
     for w in res.get("warnings", []):
         out.append(
             {"kind": "python-warning", "key": f"{cmd}: {w.split(':')[0]}: {w[:90]}", "detail": w}
@@ -527,6 +539,11 @@ def run_case(case: Case, root: Path) -> dict:
         (folder / rel).mkdir(parents=True, exist_ok=True)
         os.chmod(folder / rel, 0o555)
     argv = [a.replace("{d}", str(folder)) for a in case.argv]
+    before = {p for p in folder.rglob("*")}
+    old_cwd = os.getcwd()
+    if case.cwd:
+        (folder / case.cwd).mkdir(parents=True, exist_ok=True)
+        os.chdir(folder / case.cwd)
     import matplotlib.figure
     import matplotlib.pyplot
 
@@ -540,6 +557,7 @@ def run_case(case: Case, root: Path) -> dict:
     finally:
         matplotlib.figure.Figure.savefig = real
         matplotlib.pyplot.subplots = real_subplots
+        os.chdir(old_cwd)
         try:
             import matplotlib.pyplot as plt
 
@@ -555,11 +573,32 @@ def run_case(case: Case, root: Path) -> dict:
     named = [str(p.relative_to(home)) for p in strays if p != escape]
     if case.cwd_writes:
         named = [n for n in named if not n.startswith("run/")]
+    if case.outputs_in:
+        allowed = folder / case.outputs_in
+        for p in sorted(set(folder.rglob("*")) - before):
+            if p.is_dir() and not p.is_symlink():
+                continue
+            if allowed not in p.parents:
+                named.append(str(p.relative_to(folder)))
+    res["inspect"] = {rel: _look(folder / rel) for rel in case.inspect}
     res["findings"] = findings_of(case, res, folder, named)
     for p in strays:
         _rmtree(p)
     _rmtree(folder)
     return res
+
+
+def _look(p: Path) -> dict:
+    """What is at ``p``: a link (and its target), a file (size, first bytes) or nothing."""
+    if p.is_symlink():
+        return {"type": "link", "target": os.readlink(p)}
+    if p.is_file():
+        with open(p, "rb") as fh:
+            head = fh.read(200)
+        return {"type": "file", "size": p.stat().st_size, "head": head.decode(errors="replace")}
+    if p.is_dir():
+        return {"type": "dir", "entries": sorted(os.listdir(p))}
+    return {"type": "missing"}
 
 
 def _rmtree(p: Path) -> None:
@@ -619,7 +658,9 @@ def speed_up_argparse() -> None:
     cache_cli_parser()
 
 
-def _worker(fd: int, make: Callable[[int], Case], seeds: list[int], root: Path, dump: Path):
+def _worker(
+    fd: int, make: Callable[[int], Case], seeds: list[int], root: Path, dump: Path, full: bool
+):
     """The forked worker: never returns."""
     code = 0
     try:
@@ -678,9 +719,10 @@ def _worker(fd: int, make: Callable[[int], Case], seeds: list[int], root: Path, 
                     "rc": res.get("rc"),
                     "elapsed": res["elapsed"],
                     "findings": res["findings"],
-                    "stderr": res["stderr"][-600:],
-                    "stdout": res["stdout"][-300:],
+                    "stderr": res["stderr"][-(100_000 if full else 600) :],
+                    "stdout": res["stdout"][-(100_000 if full else 300) :],
                     "hang": res.get("hang"),
+                    "inspect": res.get("inspect", {}),
                 },
             )
     except BaseException:  # noqa: BLE001
@@ -721,6 +763,7 @@ class FamilyReport:
     rc: Counter = field(default_factory=Counter)
     findings: dict = field(default_factory=dict)  # key -> entry
     restarts: int = 0
+    results: dict = field(default_factory=dict)  # seed -> outcome (run_family(full=True))
 
     def add(self, seed: int, meta: dict, found: list[dict]) -> None:
         for f in found:
@@ -781,7 +824,7 @@ class FamilyReport:
 
 
 def run_family(
-    family: str, make: Callable[[int], Case], seeds: list[int], work: Path
+    family: str, make: Callable[[int], Case], seeds: list[int], work: Path, full: bool = False
 ) -> FamilyReport:
     """Run ``make(seed)`` for every seed in forked workers; see the module text."""
     report = FamilyReport(family)
@@ -802,7 +845,7 @@ def run_family(
         pid = os.fork()
         if pid == 0:
             os.close(r)
-            _worker(w, make, pending, root, dump)
+            _worker(w, make, pending, root, dump, full)
         os.close(w)
         report.restarts += 1
         current: dict | None = None
@@ -829,6 +872,13 @@ def run_family(
                 res = {"hang": {"where": own, "last": last, "how": how}, "stdout": "", "stderr": ""}
                 found = findings_of(case, res, Path("/nonexistent"), [])
                 report.add(seed, current, found)
+                report.results[seed] = {
+                    "rc": None,
+                    "findings": found,
+                    "stdout": "",
+                    "stderr": "",
+                    "elapsed": current["timeout"],
+                }
                 report.rc["hang"] += 1
                 report.cases += 1
                 report.case_time += (
@@ -847,7 +897,15 @@ def run_family(
                         sig = f"exit status {os.WEXITSTATUS(status)}"
                     case = Case(family, seed, current["argv"], current["desc"], current["kind"])
                     res = {"crash": f"worker died: {sig}", "stdout": "", "stderr": ""}
-                    report.add(seed, current, findings_of(case, res, Path("/nonexistent"), []))
+                    found = findings_of(case, res, Path("/nonexistent"), [])
+                    report.add(seed, current, found)
+                    report.results[seed] = {
+                        "rc": None,
+                        "findings": found,
+                        "stdout": "",
+                        "stderr": "",
+                        "elapsed": 0.0,
+                    }
                     report.rc["crash"] += 1
                     report.cases += 1
                     done.add(seed)
@@ -866,6 +924,8 @@ def run_family(
                 elif "done" in msg:
                     seed = msg["done"]
                     report.add(seed, current or {}, msg["findings"])
+                    if full:
+                        report.results[seed] = msg
                     rc = msg["rc"]
                     kinds = {f["kind"] for f in msg["findings"]}
                     if msg.get("hang") and current and current.get("kind"):
@@ -899,6 +959,25 @@ EXTRA_LINES: list[str] = []  # measurements of the regression tests (time, peak 
 
 def record(report: FamilyReport) -> None:
     REPORTS[report.family] = report
+
+
+def run_one(case: Case, work: Path) -> dict:
+    """One case in a forked worker (timeouts, crash and hang handling as in a family):
+    its exit status, full stdout and stderr, and findings."""
+    case.seed = 0
+    rep = run_family(case.family, lambda seed: case, [0], work, full=True)
+    out = rep.results[0]
+    out["failing"] = [f for f in out["findings"] if f["kind"] in FAILING]
+    return out
+
+
+def describe(out: dict) -> str:
+    """A failure message for a regression test: status, failures, stderr."""
+    lines = [f"exit status {out.get('rc')}"]
+    lines += [f"[{f['kind']}] {f['key']}: {f['detail'][:300]}" for f in out.get("findings", [])]
+    if out.get("stderr"):
+        lines.append("stderr:\n" + out["stderr"][-1500:])
+    return "\n".join(lines)
 
 
 def note(line: str) -> None:

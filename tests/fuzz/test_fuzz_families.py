@@ -48,14 +48,6 @@ def test_fuzz_options(fuzz_seeds, fuzz_work):
     run(fam_options, fuzz_seeds, fuzz_work)
 
 
-@pytest.fixture(scope="session")
-def fmu_target(fuzz_work):
-    import fam_fmu
-
-    work = fuzz_work / "fmu-build"
-    return fam_fmu.export(work), fam_fmu.build_driver(work)
-
-
 def test_fuzz_fmu(fuzz_seeds, fmu_target, request):
     import time
 
