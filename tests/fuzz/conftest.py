@@ -97,11 +97,11 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     tr.section("cstsim fuzz: counts and time per family")
     for rep in harness.REPORTS.values():
         tr.write_line(rep.summary_line())
-    total = sum(r.wall for r in harness.REPORTS.values())
     if harness.REPORTS:
+        reps = harness.REPORTS.values()
         tr.write_line(
-            f"{'all':10s} {sum(r.cases for r in harness.REPORTS.values()):6d} cases  "
-            f"{total:6.1f} s wall"
+            f"{'all':8s} {sum(r.cases for r in reps):5d} cases {sum(r.cpu for r in reps):6.1f} s "
+            f"CPU {sum(r.wall for r in reps):6.1f} s wall"
         )
     for line in harness.EXTRA_LINES:
         tr.write_line(line)

@@ -17,9 +17,12 @@ from harness import Case
 
 FAMILY = "logs"
 COUNT = 1000
-FIT_SHARE = 0.15
-DRAW_EVERY = 250  # one case in DRAW_EVERY draws its figures; one in FIGURES_EVERY builds them
-FIGURES_EVERY = 25
+FIT_SHARE = 0.10
+# one case in DRAW_EVERY draws its figures, one in FIGURES_EVERY builds them (their
+# axes and lines, with matplotlib's checks of the data) without drawing; the others
+# plot on stand-ins (a figure costs more than the rest of a case)
+DRAW_EVERY = 500
+FIGURES_EVERY = 50
 
 _LOG = (doors.data_dir("logs") / "site-log-synthetic.csv").read_text().splitlines()
 MAP = (doors.data_dir("logs") / "site-log-synthetic.map.toml").read_bytes()

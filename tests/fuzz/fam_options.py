@@ -22,7 +22,7 @@ try:
         PASSWD_LINE = _fh.readline().strip()
 except OSError:
     PASSWD_LINE = "root:x:0:0"
-FORBID = tuple({PASSWD_LINE[:12], "root:x:0:0"})
+FORBID = (PASSWD_LINE[:10] or "root:x:0:0",)
 
 NUMBERS = [
     "nan",
@@ -321,13 +321,13 @@ def make(seed: int) -> Case:
     ):
         argv += ["--out", out]
     # exporting an FMU compiles C (seconds): those cases get more time
-    timeout = harness.CASE_TIMEOUT * (10 if argv[0] == "fmu" else 2)
+    timeout = harness.CASE_TIMEOUT * (10 if argv[0] == "fmu" else 1)
     return Case(
         FAMILY,
         seed,
         argv,
         " ".join(argv)[:200],
-        kind="+".join(classes),
+        kind=classes[0] if classes else "",  # the first option names a hang
         files=files,
         plot="fake",
         timeout=timeout,

@@ -18,7 +18,8 @@ from harness import PLOT_TIMEOUT, Case
 
 FAMILY = "params"
 COUNT = 2000
-PLOT_EVERY = 100
+PLOT_EVERY = 500  # cases that draw the overview figure; one in FIGURES_EVERY builds it
+FIGURES_EVERY = 20
 
 BASES = {p.stem: tomllib.loads(p.read_text()) for p in doors.shipped("params")}
 # the scenarios each shipped set runs (cst-example: the drive; ivanovic2009: the rig)
@@ -251,6 +252,10 @@ def make(seed: int) -> Case:
         f"{base_name}: " + "; ".join(descs),
         kind=kind,
         files=files,
-        plot="draw" if seed % PLOT_EVERY == 0 else "figures",
+        plot="draw"
+        if seed % PLOT_EVERY == 0
+        else "figures"
+        if seed % FIGURES_EVERY == 0
+        else "fake",
         timeout=PLOT_TIMEOUT if seed % PLOT_EVERY == 0 else harness.CASE_TIMEOUT,
     )

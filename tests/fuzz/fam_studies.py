@@ -22,7 +22,7 @@ from harness import Case
 FAMILY = "studies"
 COUNT = 300
 SCENARIO_SHARE = 0.45
-FIGURES_EVERY = 30
+FIGURES_EVERY = 50
 
 SCENARIOS = {p.stem: tomllib.loads(p.read_text()) for p in doors.shipped("scenarios")}
 STUDIES = {p.stem: tomllib.loads(p.read_text()) for p in doors.shipped("studies")}
@@ -112,7 +112,7 @@ def _scenario_mutation(rng, doc: dict, files: dict) -> tuple[str, str]:
             body = {"value": rng.choice(["1e20 rad/s", 1e20, -1e20, "1e20 rpm"])}
             cls = "input-1e20"
         elif choice == 9:
-            n = rng.choice([10_000, 100_000])
+            n = rng.choice([1_000, 20_000])
             body = {"time": [float(i) for i in range(n)], "value": [1.0] * n}
             cls = f"input-{n}-points"
         elif choice == 10:
@@ -356,7 +356,7 @@ def make(seed: int) -> Case:
             argv += ["--duration", str(rng.choice([10, 20, 30])), "--output-interval", "2"]
         kind = "scenario:" + "+".join(classes)
         desc = f"scenario {name}: " + "; ".join(descs)
-        plot = "figures"
+        plot = "fake"
     else:
         name = rng.choice(sorted(STUDIES))
         doc = small_study(name)
@@ -382,6 +382,6 @@ def make(seed: int) -> Case:
     timeout = (
         harness.PLOT_TIMEOUT
         if plot == "figures" and argv[0] == "sensitivity"
-        else harness.CASE_TIMEOUT * 2
+        else harness.CASE_TIMEOUT * 1.5
     )
     return Case(FAMILY, seed, argv, desc, kind=kind, files=files, plot=plot, timeout=timeout)

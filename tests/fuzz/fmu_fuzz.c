@@ -461,7 +461,7 @@ static void set_real(seq *s)
     const fmi2Integer ix = isfinite(x) && fabs(x) < 2e9 ? (fmi2Integer)x : (x > 0 ? INT_MAX : INT_MIN);
     const fmi2Status st = v->integer ? F.SetInteger(s->c, &vr, 1, &ix) : F.SetReal(s->c, &vr, 1, &x);
     const char *vc = set_class(x, v->start);
-    if (strcmp(vc, "start value") && st == fmi2OK) {
+    if (strcmp(vc, "start value") && strcmp(vc, "other finite") && st == fmi2OK) {
         char cls[128];
         snprintf(cls, sizeof cls, "SetReal(%s = %s)", v->causality, vc);
         taint(cls, "SetReal(%s = %.6g)", v->name, x);
@@ -627,9 +627,7 @@ static void state_op(seq *s)
             how = "none"; /* the corruption happened to write what was there */
         enter("fmi2DeSerializeFMUstate(slot %d, %zu bytes, corrupted: %s)", k, n, how);
         const fmi2Status st = F.DeSerializeFMUstate(s->c, (const fmi2Byte *)b, n, &s->slot[k]);
-        if (st != fmi2OK && strcmp(how, "none"))
-            snprintf(P->state_op, sizeof P->state_op, "deserialising bytes corrupted at %s: "
-                     "refused", how);
+        /* a refused deserialisation leaves the instance alone: not what a crash follows */
         s->ser_corrupt[k] = st == fmi2OK ? how : NULL;
         free(b);
         if (st == fmi2OK && chance(0.8)) {

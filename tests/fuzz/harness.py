@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import ctypes
 import faulthandler
+import gc
 import io
 import json
 import math
@@ -40,11 +41,12 @@ from contextlib import redirect_stderr, redirect_stdout
 from dataclasses import dataclass, field
 from pathlib import Path
 
-CASE_TIMEOUT = 2.0  # s: a case taking longer is a hang (normal cases take < 0.1 s)
+CASE_TIMEOUT = 1.5  # CPU s: a case using more is a hang (normal cases use < 0.2 s)
 PLOT_TIMEOUT = 10.0  # s, for a case that draws its figures for real (about 1-3 s here)
-KILL_AFTER = 0.6  # s past the timeout: the worker is stuck in C and is killed
-DUMP_AFTER = 0.2  # s past the timeout: faulthandler dumps the Python frames (stuck in C)
-FAST_KILL = 0.5  # s: the timeout of a case whose mutation class hung twice already
+KILL_AFTER = 0.3  # CPU s past the timeout: the worker is stuck in C and is killed
+FAST_KILL = 0.3  # CPU s: the timeout of a case whose mutation class hung twice already
+WALL_FACTOR = 6  # a case that takes this many times its timeout in wall-clock time (without
+WALL_MIN = 15.0  # using CPU: blocked, asleep) is a hang too, after WALL_MIN s at least
 MEMORY_HEADROOM = 3 << 30  # bytes of address space a worker may add to the parent's
 ABSURD = 1e30  # a finite output beyond this is not a physical result of this model
 
@@ -190,13 +192,15 @@ _CAPS: _Capabilities | None = None
 
 
 def call_main(argv: list[str], timeout: float, drop_dac: bool = False) -> dict:
-    """Run ``cstsim.cli.main(argv)`` with captured output and a wall-clock alarm."""
+    """Run ``cstsim.cli.main(argv)`` with captured output and an alarm after ``timeout``
+    s of CPU time (CPU, not wall-clock: the machine is shared, and a busy neighbour must
+    not turn a slow case into a hang)."""
     global _armed, _CAPS
     from doors import cli_main
 
     out, err = io.StringIO(), io.StringIO()
     res: dict = {"rc": None}
-    old = signal.signal(signal.SIGALRM, _alarm)
+    old = signal.signal(signal.SIGPROF, _alarm)
     if drop_dac:
         _CAPS = _CAPS or _Capabilities()
         _CAPS.drop()
@@ -210,12 +214,12 @@ def call_main(argv: list[str], timeout: float, drop_dac: bool = False) -> dict:
             warnings.simplefilter("default")
             try:
                 _armed = True
-                signal.setitimer(signal.ITIMER_REAL, timeout)
+                signal.setitimer(signal.ITIMER_PROF, timeout)
                 try:
                     rc = cli_main(argv)
                 finally:
                     _armed = False
-                    signal.setitimer(signal.ITIMER_REAL, 0)
+                    signal.setitimer(signal.ITIMER_PROF, 0)
                 res["rc"] = rc
                 if not isinstance(rc, int):
                     res["rc_type"] = type(rc).__name__
@@ -247,8 +251,8 @@ def call_main(argv: list[str], timeout: float, drop_dac: bool = False) -> dict:
         res.setdefault("hang", {"where": "(harness)", "last": "", "how": "alarm"})
     finally:
         _armed = False
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old)
         if drop_dac and _CAPS:
             _CAPS.restore()
     res["elapsed"] = time.perf_counter() - t0
@@ -407,8 +411,8 @@ def findings_of(case: Case, res: dict, folder: Path, strays: list[str]) -> list[
         add(
             "hang",
             key,
-            f"no result after {case.timeout:g} s ({h['how']}; innermost {h.get('last', '')}; "
-            f"mutation class {case.kind})",
+            f"no result after {case.timeout:g} s of CPU ({h['how']}; innermost "
+            f"{h.get('last', '')}; mutation class {case.kind})",
         )
     if "crash" in res:
         add("crash", f"{cmd} crashes with {res['crash']}", res["crash"])
@@ -420,7 +424,7 @@ def findings_of(case: Case, res: dict, folder: Path, strays: list[str]) -> list[
             add("exit2-format", f"{cmd}: exit 2 with nothing on stderr", "")
         elif bad:
             if bad[0].startswith("usage:"):
-                key = f"{cmd}: argparse refusal prints a usage block, not error: lines"
+                key = "argparse refusals print a usage block, not error: lines"
             else:
                 key = f"{cmd}: exit-2 message line not starting with 'error:'"
             add("exit2-format", key, bad[0][:160])
@@ -672,6 +676,9 @@ def _worker(
             _rmtree(root / left)
         os.chdir(root)
         dump_fh = open(dump, "w")
+        # the parent asks for the Python frames with SIGUSR1 before it kills a worker
+        # stuck in C (faulthandler answers from C, without the interpreter)
+        faulthandler.register(signal.SIGUSR1, file=dump_fh, all_threads=True)
         for seed in seeds:
             t0 = time.perf_counter()
             try:
@@ -706,11 +713,7 @@ def _worker(
             )
             dump_fh.seek(0)
             dump_fh.truncate()
-            faulthandler.dump_traceback_later(case.timeout + DUMP_AFTER, exit=False, file=dump_fh)
-            try:
-                res = run_case(case, root)
-            finally:
-                faulthandler.cancel_dump_traceback_later()
+            res = run_case(case, root)
             res["gen_time"] = time.perf_counter() - t0 - res["elapsed"]
             _send(
                 fd,
@@ -760,6 +763,7 @@ class FamilyReport:
     cases: int = 0
     wall: float = 0.0
     case_time: float = 0.0
+    cpu: float = 0.0  # CPU seconds of the workers (what the family costs on a busy machine)
     rc: Counter = field(default_factory=Counter)
     findings: dict = field(default_factory=dict)  # key -> entry
     restarts: int = 0
@@ -794,9 +798,9 @@ class FamilyReport:
         rcs = ", ".join(f"{k}: {v}" for k, v in sorted(self.rc.items(), key=lambda kv: str(kv[0])))
         fail = self.failing()
         return (
-            f"{self.family:10s} {self.cases:6d} cases  {self.wall:6.1f} s wall "
-            f"({self.case_time:6.1f} s in cases, {1e3 * self.wall / max(self.cases, 1):5.1f} "
-            f"ms/case)  exit codes {{{rcs}}}  {len(fail)} distinct failures "
+            f"{self.family:8s} {self.cases:5d} cases {self.cpu:6.1f} s CPU {self.wall:6.1f} s wall "
+            f"({1e3 * self.cpu / max(self.cases, 1):5.1f} ms CPU/case)  exit codes {{{rcs}}}  "
+            f"{len(fail)} distinct failures "
             f"({sum(e['count'] for e in fail)} cases), {self.restarts} worker restarts"
         )
 
@@ -817,6 +821,7 @@ class FamilyReport:
             "family": self.family,
             "cases": self.cases,
             "wall": self.wall,
+            "cpu": self.cpu,
             "case_time": self.case_time,
             "rc": {str(k): v for k, v in self.rc.items()},
             "findings": list(self.findings.values()),
@@ -838,30 +843,41 @@ def run_family(
     hung: Counter = Counter()
     hung_where: dict[str, tuple[str, str]] = {}
     t_start = time.perf_counter()
+    cpu_start = children_cpu()
     sys.stdout.flush()
     sys.stderr.flush()
     while pending:
         r, w = os.pipe()
+        # the worker must not copy the parent's heap page by page: the garbage collector
+        # leaves the objects that exist now alone (gc.freeze) in both processes
+        gc.collect()
+        gc.freeze()
         pid = os.fork()
         if pid == 0:
             os.close(r)
             _worker(w, make, pending, root, dump, full)
+        gc.unfreeze()
         os.close(w)
         report.restarts += 1
         current: dict | None = None
-        deadline = None
         buf = b""
         while True:
-            wait = 30.0 if deadline is None else max(0.0, deadline - time.monotonic())
-            ready, _, _ = select.select([r], [], [], wait)
-            if not ready:
-                if deadline is None:
-                    continue
+            ready, _, _ = select.select([r], [], [], 30.0 if current is None else 0.05)
+            over = None
+            if current is not None:
+                used = _proc_cpu(pid) - current["cpu0"]
+                if used > current["cpu_limit"]:
+                    over = "killed, stuck in C"
+                elif time.monotonic() - current["t0"] > current["wall_limit"]:
+                    over = "killed, no progress (blocked, not computing)"
+            if over:
+                os.kill(pid, signal.SIGUSR1)  # faulthandler writes the Python frames
+                time.sleep(0.1)
                 os.kill(pid, signal.SIGKILL)
                 os.waitpid(pid, 0)
                 own, last = _dumped_frame(dump)
                 kind = current["kind"]
-                how = "killed, stuck in C"
+                how = over
                 if current.get("fast") and kind in hung_where:
                     own, last, how = hung_where[kind]
                 hung[kind] += 1
@@ -886,6 +902,8 @@ def run_family(
                 )
                 done.add(seed)
                 break
+            if not ready:
+                continue
             chunk = os.read(r, 1 << 16)
             if not chunk:
                 _, status = os.waitpid(pid, 0)
@@ -916,11 +934,13 @@ def run_family(
                 msg = json.loads(line)
                 if "start" in msg:
                     current = msg
-                    wait = msg["timeout"] + KILL_AFTER
+                    current["cpu_limit"] = msg["timeout"] + KILL_AFTER
                     if msg["kind"] and hung[msg["kind"]] >= 2:
                         current["fast"] = True
-                        wait = min(wait, FAST_KILL)
-                    deadline = time.monotonic() + wait
+                        current["cpu_limit"] = min(current["cpu_limit"], FAST_KILL)
+                    current["cpu0"] = _proc_cpu(pid)
+                    current["t0"] = time.monotonic()
+                    current["wall_limit"] = max(WALL_FACTOR * msg["timeout"], WALL_MIN)
                 elif "done" in msg:
                     seed = msg["done"]
                     report.add(seed, current or {}, msg["findings"])
@@ -938,7 +958,7 @@ def run_family(
                     report.cases += 1
                     report.case_time += msg["elapsed"]
                     done.add(seed)
-                    current, deadline = None, None
+                    current = None
                 elif "fatal" in msg:
                     report.add(
                         -1,
@@ -948,7 +968,27 @@ def run_family(
         os.close(r)
         pending = [s for s in pending if s not in done]
     report.wall = time.perf_counter() - t_start
+    report.cpu = children_cpu() - cpu_start
     return report
+
+
+def _proc_cpu(pid: int) -> float:
+    """CPU seconds process ``pid`` has used (all its threads), from /proc."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / _CLK_TCK
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+_CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def children_cpu() -> float:
+    """CPU seconds of this process's finished children (and theirs)."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
 
 
 # -- session registry -----------------------------------------------------------------

@@ -57,6 +57,7 @@ def test_fuzz_fmu(fuzz_seeds, fmu_target, request):
     seeds = fuzz_seeds(fam_fmu.COUNT)
     report = harness.FamilyReport(fam_fmu.FAMILY)
     t0 = time.perf_counter()
+    cpu0 = harness.children_cpu()
     if request.config.getoption("--fuzz-seed"):
         for seed in seeds:  # one sequence, with its calls printed
             proc = fam_fmu.drive(exe, fmu, seed, 1, trace=True, batch=1)
@@ -69,6 +70,7 @@ def test_fuzz_fmu(fuzz_seeds, fmu_target, request):
             assert proc.returncode == 0, f"the driver failed:\n{proc.stderr[-2000:]}"
             fam_fmu.parse(report, proc.stdout)
     report.wall = report.case_time = time.perf_counter() - t0
+    report.cpu = harness.children_cpu() - cpu0
     harness.record(report)
     print("\n" + report.summary_line())
     failing = report.failing()

@@ -239,8 +239,8 @@ CASES = {
     # -- silent NaN or absurd output with exit 0 ----------------------------------------------
     "replay --tau-comp nan": ("clean", replay(LOG.encode(), MAP, "--tau-comp", "nan")),
     "replay --tau-comp 1e308": ("clean", replay(LOG.encode(), MAP, "--tau-comp", "1e308")),
-    "log power 1e308": ("clean", replay(log_with(-1, "P_in", "1e308"))),
-    "log power -1e308": ("clean", replay(log_with(-1, "P_in", "-1e308"))),
+    "log power 1e308 in one cell": ("clean", replay(log_with(45, "P_in", "1e308"))),
+    "log power -1e308 in one cell": ("clean", replay(log_with(45, "P_in", "-1e308"))),
     "oil temperature 1e300": ("clean", replay(log_with(-1, "T_oil", "1e300"))),
     "[oat] steps = [nan]": ("clean", study_with("oat", "steps = [0.1]", "steps = [nan]")),
 }
