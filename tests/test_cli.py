@@ -1,8 +1,10 @@
 """The command line as a user meets it."""
 
 import json
+from pathlib import Path
 
-from conftest import DATA
+ROOT = Path(__file__).resolve().parents[1]  # the repository
+DATA = ROOT / "tests" / "data"
 
 
 def test_run_default_writes_outputs(cli, tmp_path):
@@ -124,7 +126,6 @@ def test_validate_passes(cli):
 
 
 def test_docs_list_every_output_column():
-    from conftest import ROOT
 
     from cstsim.core import OUTPUTS
 
@@ -134,7 +135,6 @@ def test_docs_list_every_output_column():
 
 
 def test_docs_list_every_summary_key(tmp_path):
-    from conftest import ROOT
 
     from cstsim.cli import main
 

@@ -12,12 +12,12 @@ import sys
 import textwrap
 import zipfile
 from dataclasses import replace
+from pathlib import Path
 from xml.etree import ElementTree
 
 import numpy as np
 import pytest
 from cbuild import SANITIZE, UBSAN_OPTIONS, WARNINGS, gcc, run_checks
-from conftest import ROOT
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -30,6 +30,8 @@ from cstsim.core import OUTPUT_NAMES
 from cstsim.errors import CstError
 from cstsim.export import fmu as fmu_export
 from cstsim.model.scenario import Signal, load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]  # the repository
 
 OUTPUTS = [n for n in OUTPUT_NAMES if n != "time"]
 EXAMPLE = ROOT / "examples" / "fmpy_example.py"

@@ -5,11 +5,11 @@ import base64
 import math
 import re
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import DATA
 from scipy import stats
 
 import cstsim
@@ -17,6 +17,8 @@ from cstsim.analysis import sensitivity
 from cstsim.analysis.batch import FunctionTask, RunSpec, run_batch, run_task
 from cstsim.analysis.study import Factor, load_study
 from cstsim.errors import ParameterError
+
+DATA = Path(__file__).resolve().parent / "data"  # tests/data
 
 
 @pytest.fixture(scope="module")
