@@ -122,6 +122,14 @@ enum {
     CST_E_MEMORY = -5,
     CST_E_RANGE = -6    /* index out of range, buffer too small */
 };
+/* Limits of physical plausibility, in the SI units the core works in: a
+ * parameter or input whose magnitude lies beyond CST_PLAUSIBLE_MAX, or a
+ * parameter nonzero below CST_PLAUSIBLE_MIN, is refused (the largest value of
+ * any shipped parameter set is 7e6 Pa, the smallest 7e-5); times beyond
+ * CST_TIME_LIMIT s (317 years; the time still resolves 2e-6 s there) too. */
+#define CST_PLAUSIBLE_MAX 1e12
+#define CST_PLAUSIBLE_MIN 1e-30
+#define CST_TIME_LIMIT 1e10
 
 /* Kinds of entries in the event log. */
 enum {
@@ -225,6 +233,12 @@ int cst_set_signal(cst_model *m, int signal, int n, const double *t, const doubl
                    int interpolation);
 /* Relative tolerance, largest step (0 = none) and fixed step (0 = adaptive). */
 int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step);
+/* The most steps one call of cst_run, cst_advance or a batch run may take
+ * (>= 1; CST_STEP_BUDGET_DEFAULT unless set).  A run that would need more
+ * stops with CST_E_SOLVER and a message naming the time, the step and the
+ * reason, at once when a fixed or largest step already implies it. */
+#define CST_STEP_BUDGET_DEFAULT 1e7
+int cst_set_step_budget(cst_model *m, double max_steps);
 /* CST_NEED_* features the current settings use (which parameters are needed). */
 int cst_features(const cst_model *m);
 /* Check the setup without initialising.  Writes one line per problem,
@@ -234,8 +248,9 @@ int cst_features(const cst_model *m);
 enum { CST_VALIDATE_VALUES_ONLY = 1 };
 int cst_validate(const cst_model *m, int flags, char *buf, int size);
 
-/* The rule of one parameter's value alone (sign, whole number, enumeration),
- * as cst_validate words it; the rules between parameters are left to
+/* The rule of one parameter's value alone (sign, whole number, enumeration,
+ * and a magnitude within CST_PLAUSIBLE_MIN..CST_PLAUSIBLE_MAX unless zero), as
+ * cst_validate words it; the rules between parameters are left to
  * cst_validate.  NaN passes (it means "not set"). */
 int cst_check_value(int id, double value, char *buf, int size);
 
@@ -293,7 +308,9 @@ int cst_tune_param(cst_model *m, int id, double value);
 /* Bytes needed to save the model (setup and run state). */
 size_t cst_state_size(const cst_model *m);
 int cst_state_save(const cst_model *m, void *buf, size_t size);
-/* Replace the model's setup and run state with a saved one. */
+/* Replace the model's setup and run state with a saved one.  Every count and
+ * number of the saved state is checked; a refused state leaves the model as
+ * it was. */
 int cst_state_restore(cst_model *m, const void *buf, size_t size);
 
 /* Time the HTC table was first read at or beyond the last force or speed of

@@ -20,6 +20,7 @@ cst_model *cst_create(void)
     for (int i = 0; i < CST_NUM_PARAMS; i++)
         m->p[i] = cst_param_default(i);
     m->rtol = 1e-6;
+    m->step_budget = CST_STEP_BUDGET_DEFAULT;
     return m;
 }
 
@@ -71,6 +72,7 @@ cst_model *cst_clone_setup(const cst_model *src)
     m->rtol = src->rtol;
     m->max_step = src->max_step;
     m->fixed_step = src->fixed_step;
+    m->step_budget = src->step_budget;
     if (src->htc.nf > 0 &&
         cst_set_htc_table(m, src->htc.nf, src->htc.force, src->htc.nn, src->htc.speed,
                           src->htc.values) != 0) {
@@ -173,6 +175,11 @@ int cst_set_signal(cst_model *m, int signal, int n, const double *t, const doubl
         if (!isfinite(t[i]) || !isfinite(v[i]))
             return set_error(m, CST_E_PARAM, "signal %s: point %d is not finite (t = %g, v = %g)",
                              cst_signal_name(signal), i, t[i], v[i]);
+        if (fabs(v[i]) > CST_PLAUSIBLE_MAX)
+            return set_error(m, CST_E_PARAM,
+                             "signal %s: point %d (v = %g) is beyond physical plausibility "
+                             "(magnitudes up to %g in SI units)",
+                             cst_signal_name(signal), i, v[i], CST_PLAUSIBLE_MAX);
         if (i > 0 && t[i] < t[i - 1])
             return set_error(m, CST_E_PARAM,
                              "signal %s: time goes backwards at point %d (%g after %g)",
@@ -210,11 +217,34 @@ int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step
     return 0;
 }
 
+int cst_set_step_budget(cst_model *m, double max_steps)
+{
+    if (!(max_steps >= 1.0) || !isfinite(max_steps))
+        return set_error(m, CST_E_PARAM, "the step budget must be a number of steps >= 1, got %g",
+                         max_steps);
+    m->step_budget = floor(max_steps);
+    if (m->w)
+        m->w->max_steps = m->step_budget;
+    return 0;
+}
+
 int cst_initialize(cst_model *m, double t0)
 {
     if (!isfinite(t0))
         return set_error(m, CST_E_PARAM, "start time must be finite");
+    if (fabs(t0) > CST_TIME_LIMIT)
+        return set_error(m, CST_E_PARAM, "start time %g s is beyond the time limit of +-%g s",
+                         t0, CST_TIME_LIMIT);
     return model_initialize(m, t0);
+}
+
+/* An end time within the time limit, or an error naming it. */
+static int check_end_time(cst_model *m, double t_end)
+{
+    if (fabs(t_end) > CST_TIME_LIMIT)
+        return set_error(m, CST_E_PARAM, "end time %g s is beyond the time limit of +-%g s "
+                         "(317 years)", t_end, CST_TIME_LIMIT);
+    return 0;
 }
 
 /* ---- running ---------------------------------------------------------------- */
@@ -227,6 +257,8 @@ int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_row
     if (!(t_end > t))
         return set_error(m, CST_E_PARAM, "end time %g must be after the current time %g", t_end,
                          t);
+    if (check_end_time(m, t_end))
+        return CST_E_PARAM;
     if (!(dt_out > 0.0))
         return set_error(m, CST_E_PARAM, "output interval must be > 0, got %g", dt_out);
     const double span = (t_end - t) / dt_out;
@@ -259,6 +291,8 @@ int cst_advance(cst_model *m, double t_target)
     if (!(t_target >= m->w->t))
         return set_error(m, CST_E_PARAM, "cannot advance backwards from %g to %g", m->w->t,
                          t_target);
+    if (check_end_time(m, t_target))
+        return CST_E_PARAM;
     return model_advance(m, t_target);
 }
 

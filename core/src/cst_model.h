@@ -49,6 +49,7 @@ struct cst_model {
     htc_table htc;
     cst_signal sig[CST_NUM_SIGNALS];
     double rtol, max_step, fixed_step;
+    double step_budget; /* most steps per call (cst_set_step_budget) */
 
     int initialized;
     /* settings, fixed by cst_initialize */

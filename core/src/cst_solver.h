@@ -39,6 +39,8 @@ struct ros_work {
     int n;
     double t, h;
     double rtol, max_step, fixed_step;
+    double max_steps;        /* step budget of one ros_advance call */
+    const char *max_step_is; /* what sets max_step, for messages (NULL: the setting) */
     double *y;       /* current state */
     double *scale;   /* nominal magnitude per state: atol_i = rtol * scale_i */
     int *jac_skip;   /* 1 = the column is known to be zero (quadratures) */

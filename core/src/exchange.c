@@ -163,6 +163,10 @@ int cst_set_input(cst_model *m, int signal, double value, int flags)
     if (!isfinite(value))
         return set_error(m, CST_E_PARAM, "input %s = %g is not finite", cst_signal_name(signal),
                          value);
+    if (fabs(value) > CST_PLAUSIBLE_MAX)
+        return set_error(m, CST_E_PARAM,
+                         "input %s = %g is beyond physical plausibility (magnitudes up to %g in "
+                         "SI units)", cst_signal_name(signal), value, CST_PLAUSIBLE_MAX);
     cst_signal *s = &m->sig[signal];
     const int was_set = s->n > 0;
     if (m->initialized && !was_set)
@@ -199,6 +203,8 @@ int cst_tune_param(cst_model *m, int id, double value)
     if (!cst_param_tunable(id))
         return set_error(m, CST_E_STATE, "%s is fixed once the run has started",
                          cst_param_name(id));
+    if (!isfinite(value)) /* NaN means "not given", which a running model's parameter is not */
+        return set_error(m, CST_E_PARAM, "%s must be finite (got %g)", cst_param_name(id), value);
     const double old = m->p[id];
     m->p[id] = value;
     char msg[CST_ERR_SIZE];

@@ -199,8 +199,12 @@ static int lay_out_state(cst_model *m)
     m->w->rtol = m->rtol;
     m->w->fixed_step = m->fixed_step;
     m->w->max_step = m->max_step;
-    if (m->has_delay) /* the method of steps: no step longer than the delay */
-        m->w->max_step = m->max_step > 0.0 ? dmin(m->max_step, m->delay) : m->delay;
+    m->w->max_steps = m->step_budget;
+    if (m->has_delay && !(m->max_step > 0.0 && m->max_step <= m->delay)) {
+        /* the method of steps: no step longer than the delay */
+        m->w->max_step = m->delay;
+        m->w->max_step_is = "HTC delay (thermal.htc_delay), which caps the step,";
+    }
     if (m->has_delay && !m->hist.t) {
         m->hist.cap = CST_HISTORY_CAP;
         m->hist.t = malloc(CST_HISTORY_CAP * sizeof(double));

@@ -45,8 +45,6 @@ static const double H21 = 10.12623508344586, H22 = -7.487995877610167, H23 = -34
 static const double H31 = -0.6762803392801253, H32 = 6.087714651680015, H33 = 16.43084320892478,
                     H34 = 24.76722511418386, H35 = -6.594389125716872;
 
-#define MAX_STEPS_PER_CALL 50000000L
-
 static double now_seconds(void)
 {
     struct timespec ts;
@@ -122,6 +120,7 @@ ros_work *ros_create(int n, int n_events)
     if (!w)
         return NULL;
     w->n = n;
+    w->max_steps = CST_STEP_BUDGET_DEFAULT;
     const size_t nv = 16; /* vectors of length n */
     const size_t ne = n_events > 0 ? (size_t)n_events : 1;
     w->y = calloc((size_t)n * nv + 3 * ne + 2 * (size_t)n * (size_t)n, sizeof(double));
@@ -661,20 +660,82 @@ static int one_step(ros_work *w, const ros_callbacks *cb, double t_target)
     return finish_step(w, cb, t, t1, land, t_bp, hnew);
 }
 
+/* The step that bounds every step from t, if any (fixed, or the largest),
+ * and what it is, for messages. */
+static double step_cap(const ros_work *w, const char **what)
+{
+    if (w->fixed_step > 0.0) {
+        *what = "fixed step";
+        return w->fixed_step;
+    }
+    *what = w->max_step_is ? w->max_step_is : "maximum step";
+    return w->max_step;
+}
+
+/* Refuse at once a step that the time cannot resolve, or a fixed or largest
+ * step that would take more steps than the budget to reach t_target. */
+static int check_step_cap(ros_work *w, double t_target)
+{
+    const char *what;
+    const double cap = step_cap(w, &what);
+    if (!(cap > 0.0))
+        return 0;
+    char msg[300];
+    const double resolved = 64.0 * DBL_EPSILON * dmax(1.0, dmax(fabs(w->t), fabs(t_target)));
+    if (cap < resolved) {
+        snprintf(msg, sizeof msg,
+                 "the %s of %.3g s is below the smallest step the time resolves at "
+                 "t = %.9g s (%.3g s)", what, cap, t_target, resolved);
+        return fail(w, CST_E_SOLVER, msg);
+    }
+    const double need = (t_target - w->t) / cap;
+    if (need > w->max_steps) {
+        snprintf(msg, sizeof msg,
+                 "reaching t = %.9g s from t = %.9g s with the %s of %.3g s takes %.3g "
+                 "steps, more than the step budget of %.0f steps per call",
+                 t_target, w->t, what, cap, need, w->max_steps);
+        return fail(w, CST_E_SOLVER, msg);
+    }
+    return 0;
+}
+
+/* The budget is used up: say where, with which step, and why the steps are
+ * that small. */
+static int out_of_budget(ros_work *w, double t_target)
+{
+    const char *what;
+    const double cap = step_cap(w, &what);
+    char why[160];
+    if (cap > 0.0 && w->h >= 0.99 * cap)
+        snprintf(why, sizeof why, "the %s (%.3g s) bounds the steps", what, cap);
+    else
+        snprintf(why, sizeof why, "%s",
+                 "the error test keeps the steps this small (a stiff or fast-changing model: "
+                 "check the inputs and parameters)");
+    char msg[420];
+    snprintf(msg, sizeof msg,
+             "step budget of %.0f steps per call used up at t = %.9g s with a step of %.3g s, "
+             "%.9g s short of t = %.9g s: %s", w->max_steps, w->t, w->h, t_target - w->t,
+             t_target, why);
+    return fail(w, CST_E_SOLVER, msg);
+}
+
 int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
 {
     const double wall0 = now_seconds();
     int rc = 0;
-    long steps = 0;
+    double steps = 0.0;
     if (!(t_target > w->t))
         return 0;
+    if ((rc = check_step_cap(w, t_target)))
+        return rc;
     if (!(w->h > 0.0))
         w->h = dmin(1e-3, 1e-3 * (t_target - w->t));
     cb->set_anchor(cb->ctx, w->t);
     fresh_events(w, cb);
     while (w->t < t_target) {
-        if (++steps > MAX_STEPS_PER_CALL) {
-            rc = fail(w, CST_E_SOLVER, "too many steps");
+        if (++steps > w->max_steps) {
+            rc = out_of_budget(w, t_target);
             break;
         }
         if ((rc = one_step(w, cb, t_target)))

@@ -172,6 +172,44 @@ static int read_header(reader *r)
            counts[0] == CST_NUM_PARAMS && counts[1] == CST_NUM_SIGNALS && counts[2] == N_EV;
 }
 
+/* Every number of the setup within the rules the setters apply (cst_set_param's
+ * values, cst_set_solver, cst_set_htc_table, cst_set_signal and cst_set_input);
+ * returns the reason it fails, or NULL. */
+static const char *check_setup(const saved_setup *s)
+{
+    for (int i = 0; i < CST_NUM_PARAMS; i++)
+        if (cst_check_value(i, s->p[i], NULL, 0) > 0)
+            return "saved state is damaged (a parameter breaks its rule)";
+    if (!(s->solver[0] > 0.0 && s->solver[0] < 1.0) || !(s->solver[1] >= 0.0) ||
+        !(s->solver[2] >= 0.0) || !isfinite(s->solver[1]) || !isfinite(s->solver[2]))
+        return "saved state is damaged (solver settings)";
+    const htc_table *h = &s->htc;
+    for (int i = 0; i < h->nf; i++)
+        if (!isfinite(h->force[i]) || (i > 0 && !(h->force[i] > h->force[i - 1])))
+            return "saved state is damaged (HTC table)";
+    for (int i = 0; i < h->nn; i++)
+        if (!isfinite(h->speed[i]) || (i > 0 && !(h->speed[i] > h->speed[i - 1])))
+            return "saved state is damaged (HTC table)";
+    for (int i = 0; i < h->nf * h->nn; i++)
+        if (!isfinite(h->values[i]) || h->values[i] < 0.0)
+            return "saved state is damaged (HTC table)";
+    for (int k = 0; k < CST_NUM_SIGNALS; k++) {
+        const cst_signal *g = &s->sig[k];
+        if (g->n > 0 && g->interp != CST_INTERP_LINEAR && g->interp != CST_INTERP_PREVIOUS)
+            return "saved state is damaged (a signal)";
+        for (int i = 0; i < g->n; i++) {
+            /* an input (cst_set_input) is one point at t = -inf */
+            const int input = g->n == 1 && g->t[0] == -INFINITY;
+            if ((!input && !isfinite(g->t[i])) || !isfinite(g->v[i]) ||
+                fabs(g->v[i]) > CST_PLAUSIBLE_MAX || (i > 0 && g->t[i] < g->t[i - 1]))
+                return "saved state is damaged (a signal)";
+        }
+    }
+    if (s->initialized != 0 && s->initialized != 1)
+        return "saved state is damaged (initialised flag)";
+    return NULL;
+}
+
 /* Parameters, solver settings, HTC table and signals; returns the reason it
  * failed, or NULL. */
 static const char *read_setup(reader *r, saved_setup *s)
@@ -181,7 +219,7 @@ static const char *read_setup(reader *r, saved_setup *s)
     int nf, nn;
     get(r, &nf, sizeof nf);
     get(r, &nn, sizeof nn);
-    if (nf < 0 || nn < 0 || (size_t)nf * (size_t)nn > r->size)
+    if (nf < 0 || nn < 0 || (nf == 0) != (nn == 0) || (size_t)nf * (size_t)nn > r->size)
         return "saved state is damaged (HTC table)";
     s->htc.nf = nf;
     s->htc.nn = nn;
@@ -195,7 +233,9 @@ static const char *read_setup(reader *r, saved_setup *s)
         s->sig[k].v = read_array(r, s->sig[k].n);
     }
     get(r, &s->initialized, sizeof(int));
-    return r->bad ? "saved state is truncated or damaged" : NULL;
+    if (r->bad)
+        return "saved state is truncated or damaged";
+    return check_setup(s);
 }
 
 /* The model takes over the setup read (and s is left empty). */
@@ -212,53 +252,119 @@ static void adopt_setup(cst_model *m, saved_setup *s)
     m->initialized = 0;
 }
 
+/* A time of the bookkeeping: finite, or NaN for "not yet" (lockup, peak, ...). */
+static int time_or_nan(double t)
+{
+    return isnan(t) || (isfinite(t) && fabs(t) <= CST_TIME_LIMIT);
+}
+
+/* The discrete modes within their enumerations (cst_model.h, cst_components.h),
+ * the table cells within the table. */
+static int modes_ok(const cst_model *m)
+{
+    const int cells_f = m->htc.nf > 1 ? m->htc.nf - 1 : 0;
+    const int cells_n = m->htc.nn > 1 ? m->htc.nn - 1 : 0;
+    return m->m_ring >= RING_SLIP_POS && m->m_ring <= RING_LOCKED && m->m_car >= CAR_FREE &&
+           m->m_car <= CAR_STUCK && m->m_rpi >= PI_FREE && m->m_rpi <= PI_LOW &&
+           m->m_mpi >= PI_FREE && m->m_mpi <= PI_LOW && (m->m_eng == 0 || m->m_eng == 1) &&
+           (m->m_lag == LAG_RISE || m->m_lag == LAG_FALL) &&
+           (m->m_trend == TREND_UP || m->m_trend == TREND_DOWN) &&
+           m->m_cell_f >= (cells_f ? -1 : 0) && m->m_cell_f <= cells_f &&
+           m->m_cell_n >= (cells_n ? -1 : 0) && m->m_cell_n <= cells_n;
+}
+
+static int all_finite(const double *x, int n)
+{
+    for (int i = 0; i < n; i++)
+        if (!isfinite(x[i]))
+            return 0;
+    return 1;
+}
+
 /* The run state of a model initialised from the saved setup: solver, modes,
- * delayed breakpoints, HTC history, bookkeeping and event log, each count
- * checked before it is used. */
+ * delayed breakpoints, HTC history, bookkeeping and event log.  Every count is
+ * read aside and checked before it is used, every number checked (finite, or
+ * NaN where the bookkeeping says "not yet"); a failure leaves the model to
+ * cst_state_restore, which puts the earlier one back. */
 static int read_run_state(cst_model *m, reader *r)
 {
     ros_work *w = m->w;
     int n;
-    get(r, &w->t, sizeof(double));
-    get(r, &w->h, sizeof(double));
+    double t, h;
+    get(r, &t, sizeof(double));
+    get(r, &h, sizeof(double));
     get(r, &n, sizeof n);
     if (r->bad || n != m->n)
         return set_error(m, CST_E_PARAM, "saved state does not fit this model");
+    /* h is 0 before the first step (and under Model Exchange) */
+    if (!isfinite(t) || fabs(t) > CST_TIME_LIMIT || !(h >= 0.0) || !isfinite(h))
+        return set_error(m, CST_E_PARAM, "saved state is damaged (time or step size)");
+    w->t = t;
+    w->h = h;
     get(r, w->y, (size_t)n * sizeof(double));
+    if (!all_finite(w->y, n))
+        return set_error(m, CST_E_PARAM, "saved state is damaged (a state is not finite)");
     get(r, &w->stats, sizeof w->stats);
     get(r, &w->zeno_t0, sizeof(double));
     get(r, &w->zeno_count, sizeof(int));
 #define GET(field) get(r, &m->field, sizeof m->field);
     STATE_MODES(GET)
     get(r, &m->anchor, sizeof(double));
-    get(r, &m->ndbp, sizeof(int));
-    if (m->ndbp < 0 || m->ndbp > CST_DELAYED_BP_CAP)
+    /* zeno_t0 is -inf before the first event */
+    if (r->bad || !modes_ok(m) || !(w->zeno_t0 == -INFINITY || time_or_nan(w->zeno_t0)) ||
+        w->zeno_count < 0 ||
+        !isfinite(m->anchor))
+        return set_error(m, CST_E_PARAM, "saved state is damaged (discrete modes)");
+    int ndbp;
+    get(r, &ndbp, sizeof ndbp);
+    if (ndbp < 0 || ndbp > CST_DELAYED_BP_CAP)
         return set_error(m, CST_E_PARAM, "saved state is damaged (breakpoints)");
-    get(r, m->dbp, (size_t)m->ndbp * sizeof(double));
+    get(r, m->dbp, (size_t)ndbp * sizeof(double));
+    m->ndbp = ndbp;
+    if (!all_finite(m->dbp, ndbp))
+        return set_error(m, CST_E_PARAM, "saved state is damaged (breakpoints)");
     int count;
     get(r, &count, sizeof count);
     get(r, &m->hist.min_spacing, sizeof(double));
-    if (count < 0 || count > CST_HISTORY_CAP || (count > 0 && !m->hist.t))
+    if (count < 0 || count > CST_HISTORY_CAP || (count > 0 && !m->hist.t) ||
+        !isfinite(m->hist.min_spacing))
         return set_error(m, CST_E_PARAM, "saved state is damaged (HTC history)");
     m->hist.start = 0;
-    m->hist.count = count;
     for (int i = 0; i < count; i++) {
         get(r, &m->hist.t[i], sizeof(double));
         get(r, &m->hist.v[i], sizeof(double));
+        if (!isfinite(m->hist.t[i]) || !isfinite(m->hist.v[i]))
+            return set_error(m, CST_E_PARAM, "saved state is damaged (HTC history)");
     }
+    m->hist.count = count;
     STATE_BOOK(GET)
 #undef GET
-    get(r, &m->nev, sizeof(int));
-    if (m->nev < 0 || m->nev > CST_EVENT_LOG_CAP)
+    if (!isfinite(m->T0) || !isfinite(m->ke0) || !isfinite(m->peak_T) ||
+        !time_or_nan(m->peak_t) || !time_or_nan(m->lockup_t) || !time_or_nan(m->breakaway_t) ||
+        !time_or_nan(m->edge_t) || !time_or_nan(m->acct_t) || !isfinite(m->slip_dur) ||
+        !isfinite(m->edge_dur) || (m->peak_at_edge != 0 && m->peak_at_edge != 1))
+        return set_error(m, CST_E_PARAM, "saved state is damaged (bookkeeping)");
+    int nev;
+    get(r, &nev, sizeof nev);
+    if (nev < 0 || nev > CST_EVENT_LOG_CAP)
         return set_error(m, CST_E_PARAM, "saved state is damaged (event log)");
-    get(r, m->ev_t, (size_t)m->nev * sizeof(double));
-    get(r, m->ev_k, (size_t)m->nev * sizeof(int));
+    get(r, m->ev_t, (size_t)nev * sizeof(double));
+    get(r, m->ev_k, (size_t)nev * sizeof(int));
+    m->nev = nev;
+    for (int i = 0; i < nev; i++)
+        if (!isfinite(m->ev_t[i]) || m->ev_k[i] < CST_EV_LOCKUP ||
+            m->ev_k[i] > CST_EV_CARRIER_BACK)
+            return set_error(m, CST_E_PARAM, "saved state is damaged (event log)");
     if (r->bad)
         return set_error(m, CST_E_PARAM, "saved state is truncated");
+    if (r->used != r->size)
+        return set_error(m, CST_E_PARAM, "saved state has %zu bytes more than it holds",
+                         r->size - r->used);
     return 0;
 }
 
-int cst_state_restore(cst_model *m, const void *buf, size_t size)
+/* Restore without a safety copy. */
+static int restore(cst_model *m, const void *buf, size_t size)
 {
     reader r = {buf, size, 0, 0};
     if (!read_header(&r))
@@ -272,10 +378,42 @@ int cst_state_restore(cst_model *m, const void *buf, size_t size)
     }
     const int initialized = s.initialized;
     adopt_setup(m, &s);
-    if (!initialized)
+    if (!initialized) {
+        if (r.used != r.size)
+            return set_error(m, CST_E_PARAM, "saved state has %zu bytes more than it holds",
+                             r.size - r.used);
         return 0;
+    }
     double t0;
     get(&r, &t0, sizeof t0);
+    if (r.bad || !isfinite(t0) || fabs(t0) > CST_TIME_LIMIT)
+        return set_error(m, CST_E_PARAM, "saved state is damaged (start time)");
     const int rc = model_initialize(m, t0);
     return rc ? rc : read_run_state(m, &r);
+}
+
+/* A refused state leaves the model as it was: the setup is read and checked
+ * aside, and a failure after that puts back a copy of the model taken first. */
+int cst_state_restore(cst_model *m, const void *buf, size_t size)
+{
+    if (!buf)
+        return set_error(m, CST_E_PARAM, "no saved state given");
+    const size_t n = cst_state_size(m);
+    unsigned char *backup = malloc(n);
+    if (!backup || cst_state_save(m, backup, n) != 0) {
+        free(backup);
+        return set_error(m, CST_E_MEMORY, "out of memory for a copy of the model");
+    }
+    const int rc = restore(m, buf, size);
+    if (rc) {
+        char why[CST_ERR_SIZE];
+        memcpy(why, m->err, sizeof why);
+        why[sizeof why - 1] = '\0';
+        const int back = restore(m, backup, n);
+        free(backup);
+        set_error(m, rc, "%s", why);
+        return back ? CST_E_STATE : rc; /* the copy of a good model is always taken back */
+    }
+    free(backup);
+    return 0;
 }

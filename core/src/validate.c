@@ -48,7 +48,11 @@ static void check_value(problems *pr, int i, double v)
 {
     const char *key = cst_param_name(i);
     const int c = cst_param_check(i);
-    if (c == CST_CHECK_POSITIVE && !(v > 0.0))
+    const double size = fabs(v);
+    if (size > CST_PLAUSIBLE_MAX || (size > 0.0 && size < CST_PLAUSIBLE_MIN))
+        problem(pr, key, "is beyond physical plausibility (got %g; magnitudes from %g to %g in SI "
+                "units, or 0)", v, CST_PLAUSIBLE_MIN, CST_PLAUSIBLE_MAX);
+    else if (c == CST_CHECK_POSITIVE && !(v > 0.0))
         problem(pr, key, "must be > 0 (got %g)", v);
     else if (c == CST_CHECK_NONNEGATIVE && !(v >= 0.0))
         problem(pr, key, "must be >= 0 (got %g)", v);

@@ -479,33 +479,39 @@ void test_signals(const result *solo)
 
 void test_nonfinite(void)
 {
+    /* a clutch torque of 1e306 N*m used to run until the state overflowed; it is
+     * refused where it is set now, and the model keeps the torque it had */
     const scenario *s = &SCENARIOS[THERMAL_STEP];
-    cst_model *m = make_scenario(THERMAL_STEP, 1e306);
+    cst_model *m = make_scenario(THERMAL_STEP, 0.0);
+    const double t0[1] = {0.0}, huge[1] = {1e306}, big[1] = {1e12};
+    int rc = cst_set_signal(m, CST_SIG_CLUTCH_TORQUE, 1, t0, huge, CST_INTERP_LINEAR);
+    check(rc == CST_E_PARAM && contains(cst_last_error(m), "plausibility") &&
+              contains(cst_last_error(m), "clutch_torque"),
+          "nonfinite: a 1e306 N*m clutch torque is refused as beyond plausibility: \"%s\"",
+          cst_last_error(m));
+    rc = cst_set_input(m, CST_SIG_AMBIENT_TEMPERATURE, -1e300, 0);
+    check(rc == CST_E_PARAM && contains(cst_last_error(m), "plausibility"),
+          "nonfinite: an input of -1e300 is refused as beyond plausibility: \"%s\"",
+          cst_last_error(m));
     result r;
     run_model(m, s, &r);
-    const char *e = r.err;
-    static const char *const states[] = {"disc_temperature", "htc", "clutch_heat",
-                                         "cooling_heat"};
-    int names_state = 0;
-    for (size_t i = 0; i < sizeof states / sizeof states[0]; i++)
-        names_state |= contains(e, states[i]);
-    double t_fail = NAN;
-    const char *at = strstr(e, "t = ");
-    if (at)
-        t_fail = strtod(at + 4, NULL);
-    check(r.rc == CST_E_NONFINITE,
-          "nonfinite: thermal-step with a 1e306 N*m clutch torque fails with CST_E_NONFINITE "
-          "(rc %d)",
-          r.rc);
-    check(names_state && isfinite(t_fail) && t_fail > 0.0 && t_fail <= s->t_end,
-          "nonfinite: the message names the time and the state: \"%s\"", e);
-    /* the rows up to the failure, and none after it: the first row is at t = 0 */
-    const int rows_before = isfinite(t_fail) ? (int)floor(t_fail / s->dt_out + 1e-9) + 1 : -1;
-    const double last_t = r.n_rows > 0 ? r.rows[(size_t)(r.n_rows - 1) * NOUT + CST_OUT_TIME] : NAN;
-    check(r.n_rows >= 1 && r.n_rows <= rows_before && last_t <= t_fail,
-          "nonfinite: the rows before the failure are kept, none after it (%d rows, the last "
-          "at %g s, failure at %g s)",
-          r.n_rows, last_t, t_fail);
+    /* 130 N*m at 25 rpm for 120 s, then at 10 rpm for 120 s; 1e-3: the run's
+     * tolerance is 1e-6, the margin is for the slip step's rounding */
+    const double heat = 130.0 * (25.0 + 10.0) * RPM * 120.0;
+    check(r.rc == 0 && fabs(r.summary.clutch_heat - heat) < 1e-3 * heat,
+          "nonfinite: after the refusals the run has its 130 N*m (rc %d, heat %g J)", r.rc,
+          r.summary.clutch_heat);
+    free(r.rows);
+    /* the largest plausible torque runs to the end with finite numbers, or stops
+     * with an error that names the time: never a non-finite row */
+    set_signal(m, CST_SIG_CLUTCH_TORQUE, 1, t0, big);
+    run_model(m, s, &r);
+    int finite = 1;
+    for (int i = 0; i < r.n_rows * NOUT; i++)
+        finite &= isfinite(r.rows[i]) != 0;
+    check(finite && (r.rc == 0 || contains(r.err, "t = ")),
+          "nonfinite: a 1e12 N*m torque gives finite rows (%d rows, rc %d: \"%s\")", r.n_rows,
+          r.rc, r.err);
     free(r.rows);
     cst_free(m);
 }
