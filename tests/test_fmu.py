@@ -733,3 +733,203 @@ def test_export_without_a_compiler_says_so(tmp_path, monkeypatch):
         fmu_export.export(tmp_path / "x.fmu")
     monkeypatch.setenv("CC", "cc -O1")  # a compiler with flags, as CC often is
     assert fmu_export.export(tmp_path / "x.fmu").path.is_file()
+
+
+# ---- hostile calls (issue 13): refused with a message, the instance unharmed ----------
+
+
+def _fnv1a64(data: bytes) -> int:
+    h = 14695981039346656037
+    for b in data:
+        h = ((h ^ b) * 1099511628211) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def _resign(blob: bytearray) -> bytearray:
+    """The checksum of fmi2_state.c's header written again over changed bytes, so that
+    the checks behind it are reached: FNV-1a over the header (checksum as zero) and
+    the data; the checksum is the header's last 8 bytes, the data's size at byte 48."""
+    size = int.from_bytes(blob[48:56], sys.byteorder)
+    at = len(blob) - size - 8
+    blob[at : at + 8] = bytes(8)
+    blob[at : at + 8] = _fnv1a64(bytes(blob)).to_bytes(8, sys.byteorder)
+    return blob
+
+
+def _event_count_offset(blob: bytes) -> int:
+    """The core's state ends with its event count k, k times and k kinds (12 bytes each)."""
+    for k in range(1024):
+        at = len(blob) - 4 - 12 * k
+        if int.from_bytes(blob[at : at + 4], sys.byteorder, signed=True) == k:
+            return at
+    raise AssertionError("no event count found at the end of the state")
+
+
+def _param_offset(blob: bytes) -> int:
+    """The first parameter of the core's state: after its magic, version and counts."""
+    size = int.from_bytes(blob[48:56], sys.byteorder)
+    return len(blob) - size + 4 + 4 + 12
+
+
+CORRUPTIONS = {
+    # name: (change the bytes, re-sign the checksum, what the log must say)
+    "a changed byte, checksum as saved": (
+        lambda b: b.__setitem__(len(b) // 2, b[len(b) // 2] ^ 0x5A),
+        False,
+        "checksum does not match",
+    ),
+    "the guid's padding, checksum as saved": (
+        lambda b: b.__setitem__(39, 0x41),
+        False,
+        "checksum does not match",
+    ),
+    "phase 1000": (
+        lambda b: b.__setitem__(slice(56, 60), (1000).to_bytes(4, "little")),
+        True,
+        "phase",
+    ),
+    "phase -1": (lambda b: b.__setitem__(slice(56, 60), b"\xff\xff\xff\xff"), True, "phase"),
+    "event count -1": (
+        lambda b: b.__setitem__(
+            slice(_event_count_offset(b), _event_count_offset(b) + 4), b"\xff\xff\xff\xff"
+        ),
+        True,
+        "damaged",
+    ),
+    "event count 1000000": (
+        lambda b: b.__setitem__(
+            slice(_event_count_offset(b), _event_count_offset(b) + 4),
+            (1000000).to_bytes(4, "little"),
+        ),
+        True,
+        "damaged",
+    ),
+    "a parameter of NaN": (
+        lambda b: b.__setitem__(
+            slice(_param_offset(b), _param_offset(b) + 8), np.float64("nan").tobytes()
+        ),
+        True,
+        "is needed here but not given; the instance is unchanged",
+    ),
+    "a parameter of 1e308": (
+        lambda b: b.__setitem__(
+            slice(_param_offset(b) + 8, _param_offset(b) + 16), np.float64(1e308).tobytes()
+        ),
+        True,
+        "damaged",
+    ),
+}
+
+
+@pytest.mark.skipif(sys.byteorder != "little", reason="the layout offsets are little-endian")
+@pytest.mark.parametrize("how", list(CORRUPTIONS))
+def test_a_corrupted_state_is_refused_and_the_instance_is_unchanged(built, how):
+    change, resign, says = CORRUPTIONS[how]
+    info = built["cst-start"]
+    refs_of = lambda vr: [vr[n] for n in OUTPUTS]  # noqa: E731
+    # the reference: 40 s, then on to 60 s without any restore
+    f, vr, _ = open_fmu(info, name="reference")
+    start_cs(f)
+    step_to(f, vr, 0.0, 40.0, 0.5, record=False)
+    reference = step_to(f, vr, 40.0, 60.0, 0.5)
+    f.freeInstance()
+
+    log = fresh_logger()
+    f, vr, _ = open_fmu(info, logger=log)
+    start_cs(f)
+    step_to(f, vr, 0.0, 40.0, 0.5, record=False)
+    at_40 = f.getReal(refs_of(vr))
+    blob = bytearray(f.serializeFMUstate(f.getFMUstate()))
+    change(blob)
+    if resign:
+        _resign(blob)
+    with pytest.raises(FMICallException):
+        f.setFMUstate(f.deSerializeFMUstate(bytes(blob)))
+    assert says in log.text(), log.text()
+    if resign:  # the same bytes given to fmi2SetFMUstate directly, past deserialisation
+        blob_ok = bytearray(f.serializeFMUstate(f.getFMUstate()))
+        assert blob_ok != blob
+    # unchanged: the same outputs, a state can be taken and serialised, and the run
+    # continues bit for bit as one that never saw the corrupted bytes
+    assert f.getReal(refs_of(vr)) == at_40
+    f.serializeFMUstate(f.getFMUstate())
+    assert np.array_equal(step_to(f, vr, 40.0, 60.0, 0.5), reference)
+    f.terminate()
+    f.freeInstance()
+
+
+def test_a_state_refused_by_the_core_leaves_the_instance_unchanged(built):
+    """The checks of the core behind those of the adapter: a state whose header is
+    whole but whose event count is damaged, handed to fmi2SetFMUstate itself (as an
+    importer that kept the bytes in memory would)."""
+    info = built["cst-start"]
+    log = fresh_logger()
+    f, vr, _ = open_fmu(info, logger=log)
+    start_cs(f)
+    step_to(f, vr, 0.0, 20.0, 0.5, record=False)
+    good = f.getFMUstate()
+    blob = bytearray(f.serializeFMUstate(good))
+    at = _event_count_offset(blob)
+    blob[at : at + 4] = (-1).to_bytes(4, "little", signed=True)
+    _resign(blob)
+    # the header's checks pass, the core refuses: deserialisation accepts the bytes
+    bad = f.deSerializeFMUstate(bytes(blob))
+    with pytest.raises(FMICallException):
+        f.setFMUstate(bad)
+    assert "event log" in log.text() and "unchanged" in log.text(), log.text()
+    assert f.getReal([vr["disc_temperature"]])[0] > 0
+    f.getFMUstate()  # reads dbp/ev_t: crashed once (a count written before its check)
+    f.setFMUstate(good)
+    f.doStep(20.0, 1.0)
+    f.freeFMUstate(good)
+    f.freeFMUstate(bad)
+    f.terminate()
+    f.freeInstance()
+
+
+def test_nan_is_refused_for_every_real_at_every_phase(built):
+    info = built["cst-start"]
+    md = read_model_description(str(info.path))
+    tunable = [
+        v
+        for v in md.modelVariables
+        if v.causality == "parameter" and v.variability == "tunable" and v.type == "Real"
+    ]
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    assert tunable and inputs
+    log = fresh_logger()
+    f, vr, _ = open_fmu(info, logger=log)
+    with pytest.raises(FMICallException):
+        f.setupExperiment(startTime=float("nan"))
+    assert "start time must be finite" in log.text()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    for v in tunable + inputs:
+        before = f.getReal([v.valueReference])
+        for bad in (float("nan"), float("inf")):
+            with pytest.raises(FMICallException):
+                f.setReal([v.valueReference], [bad])
+        assert f.getReal([v.valueReference]) == before, v.name
+    for h in (float("inf"), float("nan"), 1e300, -1.0):
+        with pytest.raises(FMICallException):
+            f.doStep(0.0, h)
+    with pytest.raises(FMICallException):  # 1e20 rad/s: beyond physical plausibility
+        f.setReal([vr["motor_speed_reference_in"]], [1e20])
+    assert "plausibility" in log.text()
+    f.doStep(0.0, 1.0)  # none of it spoiled the instance
+    f.terminate()
+    f.freeInstance()
+
+
+def test_a_step_beyond_the_step_budget_is_refused_at_once(built):
+    """The HTC delay caps the solver's step (2 s here): a communication step of 1e5 s
+    needs 5e4 of them, more than the FMU's budget of 1e4 per fmi2DoStep."""
+    log = fresh_logger()
+    f, vr, _ = open_fmu(built["cst-start"], logger=log)
+    start_cs(f)
+    f.doStep(0.0, 1.0)
+    with pytest.raises(FMICallException):
+        f.doStep(1.0, 1e5)
+    assert "step budget" in log.text() and "HTC delay" in log.text(), log.text()
+    f.freeInstance()

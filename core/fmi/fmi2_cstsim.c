@@ -54,8 +54,12 @@ static const char *const PHASE_NAMES[] = {
 
 int fmu_allowed(component *c, const char *fn, unsigned phases)
 {
-    if (!c)
+    if (!c || c->magic != FMU_MAGIC) /* NULL, or an instance already freed */
         return 0;
+    if (c->phase < PH_INSTANTIATED || c->phase > PH_ERROR) { /* never: a phase is checked */
+        fmu_log(c, fmi2Error, "logStatusError", "%s: the instance is in no known phase", fn);
+        return 0;
+    }
     if (phases & (1u << c->phase))
         return 1;
     fmu_log(c, fmi2Error, "logStatusError", "%s may not be called %s", fn,
@@ -93,13 +97,51 @@ const cst_fmu_var *fmu_variable(component *c, const char *fn, fmi2ValueReference
     return v;
 }
 
+fmi2Status fmu_finite_values(component *c, const char *fn, const char *what, const double *v,
+                             size_t n)
+{
+    for (size_t i = 0; i < n; i++) {
+        if (isfinite(v[i]))
+            continue;
+        char which[40] = "";
+        if (n > 1)
+            snprintf(which, sizeof which, " (number %zu)", i);
+        fmu_log(c, fmi2Error, "logStatusError",
+                "%s: %s%s is %g at t = %.9g s: the model has left the range where its numbers "
+                "mean anything (check the parameters, inputs and states set)",
+                fn, what, which, v[i], cst_get_time(c->m));
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmu_check_finite(component *c, const char *fn)
+{
+    double out[CST_NUM_OUTPUTS];
+    if (cst_get_outputs(c->m, out) != 0)
+        return fmu_core_error(c, fn);
+    for (int i = 0; i < CST_NUM_OUTPUTS; i++) {
+        if (isfinite(out[i]))
+            continue;
+        fmu_log(c, fmi2Error, "logStatusError",
+                "%s: the output %s is %g at t = %.9g s: the model has left the range where its "
+                "numbers mean anything (check the parameters and inputs set)",
+                fn, cst_output_name(i), out[i], cst_get_time(c->m));
+        c->phase = PH_ERROR;
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
 /* ---- set-up ------------------------------------------------------------------ */
 
 static int setup(component *c)
 {
     cst_model *m = cst_create();
-    if (!m)
+    if (!m || cst_set_step_budget(m, CST_FMU_STEP_BUDGET) != 0) {
+        cst_free(m);
         return -1;
+    }
     for (int i = 0; i < CST_NUM_PARAMS; i++)
         cst_set_param(m, i, CST_FMU_PARAM_START[i]);
     if (CST_FMU_HTC_NF > 0 &&
@@ -201,14 +243,16 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (setup(c) != 0)
         return not_instantiated(c, "%s", "could not set up the model");
     c->phase = PH_INSTANTIATED;
+    c->magic = FMU_MAGIC;
     return c;
 }
 
 void fmi2FreeInstance(fmi2Component comp)
 {
     component *c = comp;
-    if (!c)
+    if (!c || c->magic != FMU_MAGIC) /* NULL, or freed already */
         return;
+    c->magic = 0;
     cst_free(c->m);
     free(c->name);
     free(c);
@@ -223,7 +267,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn, size_t
     (void)n;
     (void)categories;
     component *c = comp;
-    if (!c)
+    if (!c || c->magic != FMU_MAGIC)
         return fmi2Error;
     c->logging = loggingOn;
     return fmi2OK;
@@ -245,6 +289,12 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toleranceDefined,
             return fmi2Error;
         }
         c->rtol = tolerance;
+    }
+    if (!isfinite(startTime) || fabs(startTime) > CST_TIME_LIMIT) {
+        fmu_log(c, fmi2Error, "logStatusError",
+                "fmi2SetupExperiment: the start time must be finite and within +-%g s, not %g",
+                CST_TIME_LIMIT, startTime);
+        return fmi2Error;
     }
     c->start_time = startTime;
     return fmi2OK;
@@ -294,7 +344,7 @@ fmi2Status fmi2Terminate(fmi2Component comp)
 fmi2Status fmi2Reset(fmi2Component comp)
 {
     component *c = comp;
-    if (!c)
+    if (!c || c->magic != FMU_MAGIC)
         return fmi2Error;
     if (setup(c) != 0)
         return fmu_fail(c, "%s", "could not set up the model again");

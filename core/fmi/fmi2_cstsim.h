@@ -25,7 +25,12 @@ enum phase {
     PH_ERROR
 };
 
+/* set while an instance lives: a call on a freed one is refused (where the
+ * memory has not been reused) rather than followed */
+#define FMU_MAGIC 0x43535446u /* "CSTF" */
+
 typedef struct component {
+    unsigned magic;
     cst_model *m;
     fmi2Type type;
     enum phase phase;
@@ -38,6 +43,12 @@ typedef struct component {
     int dirty;       /* set-up changed since the model was last initialised */
     int warned_edge; /* the HTC table's edge warning was given */
 } component;
+
+/* The most solver steps one fmi2DoStep may take: a whole 300 s start of the
+ * thesis model takes 255, so no real communication step comes near it, and a
+ * step that would need more is refused (at once, when the HTC delay's largest
+ * step already tells) within a fraction of a second. */
+#define CST_FMU_STEP_BUDGET 1e4
 
 #define ANY_PHASE 0x7fu
 #define P_(x) (1u << (x))
@@ -53,6 +64,13 @@ int fmu_allowed(component *c, const char *fn, unsigned phases);
 /* The variable of value reference vr, if it has the type asked for; logs why not. */
 const cst_fmu_var *fmu_variable(component *c, const char *fn, fmi2ValueReference vr,
                                 int integer);
+/* fmi2OK if the n values are finite, else fmi2Error with the first one logged
+ * ("what" names the kind of value): no NaN or inf is handed out with fmi2OK. */
+fmi2Status fmu_finite_values(component *c, const char *fn, const char *what, const double *v,
+                             size_t n);
+/* After a step: fmi2OK if the outputs are finite, else the instance is in
+ * error (the model has left the range where it means anything). */
+fmi2Status fmu_check_finite(component *c, const char *fn);
 /* Initialise the model from the current set-up, if it changed. */
 fmi2Status fmu_prepare_run(component *c);
 /* Warn once when the HTC table has been read at its grid's edge. */

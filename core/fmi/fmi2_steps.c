@@ -46,10 +46,24 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicationPoint,
              currentCommunicationPoint, t);
         return fmi2Error;
     }
-    if (!(communicationStepSize > 0.0))
-        return fmu_fail(c, "%s", "fmi2DoStep: the step size must be > 0");
-    if (cst_advance(c->m, currentCommunicationPoint + communicationStepSize) != 0)
+    if (!(communicationStepSize > 0.0) || !isfinite(communicationStepSize)) {
+        fmu_log(c, fmi2Error, "logStatusError",
+                "fmi2DoStep: the step size must be finite and > 0, not %g", communicationStepSize);
+        return fmi2Error;
+    }
+    const double t_end = currentCommunicationPoint + communicationStepSize;
+    if (!(fabs(t_end) <= CST_TIME_LIMIT)) { /* refused before the core is touched */
+        fmu_log(c, fmi2Error, "logStatusError",
+                "fmi2DoStep: a step of %g s from t = %g s ends beyond the time limit of +-%g s",
+                communicationStepSize, currentCommunicationPoint, CST_TIME_LIMIT);
+        return fmi2Error;
+    }
+    /* the core's step budget bounds the call; a failed step leaves the state
+     * undefined (fmi2Error), to be restored or reset */
+    if (cst_advance(c->m, t_end) != 0)
         return fmu_core_error(c, "fmi2DoStep");
+    if (fmu_check_finite(c, "fmi2DoStep") != fmi2OK)
+        return fmi2Error;
     fmu_check_table_edge(c);
     return fmi2OK;
 }
@@ -167,7 +181,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_
     component *c = comp;
     if (!fmu_allowed(c, "fmi2SetContinuousStates", P_(PH_EVENT) | P_(PH_CONTINUOUS)))
         return fmi2Error;
-    if ((int)nx != cst_state_count(c->m))
+    if (!x || (int)nx != cst_state_count(c->m))
         return fmu_fail(c, "%s", "fmi2SetContinuousStates: wrong number of states");
     if (cst_set_state(c->m, x) != 0) /* a bad argument: the instance goes on */
         return fmu_fail(c, "fmi2SetContinuousStates: %s", cst_last_error(c->m));
@@ -201,7 +215,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t
         return fmi2Error;
     if (cst_get_derivatives(c->m, derivatives) != 0)
         return fmu_core_error(c, "fmi2GetDerivatives");
-    return fmi2OK;
+    return fmu_finite_values(c, "fmi2GetDerivatives", "a derivative", derivatives, nx);
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[], size_t ni)
@@ -211,7 +225,8 @@ fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[]
         return fmi2Error;
     if (cst_get_event_indicators(c->m, eventIndicators) != 0)
         return fmu_core_error(c, "fmi2GetEventIndicators");
-    return fmi2OK;
+    return fmu_finite_values(c, "fmi2GetEventIndicators", "an event indicator", eventIndicators,
+                             ni);
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)

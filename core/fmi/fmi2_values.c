@@ -58,6 +58,8 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     component *c = comp;
     if (!fmu_allowed(c, "fmi2GetReal", ANY_PHASE))
         return fmi2Error;
+    if (nvr > 0 && (!vr || !value))
+        return fmu_fail(c, "%s", "fmi2GetReal: no value references or no place for the values");
     /* initial values asked for: initialise now (again at the exit if the set-up
      * changes in between) */
     if (c->phase == PH_INITIALIZATION && fmu_prepare_run(c) != fmi2OK)
@@ -77,6 +79,9 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         }
         if (get_one(c, v, &value[i], &r) != fmi2OK)
             return fmu_fail(c, "fmi2GetReal: %s", cst_last_error(c->m));
+        if (v->kind != CST_FMU_PARAM && v->kind != CST_FMU_INPUT &&
+            fmu_finite_values(c, "fmi2GetReal", v->name, &value[i], 1) != fmi2OK)
+            return fmi2Error; /* computed by the model, and not finite: never with fmi2OK */
     }
     return fmi2OK;
 }
@@ -167,6 +172,11 @@ static fmi2Status set_one(component *c, const cst_fmu_var *v, double value)
         if (!v->tunable) {
             fmu_log(c, fmi2Error, "logStatusError", "%s can be set only before initialisation",
                  cst_param_name(v->id));
+            return fmi2Error;
+        }
+        if (!isfinite(value)) { /* NaN would mean "not given", which a running model cannot be */
+            fmu_log(c, fmi2Error, "logStatusError", "%s = %g: the value must be finite", v->name,
+                    value);
             return fmi2Error;
         }
         if (cst_tune_param(c->m, v->id, value) != 0) {
