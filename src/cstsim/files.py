@@ -8,6 +8,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import time
 import tomllib
@@ -20,28 +21,82 @@ from pathlib import Path
 from .errors import CstError, ParameterError
 from .text import suggest
 
+# no input file of cstsim nests its tables deeper than three levels
+MAX_TABLE_DEPTH = 20
+
+
+def decode_text(raw: bytes, path: str | Path, error: type[ParameterError]) -> str:
+    """The text of an input file: UTF-8, else Windows-1252 (as an editor on Windows may
+    save a "°C") with a note on stderr; a file that is neither (NUL bytes, bytes that
+    Windows-1252 does not define) raises ``error`` naming it."""
+    if b"\x00" in raw:
+        raise error(f"{path}: not a text file (it holds NUL bytes)")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        at = exc.start
+    try:
+        text = raw.decode("cp1252")
+    except UnicodeDecodeError:
+        raise error(
+            f"{path}: not text in UTF-8 or Windows-1252 (byte {at}); save it as UTF-8"
+        ) from None
+    print(
+        f"note: {path} is not UTF-8 (byte {at}); read as Windows-1252 - save it as UTF-8",
+        file=sys.stderr,
+    )
+    return text
+
 
 def read_toml(path: str | Path, error: type[ParameterError] = ParameterError) -> dict:
     """The parsed TOML file; a bad or unreadable file raises ``error`` naming it."""
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"{path}: not valid TOML: {exc}") from None
+            raw = fh.read()
     except OSError as exc:
         raise error(f"{path}: cannot read: {exc.strerror or exc}") from None
+    text = decode_text(raw, path, error)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{path}: tables nested too deeply to be a cstsim file") from None
 
 
-def flatten(table: Mapping, prefix: str = "") -> dict[str, object]:
+def flatten(table: Mapping, prefix: str = "", depth: int = 0) -> dict[str, object]:
     """Nested TOML tables as one level of dotted keys: ``{"a": {"b": 1}}`` -> ``{"a.b": 1}``."""
+    if depth > MAX_TABLE_DEPTH:
+        raise ParameterError(
+            f"{prefix.rstrip('.')[:80]}...: tables nested more than {MAX_TABLE_DEPTH} deep"
+        )
     out: dict[str, object] = {}
     for k, v in table.items():
         name = f"{prefix}{k}"
         if isinstance(v, Mapping):
-            out.update(flatten(v, name + "."))
+            out.update(flatten(v, name + ".", depth + 1))
         else:
             out[name] = v
     return out
+
+
+def out_name(name: str, fallback: str = "run") -> str:
+    """A name taken from a file's content (a scenario's, a set's, a study's) as one safe
+    component of a path under ``out/``: letters, digits, ``.``, ``_``, ``+`` and ``-``
+    only (anything else, ``/`` included, becomes ``_``), no leading dot, at most 100
+    characters; so that ``../../x`` or an absolute path never leaves ``out/``."""
+    safe = "".join(c if c.isascii() and (c.isalnum() or c in "._+-") else "_" for c in name)
+    safe = safe.lstrip(".")[:100]
+    return safe or fallback
+
+
+def is_file(path: str | Path) -> bool:
+    """Whether ``path`` is a file; False (not an OSError) for a name too long or
+    otherwise impossible."""
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):
+        return False
 
 
 def json_number(x: float | None) -> float | None:
@@ -91,7 +146,7 @@ def builtin_path(kind: str, name: str, suffix: str = ".toml") -> Path | None:
     if name.endswith(suffix) or "/" in name or "\\" in name or name in ("", ".", ".."):
         return None  # a file name or path, not a built-in name
     path = data_dir() / kind / f"{name}{suffix}"
-    return path if path.is_file() else None
+    return path if is_file(path) else None
 
 
 def resolve_builtin(
@@ -113,7 +168,7 @@ def resolve_builtin(
     if path is not None:
         return path, path.name
     path = Path(ref_s)
-    if path.is_file():
+    if is_file(path):
         return path, str(path)
     names = builtin_names(kind, suffix)
     raise error(

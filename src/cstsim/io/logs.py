@@ -566,6 +566,13 @@ def _decode(data: bytes, name: str, notes: list[str]) -> str:
 
 
 def _read_csv(path: Path, name: str) -> _Table:
+    try:
+        return _read_csv_cells(path, name)
+    except csv.Error as exc:  # a field over csv's limit of 131 072 characters, a NUL
+        raise LogFormatError(f"{name}: not a log table CSV can read ({exc})") from None
+
+
+def _read_csv_cells(path: Path, name: str) -> _Table:
     notes: list[str] = []
     try:
         text = _decode(path.read_bytes(), name, notes)
@@ -693,12 +700,18 @@ def _missing_columns(table: _Table, log_map: LogMap, name: str) -> list[str]:
 # cells to numbers
 
 
+# a cell beyond this magnitude, in any unit a log is written in (kW, bar, rpm, s), is
+# no measurement: it is read as unreadable, as inf is
+CELL_MAX = 1e12
+
+
 def _numbers(cells: pd.Series, decimal_comma: bool) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Column values as floats, the mask of unreadable cells and a hint per bad cell."""
     if pd.api.types.is_numeric_dtype(cells) and not pd.api.types.is_bool_dtype(cells):
         values = cells.to_numpy(dtype=float, na_value=np.nan)
-        bad = np.isinf(values)
-        return values, bad, [""] * _CELLS_SHOWN
+        bad = ~(np.abs(values) <= CELL_MAX) & ~np.isnan(values)
+        values[bad] = np.nan
+        return values, bad, [" (beyond physical plausibility)"] * _CELLS_SHOWN
     text = cells.astype(str).str.strip()
     marker = text.str.lower().isin(NAN_MARKERS) | cells.isna()
     dotted = np.zeros(len(text), dtype=bool)
@@ -706,10 +719,13 @@ def _numbers(cells: pd.Series, decimal_comma: bool) -> tuple[np.ndarray, np.ndar
         dotted = (text.str.contains(".", regex=False) & ~marker).to_numpy()
         text = text.str.replace(",", ".", regex=False)
     values = pd.to_numeric(text.where(~marker), errors="coerce").to_numpy(dtype=float, copy=True)
-    bad = (np.isnan(values) & ~marker.to_numpy()) | np.isinf(values) | dotted
+    huge = ~(np.abs(values) <= CELL_MAX) & ~np.isnan(values)
+    bad = (np.isnan(values) & ~marker.to_numpy()) | huge | dotted
     hints = []
     for i in np.flatnonzero(bad)[:_CELLS_SHOWN]:
-        if dotted[i]:
+        if huge[i]:
+            hints.append(f" (beyond physical plausibility: more than {CELL_MAX:g} in magnitude)")
+        elif dotted[i]:
             hints.append(" (a decimal point in a file with decimal commas: a thousands separator?)")
         elif re.fullmatch(_COMMA_NUMBER, str(cells.iloc[i]).strip()):
             hints.append(" (decimal commas are read only in files separated by ';' or tabs)")

@@ -24,7 +24,16 @@ import numpy as np
 
 from ..core import ENUMS, PARAMETERS, CoreModel
 from ..errors import ParameterError
-from ..files import FileCache, builtin_names, builtin_path, flatten, read_toml, resolve_builtin
+from ..files import (
+    FileCache,
+    builtin_names,
+    builtin_path,
+    decode_text,
+    flatten,
+    is_file,
+    read_toml,
+    resolve_builtin,
+)
 from ..text import suggest
 from .units import RAD_S_PER_RPM, RPM_PER_RAD_S, UnitError, describe, to_unit
 
@@ -186,17 +195,31 @@ def load_htc_table(ref: str, base_dir: Path) -> HtcTable:
 
 
 def _read_htc_table(path: Path, ref: str) -> HtcTable:
-    lines = [ln.strip() for ln in path.read_text().splitlines()]
-    lines = [ln for ln in lines if ln and not ln.startswith("#")]
-    if len(lines) < 2:
+    """The table of ``path``.  Its messages say where a fault is (line, column), never
+    what the file holds: a file named by mistake (``thermal.htc=/etc/passwd``) is not
+    quoted."""
+    text = decode_text(path.read_bytes(), path, ParameterError)
+    numbered = [(i + 1, ln.strip()) for i, ln in enumerate(text.splitlines())]
+    numbered = [(i, ln) for i, ln in numbered if ln and not ln.startswith("#")]
+    if len(numbered) < 2:
         raise ValueError(f"{path}: an HTC table needs a header row and at least one force row")
-    head = [c.strip() for c in lines[0].split(",")]
+    head_line, head_text = numbered[0]
+    head = [c.strip() for c in head_text.split(",")]
     units = _table_units(head[0], path)
     try:
         speed = np.array([to_unit(f"{c} {units[1]}", "rad/s") for c in head[1:]])
-        rows = [[float(c) for c in ln.split(",")] for ln in lines[1:]]
-    except (ValueError, UnitError) as exc:
-        raise ValueError(f"{path}: {exc}") from None
+    except (ValueError, UnitError):
+        raise ValueError(
+            f"{path}: line {head_line}: the header's speeds must be numbers in {units[1]!r}"
+        ) from None
+    rows = []
+    for line, ln in numbered[1:]:
+        try:
+            rows.append([float(c) for c in ln.split(",")])
+        except ValueError:
+            raise ValueError(
+                f"{path}: line {line}: every cell of a force row must be a number"
+            ) from None
     if any(len(r) != len(head) for r in rows):
         raise ValueError(f"{path}: every row needs {len(head)} columns like the header")
     data = np.array(rows)
@@ -216,7 +239,7 @@ def _table_units(cell: str, path: Path) -> tuple[str, str]:
     if len(found) != 2:
         raise ValueError(
             f"{path}: the first header cell must name the force and speed units, "
-            f"like 'F [kN] / n [rpm]' (got {cell!r})"
+            "like 'F [kN] / n [rpm]' (is this an HTC table?)"
         )
     return found[0], found[1]
 
@@ -295,6 +318,32 @@ def load_parameter_set(ref: str | Path | ParameterSet, _depth: int = 0) -> Param
     return pset.copy()
 
 
+# the longest name or path of a set, scenario or study cstsim takes (a file name
+# has at most 255 bytes)
+MAX_NAME = 255
+
+
+def _base_set(
+    base: object, path: Path, label: str, depth: int, problems: list[str]
+) -> ParameterSet | None:
+    """The set a file's ``base`` names, or None; its faults go to ``problems``, so that
+    they are reported with the file's other ones."""
+    if base is None:
+        return None
+    if not (isinstance(base, str) and 0 < len(base) <= MAX_NAME):
+        problems.append(
+            f"{label}: set.base: must be the name or path of a parameter set "
+            f"(a string of 1 to {MAX_NAME} characters)"
+        )
+        return None
+    local = path.parent / base
+    try:
+        return load_parameter_set(str(local) if is_file(local) else base, depth + 1)
+    except ParameterError as exc:
+        problems += [f"{label}: set.base: {p}" for p in exc.problems]
+        return None
+
+
 def _read_parameter_set(path: Path, label: str, depth: int) -> ParameterSet:
     builtin = builtin_path("params", path.stem) == path
     if builtin:
@@ -309,14 +358,9 @@ def _read_parameter_set(path: Path, label: str, depth: int) -> ParameterSet:
         if k not in SET_KEYS:
             problems.append(f"{label}: set.{k}: unknown key{suggest(k, SET_KEYS)}")
     base = meta.get("base")
-    if base is not None:
-        base_ref = base
-        local = path.parent / str(base)
-        if local.is_file():
-            base_ref = str(local)
-        pset = load_parameter_set(base_ref, depth + 1)
-    else:
-        pset = ParameterSet(name=path.stem)
+    pset = _base_set(base, path, label, depth, problems)
+    if pset is None:
+        pset, base = ParameterSet(name=path.stem), None
     pset.path, pset.builtin = path.resolve(), builtin
     pset.name = str(meta.get("name", path.stem))
     if "description" in meta:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import ENUMS, SIGNALS
+from ..core import ENUMS, PARAMETERS, SIGNALS
 from ..errors import ParameterError, ScenarioError
 from ..files import FileCache, builtin_names, flatten, read_toml, resolve_builtin
 from ..text import suggest
@@ -121,7 +121,7 @@ def _set_key(scn: Scenario, key: str, value: object, origin: str, problems: list
             setattr(scn, key, number)
         elif key in ("kinematics", "clutch_control"):
             choices = ENUMS[f"scenario.{key}"]
-            if value not in choices:
+            if not isinstance(value, str) or value not in choices:
                 raise ValueError(
                     f"must be one of {', '.join(choices)} (got {value!r})"
                     f"{suggest(str(value), choices)}"
@@ -197,6 +197,13 @@ def load_scenario(ref: str | Path | Scenario = DEFAULT_SCENARIO) -> Scenario:
 
 def _read_scenario(path: Path, label: str) -> Scenario:
     data = read_toml(path)
+    if "scenario" not in data and (
+        "set" in data or set(data) & {p.section for p in PARAMETERS.values()}
+    ):
+        raise ScenarioError(
+            f"{label}: this is a parameter set, not a scenario: give it with --params "
+            "(and a scenario, or none for the default)"
+        )
     problems: list[str] = []
     scn = Scenario(name=path.stem, path=str(path))
     body = data.pop("scenario", None)

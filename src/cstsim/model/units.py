@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+import tokenize
 from functools import lru_cache
 
 import pint
@@ -78,10 +79,25 @@ def registry() -> pint.UnitRegistry:
     return ureg
 
 
+# a unit longer than this is no unit a person wrote (pint takes seconds over, or
+# recurses on, some thousands of terms)
+MAX_UNIT_TEXT = 200
+
+
 def describe(unit: str) -> str:
     """A short phrase for the kind of quantity ``unit`` measures."""
     kind = _KIND.get(unit, "a quantity")
     return f"{kind} ({unit})" if unit else kind
+
+
+def _kind_of(q: pint.Quantity) -> str:
+    """The words for what ``q`` measures ("a pressure"), or its dimensionality."""
+    ureg = registry()
+    for unit, kind in _KIND.items():
+        if unit and unit not in ("rad/s", "degC"):
+            if ureg.Quantity(1.0, unit).dimensionality == q.dimensionality:
+                return f"{kind} ({q.units:~})"
+    return str(q.dimensionality)
 
 
 def to_unit(value: object, unit: str) -> float:
@@ -89,7 +105,13 @@ def to_unit(value: object, unit: str) -> float:
     if isinstance(value, bool):
         raise UnitError(f"expected {describe(unit)}, got {value!r}")
     if isinstance(value, (int, float)):
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:
+            raise UnitError(
+                f"expected {describe(unit)}, got a whole number of {len(str(value))} digits, "
+                "too large for any quantity"
+            ) from None
     if not isinstance(value, str):
         raise UnitError(f"expected {describe(unit)}, got {value!r}")
     return text_value(value, unit)
@@ -98,6 +120,11 @@ def to_unit(value: object, unit: str) -> float:
 @lru_cache(maxsize=4096)
 def text_value(value: str, unit: str) -> float:
     """A number with a unit, as text, in ``unit`` (:func:`to_unit` for strings)."""
+    if len(value) > MAX_UNIT_TEXT:
+        raise UnitError(
+            f"a value of {len(value)} characters is too long to be a number with a unit "
+            f"(at most {MAX_UNIT_TEXT}): {value[:40]!r}..."
+        )
     match = QUANTITY.match(value)
     if not match:
         raise UnitError(f"cannot read {value!r} as a number with a unit")
@@ -128,6 +155,9 @@ def conversion(text: str, unit: str) -> tuple[float, float]:
         TypeError,
         ValueError,
         AssertionError,
+        ArithmeticError,  # "1 kN/0"
+        RecursionError,
+        tokenize.TokenError,  # unbalanced brackets: "1 m)", "1 (m"
     ) as exc:
         raise UnitError(f"unknown unit {text!r}") from exc
     target = unit or "dimensionless"
@@ -140,8 +170,9 @@ def conversion(text: str, unit: str) -> tuple[float, float]:
         b = float(zero.to(target).magnitude)
         a = float(one.to(target).magnitude) - b
     except pint.errors.DimensionalityError:
-        got = str(one.dimensionality)
-        raise UnitError(f"expected {describe(unit)}, got {got}") from None
+        raise UnitError(f"expected {describe(unit)}, got {_kind_of(one)}") from None
+    except ArithmeticError as exc:
+        raise UnitError(f"unknown unit {text!r}") from exc
     return a, b
 
 
