@@ -361,3 +361,8 @@ def dask_executor(address: str) -> DaskExecutor:
         raise ParameterError(
             f"--scheduler {address}: cannot reach a Dask scheduler there ({exc})"
         ) from None
+    except ValueError as exc:  # an unknown scheme (bogus://), a malformed address
+        raise ParameterError(
+            f"--scheduler {address[:80]}: not a Dask scheduler address, like "
+            f"tcp://10.0.0.5:8786 ({exc})"
+        ) from None

@@ -104,6 +104,83 @@ SECTION_KEYS = {
     "mc": {"n", "percentiles", "series_points", "temperature_limit"},
 }
 
+# the longest run a study may ask for: a day (each of its hundreds of runs would
+# otherwise be a run of its own)
+MAX_STUDY_DURATION = 86_400.0
+
+
+def _whole(lo: int, hi: int, even: bool = False):
+    """A rule: a whole number in [lo, hi] (TOML integers only; not a boolean)."""
+
+    def rule(v) -> str | None:
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            return f"must be a whole number from {lo:,} to {hi:,}"
+        if even and v % 2:
+            return "must be an even whole number (SALib's Morris grid)"
+        return None
+
+    return rule
+
+
+def _numbers(lo: float, hi: float, *, nonzero=False, distinct=False, at_most=1000):
+    """A rule: a non-empty list of finite numbers in [lo, hi]."""
+
+    def rule(v) -> str | None:
+        ok = isinstance(v, list) and 0 < len(v) <= at_most
+        ok = ok and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
+        )
+        what = f"a list of 1 to {at_most} finite numbers from {lo:g} to {hi:g}"
+        if not ok or not all(lo <= x <= hi for x in v):
+            return f"must be {what}"
+        if nonzero and any(x == 0 for x in v):
+            return f"must be {what}, none of them 0"
+        if distinct and len(set(v)) != len(v):
+            return f"must be {what}, each given once"
+        return None
+
+    return rule
+
+
+def _boolean(v) -> str | None:
+    return None if isinstance(v, bool) else "must be true or false"
+
+
+# Each setting's type and range.  The upper bounds keep a study within a day of runs
+# and its arrays in memory: a Sobol sample has n (2k + 2) rows, Morris r (k + 1).
+SETTING_RULES = {
+    ("oat", "steps"): _numbers(-0.99, 100.0, nonzero=True, distinct=True, at_most=50),
+    ("oat", "series_points"): _whole(2, 100_000),
+    ("sobol", "n"): _whole(2, 2**16),
+    ("sobol", "second_order"): _boolean,
+    ("sobol", "resamples"): _whole(10, 100_000),
+    ("morris", "trajectories"): _whole(2, 100_000),
+    ("morris", "levels"): _whole(2, 100, even=True),
+    ("morris", "resamples"): _whole(10, 100_000),
+    ("morris", "quantiles"): _numbers(0.0, 1.0, distinct=True),
+    ("mc", "n"): _whole(2, 1_000_000),
+    ("mc", "percentiles"): _numbers(0.0, 100.0, distinct=True),
+    ("mc", "series_points"): _whole(2, 100_000),
+}
+
+
+def _head_problems(label: str, head: Mapping) -> list[str]:
+    """The [study] table's fields by type and range."""
+    problems = []
+    seed = head.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+        problems.append(f"{label}: study.seed: must be a whole number from 0 to 2**32 - 1")
+    if not isinstance(head.get("overrides", {}), Mapping):
+        problems.append(f"{label}: study.overrides: must be a table of parameter = value")
+    outputs = head.get("outputs", [])
+    if not (isinstance(outputs, list) and all(isinstance(o, str) for o in outputs)):
+        problems.append(f"{label}: study.outputs: must be a list of output names")
+    for key in ("name", "description", "scenario", "params", "log", "map"):
+        v = head.get(key, "")
+        if not isinstance(v, str) or len(v) > 1000:
+            problems.append(f"{label}: study.{key}: must be a text of at most 1000 characters")
+    return problems
+
 
 @dataclass(frozen=True)
 class Factor:
@@ -282,16 +359,19 @@ def _study_tables(label: str, data: dict) -> tuple[Mapping, dict[str, dict], lis
     settings: dict[str, dict] = {}
     for section, keys in SECTION_KEYS.items():
         body = data.pop(section, {})
+        if not isinstance(body, Mapping):
+            problems.append(f"{label}: {section}: must be a table [{section}]")
+            body = {}
         for k in body:
             if k not in keys:
                 problems.append(f"{label}: {section}.{k}: unknown key{suggest(k, keys)}")
         settings[section] = dict(body)
-    for section in ("oat", "mc"):
-        n = settings[section].get("series_points")
-        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 2):
-            problems.append(
-                f"{label}: {section}.series_points: must be an integer >= 2 (got {n!r})"
-            )
+    for (section, key), rule in SETTING_RULES.items():
+        if key in settings[section] and (why := rule(settings[section][key])):
+            got = repr(settings[section][key])
+            got = got if len(got) <= 60 else got[:60] + "..."
+            problems.append(f"{label}: {section}.{key}: {why} (got {got})")
+    problems += _head_problems(label, head)
     raw_factors = data.pop("factor", [])
     for extra in data:
         problems.append(
@@ -312,6 +392,11 @@ def _study_runs(label: str, head: Mapping, path: Path) -> tuple[RunSpec, dict]:
             duration = to_unit(head["duration"], "s")
         except UnitError as exc:
             raise ParameterError(f"{label}: study.duration: {exc}") from None
+        if not (math.isfinite(duration) and 0 < duration <= MAX_STUDY_DURATION):
+            raise ParameterError(
+                f"{label}: study.duration: must be a time > 0 and at most "
+                f"{MAX_STUDY_DURATION:g} s (got {duration:g} s)"
+            )
     else:
         duration = None
     if "log" in head and "scenario" in head:
