@@ -156,19 +156,24 @@ class CoreModel:
         s, sp = _doubles(speed)
         v, vp = _doubles(np.asarray(values, dtype=float).reshape(len(f), len(s)))
         if lib.cst_set_htc_table(self._m, len(f), fp, len(s), sp, vp) != 0:
-            raise ValueError(self.error())
+            raise ParameterError(self.error())
 
     def set_signal(self, name: str, t, v, interpolation: str = "linear") -> None:
         tt, tp = _doubles(t)
         vv, vp = _doubles(v)
         if len(tt) != len(vv):
-            raise ValueError(f"signal {name}: {len(tt)} times but {len(vv)} values")
+            raise ParameterError(f"signal {name}: {len(tt)} times but {len(vv)} values")
         interp = lib.CST_INTERP_PREVIOUS if interpolation == "previous" else lib.CST_INTERP_LINEAR
         if lib.cst_set_signal(self._m, SIGNALS[name].id, len(tt), tp, vp, interp) != 0:
-            raise ValueError(self.error())
+            raise ParameterError(self.error())
 
     def set_solver(self, rtol: float, max_step: float = 0.0, fixed_step: float = 0.0) -> None:
         if lib.cst_set_solver(self._m, rtol, max_step, fixed_step) != 0:
+            raise ParameterError(f"solver settings: {self.error()}")
+
+    def set_step_budget(self, max_steps: float) -> None:
+        """The most solver steps one run or advance may take (the core's default is 1e7)."""
+        if lib.cst_set_step_budget(self._m, max_steps) != 0:
             raise ParameterError(f"solver settings: {self.error()}")
 
     def param_used(self, name: str) -> bool:

@@ -18,8 +18,17 @@ from . import fmu, logs, params, run, sensitivity, sweep, validate
 GROUPS = (run, sweep, params, sensitivity, logs, fmu, validate)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusals are one ``error:`` line (and exit 2) naming the
+    command and pointing to its help, not a usage block."""
+
+    def error(self, message: str):
+        print(f"error: {self.prog}: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="cstsim",
         description="Simulator of Controlled Start Transmissions: planetary gearbox, wet "
         "clutch and separator disc temperature.",
@@ -50,6 +59,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # a file or folder that cannot be read or written
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

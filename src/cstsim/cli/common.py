@@ -4,6 +4,7 @@ several commands take, and how times are printed."""
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -19,6 +20,73 @@ def write(out: Path, save: Callable[[], T]) -> T:
         return save()
     except OSError as exc:
         raise CstError(f"cannot write the results to {out}: {exc.strerror or exc}") from None
+
+
+# option values beyond this magnitude are no physical quantity (the core's limit of
+# physical plausibility, CST_PLAUSIBLE_MAX in cstsim.h)
+PLAUSIBLE_MAX = 1e12
+
+
+def finite_float(text: str) -> float:
+    """An option's number: finite and within physical plausibility (argparse type)."""
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text[:40]!r}") from None
+    if not math.isfinite(x) or abs(x) > PLAUSIBLE_MAX:
+        raise argparse.ArgumentTypeError(
+            f"must be a finite number of magnitude up to {PLAUSIBLE_MAX:g} (got {text[:40]})"
+        )
+    return x
+
+
+def positive_int(text: str) -> int:
+    """A count of at least 1 (argparse type)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text[:40]!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1 (got {n})")
+    return n
+
+
+def seed_int(text: str) -> int:
+    """A random seed, 0 to 2**32 - 1 (argparse type)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text[:40]!r}") from None
+    if not 0 <= n < 2**32:
+        raise argparse.ArgumentTypeError(f"must be a whole number from 0 to 2**32 - 1 (got {n})")
+    return n
+
+
+def int_list(text: str) -> list[int]:
+    """Comma-separated whole numbers >= 1, such as engagement numbers (argparse type)."""
+    try:
+        out = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"must be whole numbers >= 1 separated by commas, like 1,3 (got {text[:40]!r})"
+        ) from None
+    if any(n < 1 for n in out):
+        raise argparse.ArgumentTypeError(f"engagement numbers start at 1 (got {text[:40]!r})")
+    return out
+
+
+def safe_name(text: str) -> str:
+    """A name that becomes a file name: letters, digits, '.', '_', '+', '-' (argparse type)."""
+    if (
+        not (0 < len(text) <= 100)
+        or text.startswith(".")
+        or not all(c.isascii() and (c.isalnum() or c in "._+-") for c in text)
+    ):
+        raise argparse.ArgumentTypeError(
+            "must be 1 to 100 letters, digits, '.', '_', '+' or '-', not starting with '.' "
+            f"(got {text[:40]!r})"
+        )
+    return text
 
 
 def fmt_time(t: float | None) -> str:

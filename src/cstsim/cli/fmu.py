@@ -6,6 +6,7 @@ import argparse
 import shlex
 
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
+from .common import finite_float
 
 
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
@@ -42,7 +43,7 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     )
     fe.add_argument(
         "--rtol",
-        type=float,
+        type=finite_float,
         default=DEFAULT_RTOL,
         help="default tolerance of the co-simulation solver (an importer may set another)",
     )

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..errors import CstError
 from ..files import builtin_names, builtin_path
 from ..io.signals import SIGNALS as LOG_SIGNALS
-from .common import add_implausible_option, write
+from .common import add_implausible_option, finite_float, int_list, safe_name, seed_int, write
 
 COLUMN_OPTIONS = ("time", *LOG_SIGNALS)
 
@@ -45,13 +45,13 @@ def log_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--tau-comp",
-        type=float,
+        type=finite_float,
         metavar="N_M",
         help="idle torque at the motor [N m] instead of measuring it (Eq. 7.5)",
     )
     p.add_argument(
         "--idle-window",
-        type=float,
+        type=finite_float,
         metavar="S",
         help="seconds of idle running before each engagement (default 30)",
     )
@@ -63,7 +63,7 @@ def log_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--pressure-threshold",
-        type=float,
+        type=finite_float,
         metavar="FRACTION",
         help="pressure rise that marks an engagement (default 0.05 of the range)",
     )
@@ -89,7 +89,9 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
         help="comma-separated parameters, dotted or F_spring, C1, C2, htc_scale, "
         "gamma, A_piston, beta_v",
     )
-    fp.add_argument("--engagements", help="comma-separated engagement numbers (default all)")
+    fp.add_argument(
+        "--engagements", type=int_list, help="comma-separated engagement numbers (default all)"
+    )
     fp.add_argument(
         "--onset",
         action="store_true",
@@ -100,10 +102,10 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
         "synth-log", parents=[common], help="write a synthetic two-start site log with known truth"
     )
     sp.add_argument("--out", required=True, help="output directory")
-    sp.add_argument("--name", default="site-log")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--name", type=safe_name, default="site-log")
+    sp.add_argument("--seed", type=seed_int, default=0)
     sp.add_argument("--no-noise", action="store_true", help="no sensor noise or offsets")
-    sp.add_argument("--sample-interval", type=float, default=1.0, metavar="S")
+    sp.add_argument("--sample-interval", type=finite_float, default=1.0, metavar="S")
     sp.set_defaults(func=cmd_synth_log)
 
 
@@ -213,7 +215,7 @@ def cmd_fit(args) -> int:
     res = _replay(args)
     out = Path(args.out)
     free = [n.strip() for n in args.free.split(",") if n.strip()]
-    engagements = [int(x) for x in args.engagements.split(",")] if args.engagements else None
+    engagements = args.engagements
     if args.onset:
         if ft.resolve_names(free) != ["clutch.return_spring_force"]:
             raise CstError("--onset fits the return spring alone: use --free F_spring")

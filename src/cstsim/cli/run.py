@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..files import out_name
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
 from .common import (
     LIMIT_FAILED,
@@ -14,6 +15,7 @@ from .common import (
     add_output_options,
     add_params_option,
     add_set_option,
+    finite_float,
     fmt_time,
     output_options,
     write,
@@ -33,15 +35,23 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     add_params_option(r)
     add_set_option(r, " or scenario setting, e.g. thermal.htc=375 or scenario.duration=200")
     r.add_argument("--out", help="output directory (default out/<scenario>)")
-    r.add_argument("--output-interval", type=float, help="seconds between output rows")
-    r.add_argument("--duration", type=float, help="end time in seconds")
-    r.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="solver relative tolerance")
-    r.add_argument("--max-step", type=float, default=0.0, help="largest solver step in s")
+    r.add_argument("--output-interval", type=finite_float, help="seconds between output rows")
+    r.add_argument("--duration", type=finite_float, help="end time in seconds")
+    r.add_argument(
+        "--rtol", type=finite_float, default=DEFAULT_RTOL, help="solver relative tolerance"
+    )
+    r.add_argument(
+        "--max-step",
+        type=finite_float,
+        default=0.0,
+        help="largest solver step in s (0, the default: no limit)",
+    )
     r.add_argument(
         "--fixed-step",
-        type=float,
+        type=finite_float,
         default=0.0,
-        help="integrate with this fixed step in s (real-time use) instead of adaptively",
+        help="integrate with this fixed step in s (real-time use) instead of adaptively "
+        "(0, the default: adaptive)",
     )
     r.add_argument("--no-plot", action="store_true", help="skip the PNG overview")
     add_output_options(r)
@@ -109,7 +119,7 @@ def cmd_run(args) -> int:
         name = result.scenario.name
         if args.params:
             name += f"-{result.params.name}"
-        out = Path("out") / name
+        out = Path("out") / out_name(name)
     verdicts = judge(limits, run_results(result.summary), result.outputs)
     if limits:
         result.summary["limits"] = [v.describe() for v in verdicts]

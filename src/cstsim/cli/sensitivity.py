@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import write
+from ..files import out_name
+from .common import positive_int, seed_int, write
 
 METHODS = {
     "oat": (
@@ -51,13 +52,17 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
         m.add_argument("study", help="study TOML file or built-in study name (thesis-ch6, ...)")
         m.add_argument("--out", help=f"output directory (default out/<study>-{name})")
         where = m.add_mutually_exclusive_group()
-        where.add_argument("--workers", type=int, help="local worker threads (default: all cores)")
+        where.add_argument(
+            "--workers",
+            type=positive_int,
+            help="local worker threads, at least 1 (default: all cores)",
+        )
         where.add_argument(
             "--scheduler",
             metavar="ADDR",
             help="run on the Dask cluster at ADDR, e.g. tcp://10.0.0.5:8786",
         )
-        m.add_argument("--seed", type=int, help="override the study's seed")
+        m.add_argument("--seed", type=seed_int, help="override the study's seed")
         m.set_defaults(func=cmd_sensitivity)
 
 
@@ -74,7 +79,7 @@ def cmd_sensitivity(args) -> int:
             result = sensitivity.ANALYSES[args.method](study, executor=executor)
     else:
         result = sensitivity.ANALYSES[args.method](study, workers=args.workers)
-    out = Path(args.out) if args.out else Path("out") / f"{study.name}-{args.method}"
+    out = Path(args.out) if args.out else Path("out") / out_name(f"{study.name}-{args.method}")
     files = write(out, lambda: sensitivity.save(result, out))
     print(
         f"cstsim sensitivity {args.method}: {study.name}, {result.n_runs} runs "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..files import out_name
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
 from .common import (
     LIMIT_FAILED,
@@ -14,7 +15,9 @@ from .common import (
     add_output_options,
     add_params_option,
     add_set_option,
+    finite_float,
     output_options,
+    positive_int,
     write,
 )
 
@@ -51,8 +54,12 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     add_params_option(sw)
     add_set_option(sw, " or scenario setting for every run")
     sw.add_argument("--out", help="output folder (default out/<scenario>-sweep)")
-    sw.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="solver relative tolerance")
-    sw.add_argument("--workers", type=int, help="local worker threads (default: all cores)")
+    sw.add_argument(
+        "--rtol", type=finite_float, default=DEFAULT_RTOL, help="solver relative tolerance"
+    )
+    sw.add_argument(
+        "--workers", type=positive_int, help="local worker threads, at least 1 (default: all cores)"
+    )
     sw.add_argument("--no-plot", action="store_true", help="skip the figure")
     add_output_options(sw)
     add_limit_option(sw)
@@ -77,7 +84,7 @@ def cmd_sweep(args) -> int:
         allow_implausible=args.allow_implausible,
     )
     res = sweep.run_sweep(spec, axes, outputs, limits, workers=args.workers)
-    out = Path(args.out) if args.out else Path("out") / f"{spec.scenario.name}-sweep"
+    out = Path(args.out) if args.out else Path("out") / out_name(f"{spec.scenario.name}-sweep")
     output = output_options(args, spec.scenario.output)
     files = write(
         out,
