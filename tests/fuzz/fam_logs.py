@@ -86,7 +86,7 @@ def _cell_mutation(rng, rows):
     return f"{cls}@{name}", f"row {i + 3} {name} = {v[:20]!r}{'...' if len(v) > 20 else ''}"
 
 
-def _column_mutation(rng, rows):
+def _column_mutation(rng, rows):  # noqa: C901 (one branch per mutation class)
     for row in rows:  # rows an earlier mutation cut short get their fields back
         row.extend(["0"] * (len(HEADER) - len(row)))
     j = rng.randrange(1, len(HEADER))
@@ -130,7 +130,7 @@ def _column_mutation(rng, rows):
     return f"constant@{name}", f"{name} constant"
 
 
-def _time_mutation(rng, rows):
+def _time_mutation(rng, rows):  # noqa: C901 (one branch per mutation class)
     if not rows:
         return "no-rows", "no rows"
     r = rng.randrange(12)
@@ -190,7 +190,7 @@ def _text(header, rows, sep=",", comment=True) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _structure_mutation(rng, header, rows) -> tuple[str, str, bytes | None]:
+def _structure_mutation(rng, header, rows) -> tuple[str, str, bytes | None]:  # noqa: C901 (one branch per mutation class)
     """(class, description, whole-file bytes or None to keep building from rows)."""
     r = rng.randrange(16)
     if r == 0:

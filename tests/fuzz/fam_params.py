@@ -75,7 +75,7 @@ def _htc_file(rng: random.Random) -> tuple[str, bytes]:
     ).encode()
 
 
-def mutate_doc(rng: random.Random, doc: dict, base_name: str, files: dict) -> tuple[str, str]:
+def mutate_doc(rng: random.Random, doc: dict, base_name: str, files: dict) -> tuple[str, str]:  # noqa: C901 (one branch per mutation class)
     """One mutation of ``doc`` in place: (class, description)."""
     r = rng.random()
     keys = _keys(doc)

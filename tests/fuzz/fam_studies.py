@@ -52,7 +52,7 @@ def small_study(name: str) -> dict:
     return doc
 
 
-def _scenario_mutation(rng, doc: dict, files: dict) -> tuple[str, str]:
+def _scenario_mutation(rng, doc: dict, files: dict) -> tuple[str, str]:  # noqa: C901 (one branch per mutation class)
     scn = doc.setdefault("scenario", {}) if isinstance(doc.get("scenario"), dict) else {}
     r = rng.randrange(18)
     if r == 0:
@@ -194,7 +194,7 @@ def _scenario_mutation(rng, doc: dict, files: dict) -> tuple[str, str]:
     return "bytes", "byte-level"
 
 
-def _study_mutation(rng, doc: dict, files: dict) -> tuple[str, str, str | None]:
+def _study_mutation(rng, doc: dict, files: dict) -> tuple[str, str, str | None]:  # noqa: C901 (one branch per mutation class)
     """(class, description, the method it aims at or None)."""
     head = doc["study"] if isinstance(doc.get("study"), dict) else doc.setdefault("study", {})
     r = rng.randrange(22)

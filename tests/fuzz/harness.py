@@ -388,7 +388,7 @@ def command_of(argv: list[str]) -> str:
     return words[0] if words else "(none)"
 
 
-def findings_of(case: Case, res: dict, folder: Path, strays: list[str]) -> list[dict]:
+def findings_of(case: Case, res: dict, folder: Path, strays: list[str]) -> list[dict]:  # noqa: C901 (one branch per kind of finding)
     cmd = command_of(case.argv)
     out: list[dict] = []
 
@@ -484,6 +484,10 @@ class _Fake:
 
     def __call__(self, *args, **kwargs):
         return _Fake()
+
+    def __iter__(self):
+        # unpacked in pairs by the figure code: handles and labels, (lo, hi) limits
+        return iter((_Fake(), _Fake()))
 
     def savefig(self, fname, *args, **kwargs):
         _write_stub(fname)
@@ -828,7 +832,7 @@ class FamilyReport:
         }
 
 
-def run_family(
+def run_family(  # noqa: C901 (the run's stages and its report, in order)
     family: str, make: Callable[[int], Case], seeds: list[int], work: Path, full: bool = False
 ) -> FamilyReport:
     """Run ``make(seed)`` for every seed in forked workers; see the module text."""

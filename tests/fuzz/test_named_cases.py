@@ -118,11 +118,15 @@ CASES = {
         {
             "argv": ["sensitivity", "oat", "{d}/study.toml", "--out", "{d}/out", "--workers", "1"],
             "files": {"study.toml": ("# 40 \u00b0C\n" + STUDY).encode("cp1252")},
+            "plot": "figures",  # it runs to its figures: real ones, with a stub savefig
         },
     ),
     "log map in Windows-1252": (
         "ok",
-        replay(LOG.encode(), ("# \u00b0C\n" + MAP.decode()).encode("cp1252")),
+        {
+            **replay(LOG.encode(), ("# \u00b0C\n" + MAP.decode()).encode("cp1252")),
+            "plot": "figures",  # it runs to its figures: real ones, with a stub savefig
+        },
     ),
     # -- long names ------------------------------------------------------------------------
     "300-character base": (
@@ -256,7 +260,7 @@ def test_named_input(name, fuzz_work):
         name,
         kind=name,
         files=spec.get("files", {}),
-        plot="fake",
+        plot=spec.get("plot", "fake"),
         timeout=spec.get("timeout", 10.0),
         readonly=spec.get("readonly", ()),
         forbid=("root:x:0:0",),
