@@ -118,7 +118,10 @@ def test_fixed_step_mode_agrees_with_adaptive():
 
 
 def test_overflow_stops_with_a_message_naming_time_and_state():
-    with pytest.raises(cstsim.SolverError, match=r"t = [0-9.e+-]+ s: \w+ = inf"):
+    # a clutch torque of 1e306 N*m used to run until the state overflowed (a message
+    # naming the time and the state); it is beyond physical plausibility, and refused
+    # before the run starts, naming the input
+    with pytest.raises(cstsim.ParameterError, match=r"clutch_torque.*beyond physical plaus"):
         cstsim.simulate("thermal-step", overrides={"scenario.inputs.clutch_torque": 1e306})
 
 
@@ -132,7 +135,8 @@ def test_overflow_on_the_command_line_exits_2(cli, tmp_path):
         str(tmp_path / "o"),
     )
     assert res.returncode == 2
-    assert "non-finite" in res.stderr and "Traceback" not in res.stderr
+    assert "plausibility" in res.stderr and "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
     assert not (tmp_path / "o").exists()
 
 

@@ -599,7 +599,9 @@ def test_series_need_two_samples_at_least(tmp_path):
             '[[factor]]\nname = "clutch.piston_area"\nrelative = 0.1\n',
             extra=f"[{section}]\nseries_points = {value}\n",
         )
-        with pytest.raises(ParameterError, match=rf"{section}\.series_points: .*integer >= 2"):
+        with pytest.raises(
+            ParameterError, match=rf"{section}\.series_points: must be a whole number from 2"
+        ):
             load_study(f)
 
 

@@ -708,7 +708,7 @@ CELL_MAX = 1e12
 def _numbers(cells: pd.Series, decimal_comma: bool) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Column values as floats, the mask of unreadable cells and a hint per bad cell."""
     if pd.api.types.is_numeric_dtype(cells) and not pd.api.types.is_bool_dtype(cells):
-        values = cells.to_numpy(dtype=float, na_value=np.nan)
+        values = cells.to_numpy(dtype=float, na_value=np.nan, copy=True)
         bad = ~(np.abs(values) <= CELL_MAX) & ~np.isnan(values)
         values[bad] = np.nan
         return values, bad, [" (beyond physical plausibility)"] * _CELLS_SHOWN
