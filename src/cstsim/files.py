@@ -25,6 +25,11 @@ from .text import suggest
 MAX_TABLE_DEPTH = 20
 
 
+# notes on how input files were read, held back while the command line runs a command
+# (printed after it, unless it ends in errors, which stand alone); None: printed at once
+HELD_NOTES: list[str] | None = None
+
+
 def decode_text(raw: bytes, path: str | Path, error: type[ParameterError]) -> str:
     """The text of an input file: UTF-8, else Windows-1252 (as an editor on Windows may
     save a "°C") with a note on stderr; a file that is neither (NUL bytes, bytes that
@@ -41,10 +46,11 @@ def decode_text(raw: bytes, path: str | Path, error: type[ParameterError]) -> st
         raise error(
             f"{path}: not text in UTF-8 or Windows-1252 (byte {at}); save it as UTF-8"
         ) from None
-    print(
-        f"note: {path} is not UTF-8 (byte {at}); read as Windows-1252 - save it as UTF-8",
-        file=sys.stderr,
-    )
+    note = f"note: {path} is not UTF-8 (byte {at}); read as Windows-1252 - save it as UTF-8"
+    if HELD_NOTES is None:
+        print(note, file=sys.stderr)
+    else:
+        HELD_NOTES.append(note)
     return text
 
 

@@ -485,12 +485,20 @@ class _Fake:
     def __call__(self, *args, **kwargs):
         return _Fake()
 
-    def __iter__(self):
-        # unpacked in pairs by the figure code: handles and labels, (lo, hi) limits
-        return iter((_Fake(), _Fake()))
-
     def savefig(self, fname, *args, **kwargs):
         _write_stub(fname)
+
+    # what the figure code unpacks or measures: an empty legend, unit limits
+    def get_legend_handles_labels(self):
+        return [], []
+
+    def get_xlim(self):
+        return 0.0, 1.0
+
+    get_ylim = get_xlim
+
+    def __len__(self):
+        return 0
 
 
 def _write_stub(fname) -> None:

@@ -48,8 +48,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .. import files
+
+    files.HELD_NOTES = []
     try:
-        return args.func(args)
+        rc = args.func(args)
+        for note in files.HELD_NOTES:
+            print(note, file=sys.stderr)
+        return rc
     except CstError as exc:
         if args.debug:
             raise
@@ -70,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
+    finally:
+        files.HELD_NOTES = None
 
 
 if __name__ == "__main__":
