@@ -53,7 +53,8 @@ def frame_markdown(table, index: bool = False) -> str:
 
 
 def cell(v: object) -> str:
-    """One value of a table for people: floats with 4 significant digits."""
+    """One value of a table for people: floats with 4 significant digits; a missing
+    value (NaN, such as the lockup time of runs that never lock) an empty cell."""
     if isinstance(v, float) or type(v).__name__ in {"float64", "float32", "float16"}:
-        return f"{v:.4g}"
+        return f"{v:.4g}" if v == v else ""
     return str(v)

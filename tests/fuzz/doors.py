@@ -24,16 +24,17 @@ ROOT = Path(__file__).resolve().parents[2]
 # modules the command line imports lazily: imported once in the pytest process so
 # that every forked worker starts with them loaded (a fork is then a few ms)
 WARM_MODULES = [
-    "cstsim.replay",
-    "cstsim.fit",
-    "cstsim.logs",
-    "cstsim.sensitivity",
-    "cstsim.study",
-    "cstsim.synthlog",
-    "cstsim.batch",
-    "cstsim.fmu",
-    "cstsim.plotting",
-    "cstsim.validation",
+    "cstsim.analysis.replay",
+    "cstsim.analysis.fit",
+    "cstsim.analysis.sensitivity",
+    "cstsim.analysis.study",
+    "cstsim.analysis.batch",
+    "cstsim.analysis.sweep",
+    "cstsim.analysis.validation",
+    "cstsim.io.logs",
+    "cstsim.io.synthlog",
+    "cstsim.model.figures",
+    "cstsim.export.fmu",
     "matplotlib",
     "matplotlib.pyplot",
     "pandas",
@@ -43,11 +44,14 @@ WARM_MODULES = [
 
 
 def warm() -> None:
+    """Import :data:`WARM_MODULES`; a cstsim module that does not import (moved or
+    renamed) is an error here, not a silent cold start in every worker."""
     for name in WARM_MODULES:
         try:
             importlib.import_module(name)
         except ImportError:
-            pass
+            if name.startswith("cstsim"):
+                raise
 
 
 def data_dir(kind: str) -> Path:

@@ -488,7 +488,10 @@ class _Fake:
     def savefig(self, fname, *args, **kwargs):
         _write_stub(fname)
 
-    # what the figure code unpacks or measures: an empty legend, unit limits
+    # what the figure code unpacks or measures: an empty legend, unit limits, a window
+    # extent of 100 by 100 pixels (the Sobol and Morris figures' name lanes divide by it)
+    width = height = 100.0
+
     def get_legend_handles_labels(self):
         return [], []
 

@@ -94,6 +94,13 @@ def scenario_with(old: str, new: str, text: str = THERMAL) -> dict:
 
 
 UNIT_5000 = "*".join(["m"] * 5000)
+# the shipped HTC table with every HTC cell 1e300 (forces in the first column kept)
+HTC_1E300 = "\n".join(
+    ln
+    if ln.startswith("#") or ln.startswith("F") or not ln.strip()
+    else ",".join([ln.split(",")[0]] + ["1e300"] * (len(ln.split(",")) - 1))
+    for ln in (doors.data_dir("htc") / "ivanovic2009-illustrative.csv").read_text().splitlines()
+).encode()
 
 CASES = {
     # -- pint errors on unit strings ----------------------------------------------------
@@ -247,6 +254,34 @@ CASES = {
     "log power -1e308 in one cell": ("clean", replay(log_with(45, "P_in", "-1e308"))),
     "oil temperature 1e300": ("clean", replay(log_with(-1, "T_oil", "1e300"))),
     "[oat] steps = [nan]": ("clean", study_with("oat", "steps = [0.1]", "steps = [nan]")),
+    "a study whose runs never lock (lockup_time an empty cell)": (
+        "ok",
+        study_with(
+            "mc",
+            'duration = "70 s"\nseed = 7\noutputs = ["peak_disc_temperature", "clutch_heat"]',
+            'duration = "10 s"\nseed = 7\noutputs = ["clutch_heat", "lockup_time"]',
+        ),
+    ),
+    # -- implausible numbers in table and map files ---------------------------------------
+    "HTC table of 1e300": (
+        "refused",
+        {
+            "argv": [
+                "run",
+                "thermal-step",
+                "--params",
+                "{d}/p.toml",
+                "--set",
+                "thermal.htc={d}/h.csv",
+                *RUN,
+            ],
+            "files": {"p.toml": RIG.encode(), "h.csv": HTC_1E300},
+        },
+    ),
+    "map nominal of 1e308 W": (
+        "refused",
+        replay(LOG.encode(), MAP.replace(b'"800000 W"', b'"1e308 W"')),
+    ),
 }
 
 

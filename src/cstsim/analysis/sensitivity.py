@@ -1155,6 +1155,7 @@ def _html(result: Analysis, images: dict[str, str]) -> str:
             display_table(name, table).to_html(
                 index=name in WIDE_TABLES,
                 float_format=lambda v: f"{v:.4g}",
+                na_rep="",
                 border=0,
             )
         )

@@ -90,12 +90,12 @@ def cmd_sensitivity(args) -> int:
     for name in sensitivity.WIDE_TABLES:
         if name in result.tables:
             print(f"\n{sensitivity.title(name)}")
-            print(result.tables[name].to_string(float_format=lambda v: f"{v:.4g}"))
+            print(result.tables[name].to_string(float_format=lambda v: f"{v:.4g}", na_rep=""))
     for name, table in result.tables.items():
         if name.startswith(("sobol_", "morris_")) or name in ("nominal", "outputs", "exceedance"):
             print(f"\n{sensitivity.title(name)}")
             shown = sensitivity.display_table(name, table)
-            print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+            print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep=""))
     for note in result.notes:
         print(f"\n  note: {note}")
     print(f"\n  wrote {len(files)} files to {out}/ (open report.html)")

@@ -236,8 +236,10 @@ def _compile(spec: ColumnSpec, si: str, is_time: bool = False) -> _Conv:
     """The conversion of one column; raises UnitError with a reason."""
     if not isinstance(spec.unit, str):
         raise UnitError(f"unit must be a string, got {spec.unit!r}")
-    if not isinstance(spec.offset, (int, float)) or not math.isfinite(spec.offset):
-        raise UnitError(f"offset must be a finite number, got {spec.offset!r}")
+    if not isinstance(spec.offset, (int, float)) or not abs(spec.offset) <= CELL_MAX:
+        raise UnitError(
+            f"offset must be a finite number of magnitude up to {CELL_MAX:g}, got {spec.offset!r}"
+        )
     if spec.nominal is None:
         a, b = _linear(spec.unit, si)
         return _Conv(a, b + spec.offset, spec.unit.strip() or si, si, False)
@@ -246,8 +248,11 @@ def _compile(spec: ColumnSpec, si: str, is_time: bool = False) -> _Conv:
     nominal = spec.nominal
     if isinstance(nominal, bool) or not isinstance(nominal, (int, float)):
         raise UnitError(f"nominal must be a number in {si}, got {nominal!r}")
-    if not math.isfinite(nominal) or nominal == 0:
-        raise UnitError(f"nominal must be finite and non-zero, got {nominal!r}")
+    if not abs(nominal) <= CELL_MAX or nominal == 0:
+        # beyond CELL_MAX in SI units a nominal is no measurement (1e308 made tau_comp 2e304)
+        raise UnitError(
+            f"nominal must be non-zero and of magnitude up to {CELL_MAX:g} {si}, got {nominal!r}"
+        )
     try:
         a, b = _linear(spec.unit, "")
     except UnitError:

@@ -194,6 +194,9 @@ def load_htc_table(ref: str, base_dir: Path) -> HtcTable:
     return table
 
 
+HTC_TABLE_MAX = 1e12
+
+
 def _read_htc_table(path: Path, ref: str) -> HtcTable:
     """The table of ``path``.  Its messages say where a fault is (line, column), never
     what the file holds: a file named by mistake (``thermal.htc=/etc/passwd``) is not
@@ -229,6 +232,13 @@ def _read_htc_table(path: Path, ref: str) -> HtcTable:
         raise ValueError(f"{path}: forces and speeds must be strictly increasing")
     if not np.all(np.isfinite(values)) or np.any(values < 0):
         raise ValueError(f"{path}: HTC values must be finite and >= 0")
+    # the core's limit of physical plausibility (CST_PLAUSIBLE_MAX in cstsim.h), which a
+    # table's cells do not pass through: an HTC of 1e300 W/m^2/K reached timeseries.csv
+    if max(np.max(values), np.max(np.abs(force)), np.max(np.abs(speed))) > HTC_TABLE_MAX:
+        raise ValueError(
+            f"{path}: forces, speeds and HTC values must be at most {HTC_TABLE_MAX:g} "
+            "(in N, rad/s, W/m^2/K): beyond physical plausibility"
+        )
     return HtcTable(force, speed, values, ref, path.resolve())
 
 
