@@ -652,6 +652,19 @@ class ExportInfo:
     notes: list[str]
 
 
+def _check_out(out: Path) -> None:
+    """``out`` may be a new file or a file to replace, not a symbolic link (whose target
+    would be overwritten) or a folder."""
+    try:
+        link, other = out.is_symlink(), out.exists() and not out.is_file()
+    except OSError as exc:
+        raise CstError(f"cannot write the FMU to {out}: {exc.strerror or exc}") from None
+    if link:
+        raise CstError(f"{out} is a symbolic link: give the real path of the FMU to write")
+    if other:
+        raise CstError(f"{out} exists and is not a file")
+
+
 def export(
     out: str | Path,
     *,
@@ -696,6 +709,7 @@ def describe(
     out = Path(out)
     if out.suffix != ".fmu" or out.name.startswith("."):
         raise CstError(f"{out}: an FMU's file name is a name ending in .fmu, e.g. cst-start.fmu")
+    _check_out(out)
     scn, pset = prepare(scenario, params, overrides)
     # every input of the FMU is a constant signal of the model, at its start value
     inputs = input_names(scn, pset.resolved())
@@ -773,11 +787,19 @@ def build(desc: Description, out: str | Path, keep_build: bool = False) -> Expor
             documentation(desc.scenario, desc.params, desc.facts, desc.interfaces)
         )
         (build_dir / "modelDescription.xml").write_text(desc.xml)
+        _check_out(out)
         out.parent.mkdir(parents=True, exist_ok=True)
-        with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-            for f in sorted(build_dir.rglob("*")):
-                if f.is_file():
-                    z.write(f, f.relative_to(build_dir).as_posix())
+        # written beside ``out`` and renamed over it: an interrupted export leaves no
+        # half-written FMU, and the rename replaces ``out`` itself, never a link's target
+        part = out.with_name(f".{out.name}.{os.getpid()}.part")
+        try:
+            with zipfile.ZipFile(part, "x", zipfile.ZIP_DEFLATED) as z:
+                for f in sorted(build_dir.rglob("*")):
+                    if f.is_file():
+                        z.write(f, f.relative_to(build_dir).as_posix())
+            os.replace(part, out)
+        finally:
+            part.unlink(missing_ok=True)
     except OSError as exc:
         raise CstError(f"cannot write the FMU to {out}: {exc.strerror or exc}") from None
     finally:
