@@ -121,7 +121,8 @@ enum {
     CST_E_SOLVER = -3,  /* step size underflow or too many steps */
     CST_E_NONFINITE = -4, /* NaN or inf in the state */
     CST_E_MEMORY = -5,
-    CST_E_RANGE = -6    /* index out of range, buffer too small */
+    CST_E_RANGE = -6,   /* index out of range, buffer too small */
+    CST_E_STOPPED = -7  /* stopped on request (cst_request_stop), e.g. by Ctrl-C */
 };
 /* Limits of physical plausibility, in the SI units the core works in: a
  * parameter or input whose magnitude lies beyond CST_PLAUSIBLE_MAX, or a
@@ -240,6 +241,12 @@ int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step
  * reason, at once when a fixed or largest step already implies it. */
 #define CST_STEP_BUDGET_DEFAULT 1e7
 int cst_set_step_budget(cst_model *m, double max_steps);
+/* Ask every run of the process to stop: the solvers check it at each step
+ * and return CST_E_STOPPED; a batch stops after the run it is in.  Safe to
+ * call from a signal handler or another thread.  Holds until cleared. */
+void cst_request_stop(void);
+void cst_clear_stop(void);
+int cst_stop_requested(void);
 /* CST_NEED_* features the current settings use (which parameters are needed). */
 int cst_features(const cst_model *m);
 /* Check the setup without initialising.  Writes one line per problem,
@@ -369,7 +376,8 @@ typedef struct cst_batch_spec {
 
 /* Returns the number of failed runs, or a negative CST_E_* code if the batch
  * itself could not run (a NULL or inconsistent spec, ids out of range, no
- * memory).  Several batches may run in parallel threads, on one template. */
+ * memory) or was stopped (CST_E_STOPPED: the runs after the stopped one are
+ * not run).  Several batches may run in parallel threads, on one template. */
 int cst_batch_run(const cst_batch_spec *spec);
 
 /* --- replay of plant logs (thesis Ch. 7) ----------------------------------- */

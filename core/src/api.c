@@ -4,6 +4,7 @@
  */
 #include "internal.h"
 
+#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -216,6 +217,13 @@ int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step
     m->initialized = 0;
     return 0;
 }
+
+/* one flag for the process: a stop asked for (Ctrl-C) stops every model's run */
+static volatile sig_atomic_t stop_requested = 0;
+
+void cst_request_stop(void) { stop_requested = 1; }
+void cst_clear_stop(void) { stop_requested = 0; }
+int cst_stop_requested(void) { return stop_requested != 0; }
 
 int cst_set_step_budget(cst_model *m, double max_steps)
 {

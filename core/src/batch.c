@@ -128,6 +128,10 @@ int cst_batch_run(const cst_batch_spec *b)
         store_run(b, r, m, rc, rows, got);
         if (b->progress)
             (*b->progress)++;
+        if (rc == CST_E_STOPPED) { /* the rest of the batch is not run */
+            failed = CST_E_STOPPED;
+            break;
+        }
     }
     free(rows);
     cst_free(m);

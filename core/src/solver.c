@@ -738,6 +738,10 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
             rc = out_of_budget(w, t_target);
             break;
         }
+        if (cst_stop_requested()) {
+            rc = fail(w, CST_E_STOPPED, "stopped on request (interrupted)");
+            break;
+        }
         if ((rc = one_step(w, cb, t_target)))
             break;
     }

@@ -306,6 +306,30 @@ void test_rows(void)
     cst_free(m);
 }
 
+/* A stop request (Ctrl-C) ends a run at its next step with CST_E_STOPPED and
+ * holds until cleared; then the model runs on. */
+void test_stop_request(void)
+{
+    enum { N = 12 };
+    double rows[N * NOUT];
+    int n = 0;
+    cst_model *m = make_scenario(GEAR_RAMP, 0.0);
+    if (cst_initialize(m, 0.0) != 0)
+        die("initialize: %s", cst_last_error(m));
+    cst_request_stop();
+    int rc = cst_run(m, 1.0, 0.1, rows, N, &n);
+    int rc2 = cst_advance(m, 1.0);
+    check(rc == CST_E_STOPPED && rc2 == CST_E_STOPPED && cst_stop_requested() &&
+              contains(cst_last_error(m), "interrupted"),
+          "stop: cst_run and cst_advance after cst_request_stop return CST_E_STOPPED (%d, %d): "
+          "\"%s\"", rc, rc2, cst_last_error(m));
+    cst_clear_stop();
+    rc = cst_run(m, 1.0, 0.1, rows, N, &n);
+    check(rc == 0 && !cst_stop_requested() && rows[(size_t)(n - 1) * NOUT + CST_OUT_TIME] == 1.0,
+          "stop: after cst_clear_stop the run goes on to its end (rc %d)", rc);
+    cst_free(m);
+}
+
 /* one invalid value: cst_validate names it and cst_initialize refuses */
 void test_invalid_param(const char *name, double value, const char *key, const char *what)
 {

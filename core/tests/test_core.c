@@ -617,6 +617,7 @@ int main(void)
     test_derived();
     test_not_initialized();
     test_rows();
+    test_stop_request();
     test_invalid_param("gearbox.sun_inertia", -6.0, "gearbox.sun_inertia", "negative inertia");
     test_invalid_param("clutch.inner_radius", 0.42, "clutch.inner_radius",
                        "inner radius = outer radius");

@@ -64,10 +64,44 @@ def declarations() -> str:
 
 
 ffibuilder = FFI()
+# Ctrl-C while the core runs: the binding's own SIGINT handler asks the core to stop
+# (cst_request_stop) and then calls the handler it replaced, Python's, which raises
+# KeyboardInterrupt once the call returns.  Installed by cstsim.core.stop_on_interrupt.
+STOP_ON_SIGNAL = r"""
+#include <signal.h>
+#include <string.h>
+static struct sigaction cstpy_previous;
+static void cstpy_on_signal(int sig)
+{
+    cst_request_stop();
+    if (cstpy_previous.sa_flags & SA_SIGINFO) {
+        if (cstpy_previous.sa_sigaction)
+            cstpy_previous.sa_sigaction(sig, NULL, NULL);
+    } else if (cstpy_previous.sa_handler != SIG_DFL && cstpy_previous.sa_handler != SIG_IGN) {
+        cstpy_previous.sa_handler(sig);
+    }
+}
+static int cstpy_stop_on_signal(int sig)
+{
+    struct sigaction now, act;
+    if (sigaction(sig, NULL, &now) != 0)
+        return -1;
+    if (!(now.sa_flags & SA_SIGINFO) && now.sa_handler == cstpy_on_signal)
+        return 0; /* installed already */
+    memset(&act, 0, sizeof act);
+    act.sa_handler = cstpy_on_signal;
+    act.sa_flags = now.sa_flags & SA_ONSTACK;
+    sigemptyset(&act.sa_mask);
+    cstpy_previous = now;
+    return sigaction(sig, &act, NULL);
+}
+"""
+
 ffibuilder.cdef(declarations())
+ffibuilder.cdef("int cstpy_stop_on_signal(int sig);")
 ffibuilder.set_source(
     "cstsim._core",
-    '#include "cstsim.h"',
+    '#include "cstsim.h"\n' + STOP_ON_SIGNAL,
     include_dirs=[str(CORE / "include")],
     extra_compile_args=cflags.flags("CST_STD", "CST_WRAPPER_WARNINGS", "CST_OPTIMIZE"),
     libraries=["m"],

@@ -132,6 +132,31 @@ def _doubles(a) -> tuple[np.ndarray, object]:
     return arr, ffi.from_buffer("double[]", arr)
 
 
+def stop_on_interrupt() -> None:
+    """Let Ctrl-C (SIGINT) stop the C core mid-run: a handler of the binding asks the
+    core to stop (every solver checks at each step; a batch stops after its current
+    run) and then calls Python's handler, so KeyboardInterrupt follows as usual. Any
+    handler installed before stays in the chain. Clears an earlier stop request."""
+    import signal
+    import threading
+
+    lib.cst_clear_stop()
+    if threading.current_thread() is threading.main_thread():
+        lib.cstpy_stop_on_signal(signal.SIGINT)
+
+
+def clear_stop() -> None:
+    """Forget a stop request (once the KeyboardInterrupt it came with is handled)."""
+    lib.cst_clear_stop()
+
+
+def _solver_error(message: str, rc: int) -> Exception:
+    """The exception for a failed core call: KeyboardInterrupt if it was stopped."""
+    if rc == lib.CST_E_STOPPED:
+        return KeyboardInterrupt()
+    return SolverError(message)
+
+
 class CoreModel:
     """One instance of the C model."""
 
@@ -199,8 +224,9 @@ class CoreModel:
 
     # -- running ------------------------------------------------------------
     def initialize(self, t0: float = 0.0) -> None:
-        if lib.cst_initialize(self._m, t0) != 0:
-            raise SolverError(self.error())
+        rc = lib.cst_initialize(self._m, t0)
+        if rc != 0:
+            raise _solver_error(self.error(), rc)
 
     def run(self, t_end: float, dt_out: float) -> np.ndarray:
         t_now = float(lib.cst_get_time(self._m))
@@ -209,12 +235,13 @@ class CoreModel:
         n = ffi.new("int *")
         rc = lib.cst_run(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max, n)
         if rc != 0:
-            raise SolverError(self.error())
+            raise _solver_error(self.error(), rc)
         return rows[: n[0]]
 
     def advance(self, t_target: float) -> None:
-        if lib.cst_advance(self._m, t_target) != 0:
-            raise SolverError(self.error())
+        rc = lib.cst_advance(self._m, t_target)
+        if rc != 0:
+            raise _solver_error(self.error(), rc)
 
     def set_input(self, name: str, value: float, smooth: bool = False) -> None:
         """Set input ``name`` to a constant ``value`` during a run (co-simulation).
@@ -339,6 +366,8 @@ class CoreModel:
             },
         )
         rc = lib.cst_batch_run(spec)
+        if rc == lib.CST_E_STOPPED:
+            raise KeyboardInterrupt
         if rc < 0:
             raise SolverError(f"the batch was refused (code {rc}): {self.error()}")
         msgs = [

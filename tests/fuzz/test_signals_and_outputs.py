@@ -81,7 +81,8 @@ def test_ctrl_c_while_writing_outputs_prints_interrupted_and_exits_130(tmp_path)
         ["run", "cst-start", "--no-plot", "--out", "out", "--output-interval", "0.001"], tmp_path
     )
     t0 = time.monotonic()
-    while not (tmp_path / "out" / "timeseries.csv").exists() and proc.poll() is None:
+    # the run writes into a hidden folder beside out/ (.out.*.part) and renames it at the end
+    while not list(tmp_path.glob(".out.*.part/timeseries.csv")) and proc.poll() is None:
         assert time.monotonic() - t0 < 120, "the run never began writing"
         time.sleep(0.01)
     rc, out, err, took = _interrupt_after(proc, cpu=0.0)
@@ -101,9 +102,10 @@ def test_ctrl_c_during_a_study_stops_it(tmp_path):
 
 
 def test_ctrl_c_during_a_long_integration_stops_it(tmp_path):
-    """A fixed step of 1e-5 s over 300 s: the C core integrates for minutes."""
+    """A fixed step of 1e-4 s over 300 s: 3e6 steps, within the step budget (1e7 per
+    call), which the C core integrates for half a minute or more."""
     proc = _start(
-        ["run", "cst-start", "--no-plot", "--out", "out", "--fixed-step", "1e-5"], tmp_path
+        ["run", "cst-start", "--no-plot", "--out", "out", "--fixed-step", "1e-4"], tmp_path
     )
     rc, out, err, took = _interrupt_after(proc, cpu=4.0)
     harness.note(f"Ctrl-C during a long integration: exit {rc} after {took:.1f} s")

@@ -48,9 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from .. import files
+    from .. import core, files
 
     files.HELD_NOTES = []
+    core.stop_on_interrupt()
     try:
         rc = args.func(args)
         for note in files.HELD_NOTES:
@@ -66,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         return 0
     except KeyboardInterrupt:
+        core.clear_stop()
         if args.debug:
             raise
         print("interrupted", file=sys.stderr)
