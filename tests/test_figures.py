@@ -592,6 +592,9 @@ def test_the_provenance_line_names_set_source_and_overrides(tmp_path):
     assert len(text) <= 90 and text.endswith(" more") and "…" in text
     kept = text.count("=")
     assert text.endswith(f"… +{9 - kept} more")
+    # a subject longer than the line, with no overrides (a study named by a long path)
+    long = provenance("study /" + "x" * 200, pset)
+    assert len(long) <= 90 and long.startswith("study /xx") and long.endswith("…")
 
 
 def test_four_different_runs_carry_four_different_titles(tmp_path):

@@ -32,7 +32,7 @@ from scipy.integrate import trapezoid as _trapezoid  # noqa: E402
 
 from ..core import CoreModel
 from ..errors import CstError, ParameterError
-from ..files import write_json
+from ..files import RunOutput
 from ..io.logs import NEGATIVE_TOLERANCE, Log, LogFormatError, read_log, runs, span
 from ..model.gearbox import gear_model, kinematics, static_torques, viscous_input_torque
 from ..model.params import ParameterSet, implausible, load_parameter_set
@@ -512,15 +512,21 @@ def engagement_metrics(t, sig: pd.DataFrame, e: dict) -> dict:
 
 def figures(res: ReplayResult) -> dict[str, Figure]:
     """The log's overview (thesis Fig. 7.4) and one figure per engagement (Figs. 7.5-7.8)."""
+    return dict(iter_figures(res))
+
+
+def iter_figures(res: ReplayResult, max_engagements: int | None = None):
+    """(name, figure) of :func:`figures`, each drawn when asked for, so that a caller
+    that saves and closes each before the next holds one figure at a time; engagement
+    figures of the first ``max_engagements`` engagements only, if given."""
     from ..model.figures import provenance, set_overrides
 
     head = provenance(
         f"replay of {Path(res.log.source).name}", res.params, set_overrides(res.params)
     )
-    figs = {"overview": _overview_figure(res, head)}
-    for e in res.engagements:
-        figs[f"engagement{e['index']}"] = _engagement_figure(res, e, head)
-    return figs
+    yield "overview", _overview_figure(res, head)
+    for e in res.engagements[:max_engagements]:
+        yield f"engagement{e['index']}", _engagement_figure(res, e, head)
 
 
 def _overview_figure(res: ReplayResult, head: str) -> Figure:
@@ -617,17 +623,24 @@ def _engagement_figure(res: ReplayResult, e: dict, head: str) -> Figure:
     return fig
 
 
-def save(res: ReplayResult, directory: str | Path) -> list[Path]:
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    files = [out / "derived.csv", out / "summary.json"]
-    res.signals.to_csv(files[0], index=False, float_format="%.9g")
-    write_json(files[1], res.summary())
+def save(
+    res: ReplayResult,
+    directory: str | Path,
+    *,
+    max_figures: int | None = None,
+    overwrite: bool = False,
+) -> list[Path]:
+    """``derived.csv``, the figures and ``summary.json`` in ``directory``, all or nothing
+    (:class:`~cstsim.files.RunOutput`: an earlier run's files there, such as the
+    figure of an engagement this log does not have, are replaced). Each figure is
+    saved and closed as it is drawn; ``max_figures`` bounds the engagement figures."""
     from ..model.figures import plt
 
-    for name, fig in figures(res).items():
-        p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(p)
-    return files
+    with RunOutput(directory, overwrite=overwrite) as run:
+        res.signals.to_csv(run.path("derived.csv"), index=False, float_format="%.9g")
+        for name, fig in iter_figures(res, max_figures):
+            try:
+                fig.savefig(run.path(f"{name}.png"), dpi=110)
+            finally:
+                plt.close(fig)
+        return run.commit(res.summary())

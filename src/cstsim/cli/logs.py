@@ -9,7 +9,15 @@ from pathlib import Path
 from ..errors import CstError
 from ..files import builtin_names, builtin_path
 from ..io.signals import SIGNALS as LOG_SIGNALS
-from .common import add_implausible_option, finite_float, int_list, safe_name, seed_int, write
+from .common import (
+    add_implausible_option,
+    finite_float,
+    int_list,
+    positive_int,
+    safe_name,
+    seed_int,
+    write,
+)
 
 COLUMN_OPTIONS = ("time", *LOG_SIGNALS)
 
@@ -71,6 +79,10 @@ def log_options(p: argparse.ArgumentParser) -> None:
     add_implausible_option(p)
 
 
+# engagement figures a replay draws unless told otherwise: each costs about a second
+MAX_FIGURES = 50
+
+
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
     rp = sub.add_parser(
         "replay",
@@ -78,6 +90,18 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
         help="replay a plant log: heat per start, disc temperature (thesis Ch. 7)",
     )
     log_options(rp)
+    rp.add_argument(
+        "--max-figures",
+        type=positive_int,
+        default=MAX_FIGURES,
+        help=f"draw the figures of the first N engagements only (default {MAX_FIGURES}): "
+        "a long log's figures are most of a replay's time",
+    )
+    rp.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that holds files other than an earlier run's",
+    )
     rp.set_defaults(func=cmd_replay)
     fp = sub.add_parser(
         "fit", parents=[common], help="identify parameters from a plant log, with 95 %% intervals"
@@ -185,7 +209,10 @@ def cmd_replay(args) -> int:
 
     res = _replay(args)
     out = Path(args.out)
-    files = write(out, lambda: rp.save(res, out))
+    files = write(
+        out,
+        lambda: rp.save(res, out, max_figures=args.max_figures, overwrite=args.overwrite),
+    )
     print(
         f"cstsim replay: {res.log.source}, {len(res.signals)} samples, "
         f"{len(res.engagements)} engagement(s), parameter set {res.params.name}"
@@ -205,6 +232,11 @@ def cmd_replay(args) -> int:
             f"{e['onset_difference']:+.1f} s, idle torque {e['tau_comp']:.1f} N m"
         )
     _print_diagnostics(res)
+    if len(res.engagements) > args.max_figures:
+        print(
+            f"  note: figures of the first {args.max_figures} of {len(res.engagements)} "
+            "engagements (--max-figures)"
+        )
     print(f"  wrote {len(files)} files to {out}/")
     return 0
 

@@ -60,6 +60,8 @@ def provenance(
     text = head + (" · " + ", ".join(parts) if parts else "")
     if len(text) <= width:
         return text
+    if not parts:  # a name longer than the line (a study named by an absolute path)
+        return head[: width - 1] + "…"
     shown: list[str] = []
     for p in parts:
         rest = len(parts) - len(shown) - 1
