@@ -623,6 +623,29 @@ def _engagement_figure(res: ReplayResult, e: dict, head: str) -> Figure:
     return fig
 
 
+def _write_csv(frame, path: Path, float_format: str = "%.9g", chunk: int = 20_000) -> None:
+    """``frame.to_csv(path, index=False, float_format=float_format)``, the same text,
+    written ``chunk`` rows at a time: pandas formats every float cell through several
+    Python calls (a million-row log's derived.csv took minutes), and the rows of a chunk
+    are all the text held at once. Missing values are empty cells, as pandas writes them."""
+    import csv
+
+    def cells(values: np.ndarray) -> list[str]:
+        if values.dtype.kind == "f":
+            return ["" if x != x else float_format % x for x in values.tolist()]
+        return [
+            "" if x is None or (isinstance(x, float) and x != x) else str(x)
+            for x in values.tolist()
+        ]
+
+    with open(path, "w", newline="") as fh:
+        out = csv.writer(fh, lineterminator="\n")
+        out.writerow([str(c) for c in frame.columns])
+        columns = [frame[c].to_numpy() for c in frame.columns]
+        for start in range(0, len(frame), chunk):
+            out.writerows(zip(*(cells(v[start : start + chunk]) for v in columns), strict=True))
+
+
 def save(
     res: ReplayResult,
     directory: str | Path,
@@ -637,7 +660,7 @@ def save(
     from ..model.figures import plt
 
     with RunOutput(directory, overwrite=overwrite) as run:
-        res.signals.to_csv(run.path("derived.csv"), index=False, float_format="%.9g")
+        _write_csv(res.signals, run.path("derived.csv"))
         for name, fig in iter_figures(res, max_figures):
             try:
                 fig.savefig(run.path(f"{name}.png"), dpi=110)
