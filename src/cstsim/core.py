@@ -150,7 +150,7 @@ def clear_stop() -> None:
     lib.cst_clear_stop()
 
 
-def _solver_error(message: str, rc: int) -> Exception:
+def _solver_error(message: str, rc: int) -> BaseException:
     """The exception for a failed core call: KeyboardInterrupt if it was stopped."""
     if rc == lib.CST_E_STOPPED:
         return KeyboardInterrupt()
