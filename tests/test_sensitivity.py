@@ -5,11 +5,11 @@ import base64
 import math
 import re
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import DATA
 from scipy import stats
 
 import cstsim
@@ -17,6 +17,8 @@ from cstsim.analysis import sensitivity
 from cstsim.analysis.batch import FunctionTask, RunSpec, run_batch, run_task
 from cstsim.analysis.study import Factor, load_study
 from cstsim.errors import ParameterError
+
+DATA = Path(__file__).resolve().parent / "data"  # tests/data
 
 
 @pytest.fixture(scope="module")
@@ -597,7 +599,9 @@ def test_series_need_two_samples_at_least(tmp_path):
             '[[factor]]\nname = "clutch.piston_area"\nrelative = 0.1\n',
             extra=f"[{section}]\nseries_points = {value}\n",
         )
-        with pytest.raises(ParameterError, match=rf"{section}\.series_points: .*integer >= 2"):
+        with pytest.raises(
+            ParameterError, match=rf"{section}\.series_points: must be a whole number from 2"
+        ):
             load_study(f)
 
 

@@ -147,8 +147,17 @@ enum {
     CST_E_SOLVER = -3,  /* step size underflow or too many steps */
     CST_E_NONFINITE = -4, /* NaN or inf in the state */
     CST_E_MEMORY = -5,
-    CST_E_RANGE = -6    /* index out of range, buffer too small */
+    CST_E_RANGE = -6,   /* index out of range, buffer too small */
+    CST_E_STOPPED = -7  /* stopped on request (cst_request_stop), e.g. by Ctrl-C */
 };
+/* Limits of physical plausibility, in the SI units the core works in: a
+ * parameter or input whose magnitude lies beyond CST_PLAUSIBLE_MAX, or a
+ * parameter nonzero below CST_PLAUSIBLE_MIN, is refused (the largest value of
+ * any shipped parameter set is 7e6 Pa, the smallest 7e-5); times beyond
+ * CST_TIME_LIMIT s (317 years; the time still resolves 2e-6 s there) too. */
+#define CST_PLAUSIBLE_MAX 1e12
+#define CST_PLAUSIBLE_MIN 1e-30
+#define CST_TIME_LIMIT 1e10
 
 /* Kinds of entries in the event log. */
 enum {
@@ -263,6 +272,18 @@ int cst_set_signal(cst_model *m, int signal, int n, const double *t, const doubl
                    int interpolation);
 /* Relative tolerance, largest step (0 = none) and fixed step (0 = adaptive). */
 int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step);
+/* The most steps one call of cst_run, cst_advance or a batch run may take
+ * (>= 1; CST_STEP_BUDGET_DEFAULT unless set).  A run that would need more
+ * stops with CST_E_SOLVER and a message naming the time, the step and the
+ * reason, at once when a fixed or largest step already implies it. */
+#define CST_STEP_BUDGET_DEFAULT 1e7
+int cst_set_step_budget(cst_model *m, double max_steps);
+/* Ask every run of the process to stop: the solvers check it at each step
+ * and return CST_E_STOPPED; a batch stops after the run it is in.  Safe to
+ * call from a signal handler or another thread.  Holds until cleared. */
+void cst_request_stop(void);
+void cst_clear_stop(void);
+int cst_stop_requested(void);
 /* CST_NEED_* features the current settings use (which parameters are needed). */
 int cst_features(const cst_model *m);
 /* Check the setup without initialising.  Writes one line per problem,
@@ -272,8 +293,9 @@ int cst_features(const cst_model *m);
 enum { CST_VALIDATE_VALUES_ONLY = 1 };
 int cst_validate(const cst_model *m, int flags, char *buf, int size);
 
-/* The rule of one parameter's value alone (sign, whole number, enumeration),
- * as cst_validate words it; the rules between parameters are left to
+/* The rule of one parameter's value alone (sign, whole number, enumeration,
+ * and a magnitude within CST_PLAUSIBLE_MIN..CST_PLAUSIBLE_MAX unless zero), as
+ * cst_validate words it; the rules between parameters are left to
  * cst_validate.  NaN passes (it means "not set"). */
 int cst_check_value(int id, double value, char *buf, int size);
 
@@ -331,7 +353,9 @@ int cst_tune_param(cst_model *m, int id, double value);
 /* Bytes needed to save the model (setup and run state). */
 size_t cst_state_size(const cst_model *m);
 int cst_state_save(const cst_model *m, void *buf, size_t size);
-/* Replace the model's setup and run state with a saved one. */
+/* Replace the model's setup and run state with a saved one.  Every count and
+ * number of the saved state is checked; a refused state leaves the model as
+ * it was. */
 int cst_state_restore(cst_model *m, const void *buf, size_t size);
 
 /* Time the HTC table was first read at or beyond the last force or speed of
@@ -404,7 +428,8 @@ typedef struct cst_batch_spec {
 
 /* Returns the number of failed runs, or a negative CST_E_* code if the batch
  * itself could not run (a NULL or inconsistent spec, ids out of range, no
- * memory).  Several batches may run in parallel threads, on one template. */
+ * memory) or was stopped (CST_E_STOPPED: the runs after the stopped one are
+ * not run).  Several batches may run in parallel threads, on one template. */
 int cst_batch_run(const cst_batch_spec *spec);
 
 /* --- replay of plant logs (thesis Ch. 7) ----------------------------------- */

@@ -156,6 +156,31 @@ def _doubles(a) -> tuple[np.ndarray, object]:
     return arr, ffi.from_buffer("double[]", arr)
 
 
+def stop_on_interrupt() -> None:
+    """Let Ctrl-C (SIGINT) stop the C core mid-run: a handler of the binding asks the
+    core to stop (every solver checks at each step; a batch stops after its current
+    run) and then calls Python's handler, so KeyboardInterrupt follows as usual. Any
+    handler installed before stays in the chain. Clears an earlier stop request."""
+    import signal
+    import threading
+
+    lib.cst_clear_stop()
+    if threading.current_thread() is threading.main_thread():
+        lib.cstpy_stop_on_signal(signal.SIGINT)
+
+
+def clear_stop() -> None:
+    """Forget a stop request (once the KeyboardInterrupt it came with is handled)."""
+    lib.cst_clear_stop()
+
+
+def _solver_error(message: str, rc: int) -> BaseException:
+    """The exception for a failed core call: KeyboardInterrupt if it was stopped."""
+    if rc == lib.CST_E_STOPPED:
+        return KeyboardInterrupt()
+    return SolverError(message)
+
+
 class CoreModel:
     """One instance of the C model."""
 
@@ -180,19 +205,24 @@ class CoreModel:
         s, sp = _doubles(speed)
         v, vp = _doubles(np.asarray(values, dtype=float).reshape(len(f), len(s)))
         if lib.cst_set_htc_table(self._m, len(f), fp, len(s), sp, vp) != 0:
-            raise ValueError(self.error())
+            raise ParameterError(self.error())
 
     def set_signal(self, name: str, t, v, interpolation: str = "linear") -> None:
         tt, tp = _doubles(t)
         vv, vp = _doubles(v)
         if len(tt) != len(vv):
-            raise ValueError(f"signal {name}: {len(tt)} times but {len(vv)} values")
+            raise ParameterError(f"signal {name}: {len(tt)} times but {len(vv)} values")
         interp = lib.CST_INTERP_PREVIOUS if interpolation == "previous" else lib.CST_INTERP_LINEAR
         if lib.cst_set_signal(self._m, SIGNALS[name].id, len(tt), tp, vp, interp) != 0:
-            raise ValueError(self.error())
+            raise ParameterError(self.error())
 
     def set_solver(self, rtol: float, max_step: float = 0.0, fixed_step: float = 0.0) -> None:
         if lib.cst_set_solver(self._m, rtol, max_step, fixed_step) != 0:
+            raise ParameterError(f"solver settings: {self.error()}")
+
+    def set_step_budget(self, max_steps: float) -> None:
+        """The most solver steps one run or advance may take (the core's default is 1e7)."""
+        if lib.cst_set_step_budget(self._m, max_steps) != 0:
             raise ParameterError(f"solver settings: {self.error()}")
 
     def param_used(self, name: str) -> bool:
@@ -218,8 +248,9 @@ class CoreModel:
 
     # -- running ------------------------------------------------------------
     def initialize(self, t0: float = 0.0) -> None:
-        if lib.cst_initialize(self._m, t0) != 0:
-            raise SolverError(self.error())
+        rc = lib.cst_initialize(self._m, t0)
+        if rc != 0:
+            raise _solver_error(self.error(), rc)
 
     def run(self, t_end: float, dt_out: float, belt: bool = False):
         """Output rows from now to ``t_end`` every ``dt_out``; with ``belt`` also the
@@ -233,7 +264,7 @@ class CoreModel:
         n = ffi.new("int *")
         rc = lib.cst_run(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max, n)
         if rc != 0:
-            raise SolverError(self.error())
+            raise _solver_error(self.error(), rc)
         if belt_rows is not None:
             return rows[: n[0]], belt_rows[: n[0]]
         return rows[: n[0]]
@@ -325,8 +356,9 @@ class CoreModel:
         return dict(zip(keys, (float(v) for v in out), strict=True))
 
     def advance(self, t_target: float) -> None:
-        if lib.cst_advance(self._m, t_target) != 0:
-            raise SolverError(self.error())
+        rc = lib.cst_advance(self._m, t_target)
+        if rc != 0:
+            raise _solver_error(self.error(), rc)
 
     def set_input(self, name: str, value: float, smooth: bool = False) -> None:
         """Set input ``name`` to a constant ``value`` during a run (co-simulation).
@@ -451,6 +483,8 @@ class CoreModel:
             },
         )
         rc = lib.cst_batch_run(spec)
+        if rc == lib.CST_E_STOPPED:
+            raise KeyboardInterrupt
         if rc < 0:
             raise SolverError(f"the batch was refused (code {rc}): {self.error()}")
         msgs = [

@@ -19,8 +19,17 @@ from . import duty, fmu, htc, logs, observe, optimise, params, run, sensitivity,
 GROUPS = (run, duty, htc, sweep, params, sensitivity, optimise, logs, fmu, validate, observe)
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusals are one ``error:`` line (and exit 2) naming the
+    command and pointing to its help, not a usage block."""
+
+    def error(self, message: str):
+        print(f"error: {self.prog}: {message} (see '{self.prog} --help')", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="cstsim",
         description="Simulator of Controlled Start Transmissions: planetary gearbox, wet "
         "clutch and separator disc temperature.",
@@ -40,8 +49,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from .. import core, files
+
+    files.HELD_NOTES = []
+    core.stop_on_interrupt()
     try:
-        return args.func(args)
+        rc = args.func(args)
+        for note in files.HELD_NOTES:
+            print(note, file=sys.stderr)
+        return rc
     except CstError as exc:
         if args.debug:
             raise
@@ -51,6 +67,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except BrokenPipeError:
         return 0
+    except KeyboardInterrupt:
+        core.clear_stop()
+        if args.debug:
+            raise
+        print("interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # a file or folder that cannot be read or written
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    finally:
+        files.HELD_NOTES = None
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import whole_number, write
+from .common import positive_int, seed_int, write
 
 
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
@@ -24,10 +24,10 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     op.add_argument("--out", help="output folder (default out/<study>-optimise)")
     where = op.add_mutually_exclusive_group()
     where.add_argument(
-        "--workers", type=whole_number(1), help="local worker threads (default: all cores)"
+        "--workers", type=positive_int, help="local worker threads (default: all cores)"
     )
     where.add_argument("--scheduler", metavar="ADDR", help="run on the Dask cluster at ADDR")
-    op.add_argument("--seed", type=whole_number(0), help="override the study's seed")
+    op.add_argument("--seed", type=seed_int, help="override the study's seed")
     op.add_argument(
         "--overwrite",
         action="store_true",
