@@ -89,21 +89,6 @@ def safe_name(text: str) -> str:
     return text
 
 
-def whole_number(low: int):
-    """An argparse type: a whole number >= ``low``, refused with a usage message."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"must be >= {low} (got {value})")
-        return value
-
-    return parse
-
-
 def fmt_time(t: float | None) -> str:
     return "none" if t is None else f"{t:.3f} s"
 
