@@ -15,6 +15,7 @@ import pytest
 import cstsim
 from cstsim.analysis import optimise, optreport
 from cstsim.analysis.batch import RunSpec, run_batch
+from cstsim.analysis.limits import parse_limits
 from cstsim.errors import ParameterError
 from cstsim.files import read_table
 from cstsim.model.params import load_parameter_set
@@ -276,3 +277,34 @@ def test_spline_profile_is_the_ring_reference_table(tmp_path):
     assert m["clutch_heat"] == pytest.approx(float(lin.table["clutch_heat"].iloc[0]), rel=1e-3)
     out = optimise.optimise(prob, progress=False)
     assert len(out.table) >= 2 and np.isfinite(out.table["clutch_heat"]).all()
+
+
+def test_cooling_and_belt_results_are_batch_results_a_study_can_limit():
+    """The batch engine gives the cooling's and the belt's results (so an optimisation
+    or a sweep can constrain them): the same numbers a single run's summary reports, and
+    NaN where the configuration has none of them."""
+    plain = run_batch(RunSpec.create("cst-start", None, {}, duration=150.0), [], [[]])
+    cooled_spec = RunSpec.create("cst-start", "cst-example-cooled", {}, duration=150.0)
+    cooled = run_batch(cooled_spec, [], [[]]).table.iloc[0]
+    belt_spec = RunSpec.create("belt-3km-start", None, {}, duration=150.0)
+    belt = run_batch(belt_spec, [], [[]]).table.iloc[0]
+    new = ["peak_sump_temperature", "peak_oil_outlet_temperature", "peak_belt_tension"]
+    assert plain.table[new].isna().all().all()
+    c = cstsim.simulate("cst-start", "cst-example-cooled", duration=150.0).summary["cooling"]
+    # the oil's peaks are taken at the accepted steps and the output rows, not located:
+    # a single run has rows a batch run has not, so they may differ by what the oil
+    # changes between two steps (the slow sump: far less; the outlet: 6e-5 here)
+    assert cooled["peak_sump_temperature"] == pytest.approx(c["peak_sump_temperature"], rel=1e-5)
+    assert cooled["peak_oil_outlet_temperature"] == pytest.approx(
+        c["peak_outlet_temperature"], rel=1e-3
+    )
+    assert cooled["oxidation_index"] == pytest.approx(c["oxidation_index"], rel=1e-6)
+    s = cstsim.simulate("belt-3km-start", duration=150.0).summary["belt"]
+    # the belt's extremes are taken at the accepted steps (and output rows), so the two
+    # runs see them at slightly different instants: a tension to 1e-3
+    assert belt["peak_belt_tension"] == pytest.approx(s["peak_tension"], rel=1e-3)
+    low = min(s["min_tension_carry"], s["min_tension_return"])
+    assert belt["min_belt_tension"] == pytest.approx(low, rel=1e-3)
+    assert belt["min_slip_margin"] == pytest.approx(s["min_slip_margin"], rel=1e-2)
+    limits = parse_limits(["peak_sump_temperature <= 80 degC", "min_belt_tension >= 20 kN"])
+    assert [lim.unit for lim in limits] == ["degC", "N"]

@@ -4,6 +4,8 @@
  * so batches of the same template can run in parallel threads (the Python
  * side hands out chunks of a study to a thread or process pool).
  */
+#include <math.h>
+
 #include "internal.h"
 
 #include <stdio.h>
@@ -50,6 +52,14 @@ static void fill_results(const cst_model *m, double *r)
     r[CST_BATCH_KINETIC_ENERGY_CHANGE] = s.kinetic_energy_end - s.kinetic_energy_start;
     r[CST_BATCH_STEPS] = (double)st.steps;
     r[CST_BATCH_RHS_EVALUATIONS] = (double)st.rhs_evals;
+    r[CST_BATCH_PEAK_OIL_OUTLET_TEMPERATURE] = s.peak_outlet_temperature;
+    r[CST_BATCH_PEAK_SUMP_TEMPERATURE] = s.peak_sump_temperature;
+    r[CST_BATCH_OXIDATION_INDEX] = s.oxidation_index;
+    r[CST_BATCH_TIME_ABOVE_LIMIT] = s.time_above_limit;
+    const double *b = m->belt_sum; /* NaN without a belt (model_belt_start) */
+    r[CST_BATCH_PEAK_BELT_TENSION] = b[CST_BS_PEAK_TENSION];
+    r[CST_BATCH_MIN_BELT_TENSION] = fmin(b[CST_BS_MIN_TENSION_CARRY], b[CST_BS_MIN_TENSION_RETURN]);
+    r[CST_BATCH_MIN_SLIP_MARGIN] = b[CST_BS_MIN_SLIP_MARGIN];
 }
 
 /* A spec the batch can run: sizes, ids and the buffers they need. */
