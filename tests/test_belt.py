@@ -105,7 +105,7 @@ def rigid():
     return cstsim.simulate("cst-start", SET, duration=120.0)
 
 
-@pytest.mark.parametrize(("elements", "stiffer"), [(1, 1e3), (20, 1e4)])
+@pytest.mark.parametrize(("elements", "stiffer"), [(1, 1e3), (20, 4e3)])
 def test_rigid_limit(rigid, elements, stiffer):
     # a stiff belt is the rigid belt: the issue's 0.1 % in clutch heat and peak
     # temperature. What remains is the nodes' regularised static friction
@@ -113,7 +113,9 @@ def test_rigid_limit(rigid, elements, stiffer):
     # breakaway, and the breakaway itself, which runs along an elastic belt at the wave
     # speed, so that the near nodes pass their static peak before the far ones reach
     # theirs: at N = 20 with EA x 1000 (c = 35 km/s, 0.09 s along the belt) that costs
-    # 1.2e-3 of the heat, with EA x 1e4 1.1e-4; at N = 1 with EA x 1000, 5e-5
+    # 1.2e-3 of the heat, with EA x 1e4 1.1e-4 (the error falls about as 1/EA); at N = 1
+    # with EA x 1000, 5e-5. EA x 4000 keeps the modulus within the core's plausibility
+    # bound of 1e12 N
     v = values()
     ea = stiffer * v["belt.cord_rating"] * v["belt.width"] / 7 / 0.002
     stiff = cstsim.simulate(

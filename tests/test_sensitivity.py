@@ -237,7 +237,9 @@ def test_cli_sensitivity_bad_study(cli, tmp_path):
     res = cli("sensitivity", "sobol", str(f))
     assert res.returncode == 2 and "Traceback" not in res.stderr
     err = res.stderr
-    assert "peak_temp" in err and "did you mean 'peak_disc_temperature'" in err
+    # a real result is suggested (peak_disc_ and peak_sump_temperature are as close)
+    assert "peak_temp" in err
+    assert re.search(r"did you mean 'peak_(disc|sump)_temperature'", err)
     assert "did you mean 'clutch.piston_area'" in err
     assert "needs 'std'" in err
 
