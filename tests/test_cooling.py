@@ -10,6 +10,7 @@ equations. Each tolerance says why."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +22,8 @@ from cstsim.core import PARAMETERS
 from cstsim.model.params import load_parameter_set
 from cstsim.model.scenario import Scenario, Signal
 from cstsim.model.simulation import build_model, prepare
+
+ROOT = Path(__file__).resolve().parents[1]  # the repository
 
 TIGHT = 1e-10
 
@@ -370,8 +373,6 @@ def test_fit_of_the_shipped_map():
 
 
 def test_duty_and_fit_commands(tmp_path, capsys):
-    from conftest import ROOT
-
     from cstsim.cli import main
 
     out = tmp_path / "duty"
@@ -392,8 +393,6 @@ def test_duty_and_fit_commands(tmp_path, capsys):
 def test_duty_limits_judge_each_start_and_exit_3(tmp_path, capsys):
     """--limit on a duty: every start judged on its own (its peak, and a channel's extreme
     over its own rows); a failing start makes the exit status 3."""
-    from conftest import ROOT
-
     from cstsim.cli import main
     from cstsim.files import read_table
 

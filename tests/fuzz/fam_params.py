@@ -25,8 +25,12 @@ BASES = {p.stem: tomllib.loads(p.read_text()) for p in doors.shipped("params")}
 # the scenarios each shipped set runs (cst-example: the drive; ivanovic2009: the rig)
 SCENARIOS = {
     "cst-example": ["cst-start", "gear-ramp"],
+    "cst-example-cooled": ["cst-start"],
+    "belt-3km": ["belt-3km-start"],
     "ivanovic2009": ["thermal-step", "torque-step"],
 }
+# every shipped set runs some scenario: a new set must say which here
+assert set(SCENARIOS) == set(BASES), sorted(set(BASES) ^ set(SCENARIOS))
 HTC_GOOD = (doors.data_dir("htc") / "ivanovic2009-illustrative.csv").read_bytes()
 
 

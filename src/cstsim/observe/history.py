@@ -3,10 +3,11 @@ checkpoints of the estimators, in SQLite (WAL) or PostgreSQL with one schema.
 
 Writes are batched: the service queues rows and :meth:`History.flush` writes them in
 one transaction, together with each drive's checkpoint when one is due. A checkpoint
-therefore always belongs to exactly the samples written before it: after a crash the
-service restores the checkpoint and reads its input on from the checkpoint's last
-input time, so no sample is lost or written twice (samples have the primary key
-(drive, time), and a second write of one would fail loudly).
+is due less often than a batch, so the history may hold samples newer than the last
+checkpoint: after a crash the service restores the checkpoint and reads its input on
+from the checkpoint's last input time, estimating those samples again. Samples have
+the primary key (drive, time) and a sample already stored is kept as it is, so that
+none is lost and none is written twice.
 """
 
 from __future__ import annotations
@@ -185,7 +186,15 @@ class History:
         journal, cps = self._journal, list(self._checkpoints.values())
         with self._transaction() as cur:
             if samples:
-                cur.executemany(self._sql(_insert("samples", SAMPLE_COLUMNS)), samples)
+                # after a restart from a checkpoint older than the last batch, the
+                # samples since the checkpoint are estimated again: those already
+                # stored stay as they are (every sample once)
+                cur.executemany(
+                    self._sql(
+                        _insert("samples", SAMPLE_COLUMNS) + " ON CONFLICT (drive, t) DO NOTHING"
+                    ),
+                    samples,
+                )
             if starts:
                 cur.executemany(self._sql(_upsert("starts", START_COLUMNS, 2)), starts)
             if journal:
