@@ -364,3 +364,11 @@ def test_jacobian_structure(elements, takeup):
 
     # and the dense state names agree with the layout (the tail's speed after the blocks)
     assert names[nb + 4 * (elements - 1) + 2] == "belt speed at the tail pulley"
+
+
+def test_an_implausible_pulley_is_refused_not_run():
+    """A pulley of 1e9 m (a fuzz case) made a run that never ended: refused at once."""
+    from cstsim.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="pulley_radius: must be at most 5 m"):
+        cstsim.simulate("belt-3km-start", overrides={"belt.pulley_radius": 1e9}, duration=5.0)

@@ -342,6 +342,11 @@ void belt_check(const cst_model *m, problems *pr)
         problem(pr, "belt.breakaway_factor",
                 "must be at least 1 (static over running resistance, got %g)",
                 P(m, BELT_BREAKAWAY_FACTOR));
+    if (P(m, BELT_PULLEY_RADIUS) > 5.0)
+        problem(pr, "belt.pulley_radius",
+                "must be at most 5 m (got %g m): a drive pulley is a few decimetres to about "
+                "a metre in radius",
+                P(m, BELT_PULLEY_RADIUS));
     if (!(fabs(P(m, BELT_LIFT)) < P(m, BELT_LENGTH)))
         problem(pr, "belt.lift", "must be smaller than belt.length in size (%g m, %g m)",
                 P(m, BELT_LIFT), P(m, BELT_LENGTH));
