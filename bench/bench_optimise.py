@@ -37,8 +37,7 @@ def main() -> None:
     n = len(out.table)
 
     X = np.array(ev.x)
-    series = sorted({optimise.SERIES_METRICS[m][0] for m in prob.objectives + [
-        c.name for c in prob.constraints] if m in optimise.SERIES_METRICS})  # fmt: skip
+    series = optimise.Evaluator(prob)._series()  # the channels the search sampled
     t1 = time.perf_counter()
     run_batch(
         prob.spec,

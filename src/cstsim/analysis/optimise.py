@@ -45,16 +45,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..core import ENUMS, OUTPUT_NAMES, PARAMETERS
+from ..core import ENUMS, PARAMETERS
 from ..errors import CstError, ParameterError
 from ..files import read_toml, resolve_builtin
 from ..model.gearbox import kinematics
 from ..model.scenario import Signal
-from ..model.simulation import build_model
 from ..model.units import UnitError, to_unit
 from ..text import suggest
-from .batch import RESULT_NAMES, RESULT_UNITS, RunSpec, run_batch
-from .derived import expand
+from .batch import RESULT_NAMES, RESULT_UNITS, RunSpec, default_workers, run_batch
 from .limits import Limit, parse_limits
 from .profiles import SHAPES, Profile
 from .study import Factor, parse_factor
@@ -449,13 +447,16 @@ class Evaluator:
         """Metrics of each row of ``X`` (a robust study: aggregated over its samples)."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
         t0 = time.perf_counter()
-        if not self.prob.profile.needs_table:
-            rows = self._batched(X)
-        elif self.executor is not None:
-            rows = list(self.executor.map(self._candidate, X))
-        else:
-            with ThreadPoolExecutor(max_workers=self.workers or _cores()) as pool:
-                rows = list(pool.map(self._candidate, X))
+        if not self.prob.profile.needs_table:  # the decisions are the batch's parameters
+            names = [v.name for v in self.prob.variables]
+            rows = self._runs(self.prob.spec, names, X, self.executor, self.workers)
+        else:  # a spline: each candidate's own reference table, one batch each
+
+            def one(x):
+                return self._runs(self.spec_of(x), [], np.zeros((1, 0)), self.executor, 1)[0]
+
+            with ThreadPoolExecutor(max_workers=self.workers or default_workers()) as pool:
+                rows = list(pool.map(one, X))
         self.log.batch_time += time.perf_counter() - t0
         self.log.x += [x.copy() for x in X]
         self.log.metrics += rows
@@ -464,28 +465,27 @@ class Evaluator:
     def _series(self) -> list[str]:
         return sorted({SERIES_METRICS[m][0] for m in self._needed() if m in SERIES_METRICS})
 
-    def _batched(self, X: np.ndarray) -> list[dict[str, float]]:
-        """Every candidate (times its robust samples) in one batch of the study's model:
-        the decisions and the uncertain factors are the batch's varied parameters."""
-        names = [v.name for v in self.prob.variables]
+    def _runs(self, spec: RunSpec, names: list[str], X: np.ndarray, executor, workers):
+        """The metrics of each row of ``X`` (values of ``names``) on ``spec``: every row
+        times its robust samples in one batch through the C batch engine."""
         n_samp = len(self._samples)
         values = np.repeat(X, n_samp, axis=0)
         if self.prob.robust is not None:
-            names += [f.name for f in self.prob.robust.factors]
+            names = names + [f.name for f in self.prob.robust.factors]
             values = np.hstack([values, np.tile(self._samples, (len(X), 1))])
         series = self._series()
         res = run_batch(
-            self.prob.spec,
+            spec,
             names,
             values,
             series=series,
             n_samples=SAMPLES,
-            executor=self.executor,
-            workers=self.workers,
+            executor=executor,
+            workers=workers,
             progress=False,
         )
         self.log.runs += len(values)
-        times = np.linspace(0.0, self.prob.spec.duration, SAMPLES)
+        times = np.linspace(0.0, spec.duration, SAMPLES)
         table = res.table
         per_run = _metrics(
             table[list(RESULT_NAMES)].to_numpy(),
@@ -502,32 +502,6 @@ class Evaluator:
             else:
                 rows.append(self._robust_metrics(part))
         return rows
-
-    def _candidate(self, x: np.ndarray) -> dict[str, float]:
-        """One candidate's metrics: its model set up once, then its run (or its robust
-        samples) in one call of the C batch engine, straight into arrays."""
-        spec = self.spec_of(x)
-        series = self._series()
-        if self.prob.robust is None:
-            params: list[str] = []
-            values = np.zeros((1, 0))
-        else:
-            names = [f.name for f in self.prob.robust.factors]
-            params, values = expand(names, self._samples, spec.params.resolved())
-        model = build_model(spec.scenario, spec.params, spec.rtol, spec.max_step, spec.fixed_step)
-        results, status, _, sampled = model.batch_run(
-            spec.duration,
-            [PARAMETERS[k].id for k in params],
-            values,
-            [OUTPUT_NAMES.index(c) for c in series],
-            SAMPLES if series else 0,
-        )
-        self.log.runs += len(values)
-        times = np.linspace(0.0, spec.duration, SAMPLES)
-        per_run = _metrics(results, status, series, sampled, times)
-        if self.prob.robust is None:
-            return {k: float(v[0]) for k, v in per_run.items()}
-        return self._robust_metrics(per_run)
 
     def _robust_metrics(self, per_run: dict[str, np.ndarray]) -> dict[str, float]:
         rob = self.prob.robust
@@ -557,12 +531,6 @@ def robust_samples(robust: Robust, seed: int) -> np.ndarray:
 
     u = qmc.LatinHypercube(d=len(robust.factors), seed=seed).random(robust.samples)
     return np.column_stack([f.ppf(u[:, j]) for j, f in enumerate(robust.factors)])
-
-
-def _cores() -> int:
-    import os
-
-    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 2)
 
 
 def _metrics(results, status, series: Sequence[str], sampled, times) -> dict[str, np.ndarray]:

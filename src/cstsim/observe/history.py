@@ -334,20 +334,7 @@ def starts_frame(h: History, drive: str | None = None):
     """The past starts as a table: one row per start, SI units (J, degC, s)."""
     import pandas as pd
 
-    cols = (
-        "drive",
-        "idx",
-        "start",
-        "lockup",
-        "release",
-        "duration",
-        "heat_model",
-        "heat_static",
-        "peak_disc_temperature",
-        "time_of_peak",
-        "tau_comp",
-        "notes",
-    )
+    cols = tuple(c for c in START_COLUMNS if c != "idle_bias")
     where, args = (" WHERE drive = ?", (drive,)) if drive else ("", ())
     rows = h.query(f"SELECT {', '.join(cols)} FROM starts{where} ORDER BY drive, idx", args)
     df = pd.DataFrame(rows, columns=list(cols)).rename(columns={"idx": "start_no"})
