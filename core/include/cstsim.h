@@ -52,6 +52,7 @@ extern "C" {
 #define CST_NEED_COOLER 0x8000     /* oil cooler (C33-C35) */
 #define CST_NEED_FEED 0x10000      /* HTC delay from the feed volume (C7) */
 #define CST_NEED_BELT 0x20000      /* belt data (load.model = belt) */
+#define CST_NEED_INDUCTION 0x40000 /* induction motor data (motor.model = induction) */
 
 /* Rules for parameter values (the check column of the table). */
 enum {
@@ -127,7 +128,7 @@ enum {
     CST_CTRL_PRESSURE_PI = 3,
     CST_CTRL_PRESSURE_COMMAND = 4
 };
-enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2 };
+enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2, CST_MOTOR_INDUCTION = 3 };
 enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1, CST_LOAD_BELT = 2 };
 enum { CST_TAKEUP_GRAVITY = 0, CST_TAKEUP_FIXED = 1 };
 enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
@@ -221,6 +222,8 @@ typedef struct cst_summary {
     double oxidation_index;         /* h at the reference temperature (C51) */
     double time_above_limit;        /* s (C52) */
     double degree_seconds_above_limit; /* K s (C52) */
+    double peak_motor_current; /* A, at the ends of accepted steps; NaN without a current
+                                * estimate (motor.model = induction, motor.rated_current) */
 } cst_summary;
 
 /* --- lifetime ----------------------------------------------------------- */

@@ -367,6 +367,9 @@ int cst_get_summary(const cst_model *m, cst_summary *s)
     s->oxidation_index = out[CST_OUT_OXIDATION_INDEX];
     s->time_above_limit = out[CST_OUT_TIME_ABOVE_LIMIT];
     s->degree_seconds_above_limit = out[CST_OUT_DEGREE_SECONDS_ABOVE_LIMIT];
+    s->peak_motor_current = m->motor == CST_MOTOR_INDUCTION && m->im.I0_sq >= 0.0
+                                ? dmax(m->peak_current, out[CST_OUT_MOTOR_CURRENT])
+                                : NAN;
     return 0;
 }
 
@@ -381,6 +384,7 @@ int cst_reset_peaks(cst_model *m)
     m->peak_at_edge = m->m_ring != RING_LOCKED && model_table_at_edge(m);
     m->peak_out = out[CST_OUT_OIL_OUTLET_TEMPERATURE];
     m->peak_sump = out[CST_OUT_SUMP_TEMPERATURE];
+    m->peak_current = out[CST_OUT_MOTOR_CURRENT];
     return 0;
 }
 

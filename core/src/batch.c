@@ -54,6 +54,7 @@ static void fill_results(const cst_model *m, double *r)
     r[CST_BATCH_RHS_EVALUATIONS] = (double)st.rhs_evals;
     r[CST_BATCH_PEAK_OIL_OUTLET_TEMPERATURE] = s.peak_outlet_temperature;
     r[CST_BATCH_PEAK_SUMP_TEMPERATURE] = s.peak_sump_temperature;
+    r[CST_BATCH_PEAK_MOTOR_CURRENT] = s.peak_motor_current;
     r[CST_BATCH_OXIDATION_INDEX] = s.oxidation_index;
     r[CST_BATCH_TIME_ABOVE_LIMIT] = s.time_above_limit;
     const double *b = m->belt_sum; /* NaN without a belt (model_belt_start) */

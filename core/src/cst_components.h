@@ -262,6 +262,27 @@ double actuator_pressure_rate(double command, double pressure, double time_const
 double motor_pi_torque(const pi_gains *g, double w_ref, double w_input, double integrator,
                        int mode, double *error, double *raw);
 
+/* An induction motor's nameplate and datasheet (motor.model = induction). */
+typedef struct induction_data {
+    double w_sync, w_rated, P_rated;       /* rad/s, rad/s, W */
+    double breakdown_ratio, locked_rotor_ratio; /* T_b / T_n, T_LR / T_n (NaN: simple Kloss) */
+    double I_rated;                        /* A (NaN: no current estimate) */
+    double locked_rotor_current_ratio, no_load_current_ratio;
+    double start_time;                     /* s of the direct-on-line start (NaN: running) */
+} induction_data;
+/* Its Kloss torque curve and current estimate (docs/model.md section 13). */
+typedef struct induction_motor {
+    double w_sync, T_rated, T_b, s_n, s_b, eps; /* rad/s, N m, N m, -, -, - */
+    double I0_sq, K_sq, si_sq;                  /* A^2, A^2, -; I0_sq < 0: no current */
+    double start;                               /* s, NaN: on the line from t0 */
+} induction_motor;
+induction_data induction_data_from(const double *p);
+int induction_setup(induction_motor *im, const induction_data *d, char *why, int size);
+int induction_on(const induction_motor *im, double anchor);
+double induction_torque(const induction_motor *im, double w);
+double induction_current(const induction_motor *im, double w);
+double induction_speed_for_torque(const induction_motor *im, double T);
+
 /* ------------------------------------------------------------------- load */
 enum { CAR_FREE = 0, CAR_FORWARD = 1, CAR_BACKWARD = 2, CAR_STUCK = 3 };
 /* A rigid conveyor reflected to the carrier [N m, N m s]. */

@@ -69,6 +69,7 @@ struct cst_model {
     belt_line belt; /* load.model = belt (has_belt); belt.n > 0: elastic */
     int has_belt;
     pi_gains ring_pi, motor_pi;
+    induction_motor im; /* motor.model = induction */
     double w_motor, w_ring_free, delay;
 
     /* cooling options (docs/model.md, Cooling), fixed by cst_initialize */
@@ -136,6 +137,7 @@ struct cst_model {
     int peak_at_edge;
     /* peaks of the oil path since the last cst_mark, at the ends of accepted pieces */
     double peak_out, peak_sump;
+    double peak_current; /* the motor's line current, likewise */
     /* initial temperatures of the cooling stores, for the stored heat */
     double Td0, Tpo0, Ts0;
     /* damage indices (C51, C52), integrated from the dense output of each
@@ -166,7 +168,7 @@ typedef struct alg {
     double wS, wC, wR, wm;
     double tau[3]; /* sun, load, clutch */
     double a[3], F;
-    double tau_m;
+    double tau_m, I_m; /* motor torque [N m], line current [A] */
     double p_cmd, p, F_app, mu, cap, power;
     double T, T_amb, F_lk, n_lk, h_now, h_in, h, P_rem, dT;
     /* cooling: the oil path and the pack (docs/model.md, Cooling) */

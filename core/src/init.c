@@ -192,6 +192,17 @@ static void derive_gearbox(cst_model *m)
     m->w_ring_free = gearbox_free_ring_speed(m->alpha, m->n12, m->w_motor);
 }
 
+/* the induction motor's curve from its datasheet (motor.c; validation has
+ * checked that there is one) */
+static void derive_motor(cst_model *m)
+{
+    if (m->kin != CST_KIN_GEARBOX || m->motor != CST_MOTOR_INDUCTION)
+        return;
+    const induction_data d = induction_data_from(m->p);
+    char why[CST_ERR_SIZE];
+    induction_setup(&m->im, &d, why, (int)sizeof why);
+}
+
 /* the belt from its data (belt.c): a rigid belt becomes the conveyor at the
  * carrier; an elastic one puts its head node and the drive pulley on it */
 static void derive_belt(cst_model *m)
@@ -220,6 +231,7 @@ void model_derive(cst_model *m)
     derive_cooling(m);
     derive_control(m);
     derive_gearbox(m);
+    derive_motor(m);
     derive_belt(m);
 }
 
@@ -250,6 +262,12 @@ int cst_get_derived(const cst_model *m, double *out)
     out[CST_D_SUN_SIDE_INERTIA] = m->gear.J[0];
     out[CST_D_CARRIER_SIDE_INERTIA] = m->gear.J[1];
     out[CST_D_FREE_RING_SPEED] = m->w_ring_free;
+    if (m->motor == CST_MOTOR_INDUCTION) {
+        out[CST_D_MOTOR_RATED_TORQUE] = m->im.T_rated;
+        out[CST_D_MOTOR_RATED_SLIP] = m->im.s_n;
+        out[CST_D_MOTOR_BREAKDOWN_SLIP] = m->im.s_b;
+        out[CST_D_MOTOR_CURVE_SHAPE] = m->im.eps;
+    }
     replay_torque_ratios(m, &out[CST_D_CLUTCH_TORQUE_RATIO], &out[CST_D_LOAD_TORQUE_RATIO]);
     if (m->has_belt)
         belt_derived(m, out);
@@ -394,7 +412,9 @@ static void initial_state(cst_model *m, double t0, double *y)
     m->anchor = t0;
     const int gear = m->kin == CST_KIN_GEARBOX;
     if (gear) {
-        const double wS = gearbox_sun_speed(m->n12, m->w_motor);
+        /* an induction motor's direct-on-line start begins at rest */
+        const int at_rest = m->motor == CST_MOTOR_INDUCTION && isfinite(m->im.start);
+        const double wS = gearbox_sun_speed(m->n12, at_rest ? 0.0 : m->w_motor);
         const double wC = P(m, INITIAL_CARRIER_SPEED);
         y[m->ix_wS] = wS;
         y[m->ix_wC] = wC;
@@ -504,6 +524,48 @@ static int bumpless_start(cst_model *m, double t0, double *y)
     return 0;
 }
 
+/* The speeds with the motor at w [rad/s] and the carrier where it is (Eqs. 3.1, 3.2). */
+static void set_motor_speed(const cst_model *m, double w, double *y)
+{
+    y[m->ix_wS] = gearbox_sun_speed(m->n12, w);
+    y[m->ix_wR] = gearbox_ring_speed(m->alpha, y[m->ix_wS], y[m->ix_wC]);
+}
+
+/* An induction motor on the line from t0 runs where its curve gives the torque
+ * that the drive takes with the sun held at that speed; that torque depends
+ * on the speed (the ring's drag), so a few passes find the point. */
+static int induction_running_start(cst_model *m, double t0, double *y)
+{
+    if (m->kin != CST_KIN_GEARBOX || m->motor != CST_MOTOR_INDUCTION || isfinite(m->im.start))
+        return 0;
+    double w = m->w_motor;
+    for (int pass = 0; pass < 20; pass++) {
+        set_motor_speed(m, w, y);
+        alg a;
+        m->motor = CST_MOTOR_SPEED_SOURCE;
+        const int rc = model_eval(m, t0, y, &a);
+        m->motor = CST_MOTOR_INDUCTION;
+        if (rc)
+            return rc;
+        const double T = gearbox_input_torque(m->n12, a.tau[0]);
+        const double w_next = induction_speed_for_torque(&m->im, T);
+        if (isnan(w_next))
+            return set_error(m, CST_E_PARAM,
+                             "motor.breakdown_torque_ratio: the induction motor cannot carry the "
+                             "drive's torque at the start (%.6g N m, breakdown torque %.6g N m)",
+                             T, m->im.T_b);
+        const int done = fabs(w_next - w) <= 1e-13 * m->im.w_sync;
+        w = w_next;
+        if (done)
+            break;
+    }
+    set_motor_speed(m, w, y);
+    int rc;
+    if ((rc = seed_htc(m, t0, y)) || (rc = model_settle_modes(m, t0, y, 0)))
+        return rc;
+    return 0;
+}
+
 /* Nominal magnitude of each state, atol_i = rtol * scale_i: speeds on the
  * motor's, integrators on their limits, energies on the largest power at the
  * start; the quadratures' Jacobian columns are known to be zero.  *a is the
@@ -520,6 +582,8 @@ static int set_error_scales(cst_model *m, double t0, const double *y, alg *a)
         ps = dmax(ps, fabs(a->tau[0] * a->wS));
         if (m->motor == CST_MOTOR_PI)
             ps = dmax(ps, P(m, MOTOR_TORQUE_LIMIT) * m->w_motor);
+        if (m->motor == CST_MOTOR_INDUCTION)
+            ps = dmax(ps, m->im.T_b * m->im.w_sync);
     }
     double *sc = m->w->scale;
     for (int i = 0; i < m->n; i++)
@@ -591,8 +655,10 @@ int model_initialize(cst_model *m, double t0)
     initial_state(m, t0, y);
     alg a;
     if ((rc = seed_htc(m, t0, y)) || (rc = model_settle_modes(m, t0, y, 0)) ||
-        (rc = bumpless_start(m, t0, y)) || (rc = set_error_scales(m, t0, y, &a)))
+        (rc = bumpless_start(m, t0, y)) || (rc = induction_running_start(m, t0, y)) ||
+        (rc = set_error_scales(m, t0, y, &a)))
         return rc;
     start(m, t0, y);
+    m->peak_current = a.I_m;
     return 0;
 }

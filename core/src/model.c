@@ -132,8 +132,9 @@ static void eval_actuation(const cst_model *m, double t, const double *y, int lo
     }
 }
 
-/* Motor: an ideal speed source (the sun held, Eq. 3.17), a torque input or
- * the PI speed controller; its torque reaches the sun by Eq. 3.5. */
+/* Motor: an ideal speed source (the sun held, Eq. 3.17), a torque input, the
+ * PI speed controller or the induction motor's curve; its torque reaches the
+ * sun by Eq. 3.5. */
 static void eval_motor(const cst_model *m, double t, const double *y, alg *a, int fixed[3])
 {
     if (m->motor == CST_MOTOR_SPEED_SOURCE) {
@@ -142,6 +143,11 @@ static void eval_motor(const cst_model *m, double t, const double *y, alg *a, in
     }
     if (m->motor == CST_MOTOR_TORQUE) {
         a->tau_m = model_signal(m, CST_SIG_MOTOR_TORQUE, t);
+    } else if (m->motor == CST_MOTOR_INDUCTION) {
+        if (induction_on(&m->im, m->anchor)) { /* off the line before a DOL start */
+            a->tau_m = induction_torque(&m->im, a->wm);
+            a->I_m = induction_current(&m->im, a->wm);
+        }
     } else {
         a->motor_pi_active = 1;
         const double w_ref = model_has_signal(m, CST_SIG_MOTOR_SPEED_REFERENCE)
@@ -531,6 +537,7 @@ void model_outputs(cst_model *m, double t, const double *y, double *out)
     out[CST_OUT_TAU_LOAD] = a.tau[1];
     out[CST_OUT_TAU_CLUTCH] = a.tau[2];
     out[CST_OUT_TAU_MOTOR] = a.tau_m;
+    out[CST_OUT_MOTOR_CURRENT] = a.I_m;
     out[CST_OUT_MESH_FORCE] = a.F;
     out[CST_OUT_PRESSURE_COMMAND] = a.p_cmd;
     out[CST_OUT_PRESSURE] = a.p;
@@ -602,6 +609,7 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
             if (m->stream || m->sump)
                 model_note_oil_peaks(m, row[CST_OUT_OIL_OUTLET_TEMPERATURE],
                                      row[CST_OUT_SUMP_TEMPERATURE]);
+            m->peak_current = dmax(m->peak_current, row[CST_OUT_MOTOR_CURRENT]);
             m->dmg_row = 0;
             m->nrows++;
         }
@@ -610,11 +618,13 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
     ros_dense(w, t1, y);
     model_note_peak(m, t1, y[m->ix_T]);
     model_belt_note(m, t1, t0, y);
-    if (m->stream || m->sump) {
+    if (m->stream || m->sump || m->motor == CST_MOTOR_INDUCTION) {
         alg a;
         if ((rc = model_eval(m, t1, y, &a)))
             return rc;
-        model_note_oil_peaks(m, a.T_out, m->sump ? a.T_s : a.T_in);
+        if (m->stream || m->sump)
+            model_note_oil_peaks(m, a.T_out, m->sump ? a.T_s : a.T_in);
+        m->peak_current = dmax(m->peak_current, a.I_m);
     }
     return 0;
 }

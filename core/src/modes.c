@@ -487,7 +487,12 @@ double model_next_breakpoint(void *ctx, double t)
 int model_on_breakpoint(void *ctx, double t, double *y)
 {
     cst_model *m = ctx;
-    const int rc = model_settle_modes(m, t, y, 0);
+    int rc = model_settle_modes(m, t, y, 0);
+    if (!rc && m->motor == CST_MOTOR_INDUCTION) { /* a DOL start's inrush is here */
+        alg a;
+        if (!(rc = model_eval(m, t, y, &a)))
+            m->peak_current = dmax(m->peak_current, a.I_m);
+    }
     return rc ? rc : model_record_htc(m, t, y, 1);
 }
 
@@ -531,6 +536,8 @@ int model_build_breakpoints(cst_model *m)
         if (P(m, PRETENSION_TIME) > 0.0)
             n = add_bp(m->bp, n, P(m, RAMP_START) + P(m, PRETENSION_TIME));
     }
+    if (m->motor == CST_MOTOR_INDUCTION)
+        n = add_bp(m->bp, n, m->im.start); /* NaN (running from t0): none */
     if (m->has_delay) {
         const int n0 = n;
         for (int i = 0; i < n0; i++)

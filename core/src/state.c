@@ -15,14 +15,14 @@
 #include <string.h>
 
 #define STATE_MAGIC 0x53545343u /* "CSTS" */
-#define STATE_VERSION 4u
+#define STATE_VERSION 5u
 /* the discrete modes and the running summaries, saved and restored field by field */
 #define STATE_MODES(X) \
     X(m_ring) X(m_car) X(m_rpi) X(m_mpi) X(m_eng) X(m_lag) X(m_trend) X(m_cell_f) X(m_cell_n)
-#define STATE_BOOK(X)                                                                    \
-    X(T0) X(ke0) X(peak_T) X(peak_t) X(lockup_t) X(breakaway_t) X(edge_t) X(acct_t) X(slip_dur) \
-        X(edge_dur) X(peak_at_edge) X(peak_out) X(peak_sump) X(Td0) X(Tpo0) X(Ts0) X(dmg_t)      \
-            X(ox_index) X(above_time) X(above_ks) X(dmg_ox_rate) X(dmg_gap)
+#define STATE_BOOK(X)                                                                      \
+    X(T0) X(ke0) X(peak_T) X(peak_t) X(lockup_t) X(breakaway_t) X(edge_t) X(acct_t) X(slip_dur)   \
+        X(edge_dur) X(peak_at_edge) X(peak_out) X(peak_sump) X(peak_current) X(Td0) X(Tpo0)      \
+            X(Ts0) X(dmg_t) X(ox_index) X(above_time) X(above_ks) X(dmg_ox_rate) X(dmg_gap)
 
 typedef struct writer {
     unsigned char *p;

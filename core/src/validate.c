@@ -37,6 +37,8 @@ int model_features(const cst_model *m)
         f |= CST_NEED_GEAR;
         if ((int)P(m, MOTOR_MODEL) == CST_MOTOR_PI)
             f |= CST_NEED_MOTOR_PI;
+        if ((int)P(m, MOTOR_MODEL) == CST_MOTOR_INDUCTION)
+            f |= CST_NEED_INDUCTION;
         if ((int)P(m, LOAD_MODEL) == CST_LOAD_CONVEYOR)
             f |= CST_NEED_CONVEYOR;
         if ((int)P(m, LOAD_MODEL) == CST_LOAD_BELT)
@@ -159,6 +161,24 @@ static void check_cooling(const cst_model *m, problems *pr)
     }
 }
 
+/* An induction motor's datasheet gives a curve (motor.c says why not). */
+static void check_induction(const cst_model *m, problems *pr)
+{
+    if (!(model_features(m) & CST_NEED_INDUCTION))
+        return;
+    const induction_data d = induction_data_from(m->p);
+    if (isnan(d.w_sync) || isnan(d.w_rated) || isnan(d.P_rated) || isnan(d.breakdown_ratio))
+        return; /* reported as missing */
+    induction_motor im;
+    char why[CST_ERR_SIZE];
+    if (induction_setup(&im, &d, why, (int)sizeof why)) {
+        char *tab = strchr(why, '\t');
+        if (tab)
+            *tab++ = '\0';
+        problem(pr, why, "%s", tab ? tab : "");
+    }
+}
+
 /* Rules between parameters, and physical plausibility. */
 static void check_relations(const cst_model *m, problems *pr)
 {
@@ -194,6 +214,7 @@ static void check_relations(const cst_model *m, problems *pr)
                 P(m, PRETENSION_SPEED));
     check_cooling(m, pr);
     belt_check(m, pr);
+    check_induction(m, pr);
 }
 
 /* Whether the configuration has the tables and inputs it needs. */
@@ -262,6 +283,13 @@ int cst_param_used(const cst_model *m, int id)
     case CST_P_MOTOR_MODEL:
     case CST_P_LOAD_MODEL:
         return gear;
+    case CST_P_MOTOR_LOCKED_ROTOR_RATIO:
+    case CST_P_MOTOR_RATED_CURRENT:
+    case CST_P_MOTOR_START_TIME:
+        return (f & CST_NEED_INDUCTION) != 0;
+    case CST_P_MOTOR_LOCKED_ROTOR_CURRENT:
+    case CST_P_MOTOR_NO_LOAD_CURRENT:
+        return (f & CST_NEED_INDUCTION) && isfinite(P(m, MOTOR_RATED_CURRENT));
     case CST_P_LOAD_TORQUE:
         return gear && (int)P(m, LOAD_MODEL) == CST_LOAD_TORQUE;
     case CST_P_LOAD_COULOMB_TORQUE:

@@ -77,6 +77,8 @@ def print_summary(result, files) -> None:
         if result.params.display("load.model") == "conveyor":
             print(f"  conveyor breakaway     {fmt_time(s['conveyor_breakaway_time'])}")
         print(f"  lockup                 {fmt_time(s['lockup_time'])}")
+        if s["peak_motor_current"] is not None:
+            print(f"  peak motor current     {s['peak_motor_current']:.0f} A")
         print(f"  energy balance         relative residual {e['relative_residual']:.1e}")
     print(
         f"  heat balance           relative residual "

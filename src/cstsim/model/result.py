@@ -418,6 +418,8 @@ def make_summary(
         "clutch_heat": q,
         "lockup_time": json_number(s["lockup_time"]),
         "conveyor_breakaway_time": json_number(s["breakaway_time"]),
+        # an induction motor's line current (None without a current estimate)
+        "peak_motor_current": json_number(s["peak_motor_current"]),
         "energy": {k: json_number(v) if isinstance(v, float) else v for k, v in energy.items()},
         "thermal_balance": thermal,
         "cooling": cooling,
