@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 # test processes: one per core (pytest-xdist); the tests of one file share a process
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 
-.PHONY: run test lint bench validate clean core-test
+.PHONY: run test test-slow test-all lint bench validate clean core-test
 
 $(STAMP): pyproject.toml setup.py src/cstsim/_build_core.py src/cstsim/_cflags.py core/flags.mk $(wildcard core/src/*.c core/src/*.h core/include/* core/fmi/* core/fmi/include/*)
 	$(PYTHON) -m venv $(VENV)
@@ -17,10 +17,16 @@ $(STAMP): pyproject.toml setup.py src/cstsim/_build_core.py src/cstsim/_cflags.p
 run: $(STAMP)
 	$(BIN)/cstsim run
 
-test: $(STAMP)
-	$(BIN)/ruff check src tests bench examples
-	$(BIN)/ruff format --check src tests bench examples
-	$(BIN)/mypy
+# the quick suite (about two minutes): lint, types and every test not marked slow
+# (tests/conftest.py lists the slow ones); test-slow runs those, test-all everything
+test: lint
+	$(BIN)/python -m pytest -n $(JOBS) --dist loadfile -m "not slow"
+	@echo "slow tests left out: run 'make test-slow' (or 'make test-all' for everything)"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -n $(JOBS) --dist loadfile -m slow
+
+test-all: lint
 	$(BIN)/python -m pytest -n $(JOBS) --dist loadfile
 
 lint: $(STAMP)

@@ -72,6 +72,7 @@ void test_enum_words(void)
         {"motor.model", CST_MOTOR_SPEED_SOURCE, "speed-source"},
         {"motor.model", CST_MOTOR_PI, "pi"},
         {"motor.model", CST_MOTOR_TORQUE, "torque"},
+        {"motor.model", CST_MOTOR_INDUCTION, "induction"},
         {"load.model", CST_LOAD_TORQUE, "torque"},
         {"load.model", CST_LOAD_CONVEYOR, "conveyor"},
         {"load.model", CST_LOAD_BELT, "belt"},

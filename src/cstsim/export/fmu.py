@@ -116,6 +116,8 @@ UNITS = {
     "W/m/K": ("W/(m.K)", {"kg": 1, "m": 1, "s": -3, "K": -1}),
     "W/m/K^2": ("W/(m.K2)", {"kg": 1, "m": 1, "s": -3, "K": -2}),
     "J/kg/K^2": ("J/(kg.K2)", {"m": 2, "s": -2, "K": -2}),
+    # the induction motor's (docs/model.md section 13)
+    "A": ("A", {"A": 1}),
 }
 
 
