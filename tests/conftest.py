@@ -130,4 +130,6 @@ def pytest_collection_modifyitems(config, items):
         collected = {i.nodeid.partition("::")[0] for i in items}
         stale = [k for k in stale if k.partition("::")[0] in collected]
         if stale:
-            raise pytest.UsageError(f"tests/conftest.py lists slow tests that do not exist: {stale}")
+            raise pytest.UsageError(
+                f"tests/conftest.py lists slow tests that do not exist: {stale}"
+            )

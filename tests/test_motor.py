@@ -36,9 +36,7 @@ def kloss_reference(w_sync=W_SYNC, w_n=W_N, p_n=P_N, lam=LAMBDA, mu=MU):
         s_b = brentq(lambda sb: curve(s_n, sb, 0.0) - t_n, s_n * (1 + 1e-12), 1.0, xtol=1e-15)
         eps = 0.0
     else:
-        s_b = brentq(
-            lambda sb: curve(1.0, sb, eps_for(sb)) - mu * t_n, s_n * 1.01, 1.0, xtol=1e-15
-        )
+        s_b = brentq(lambda sb: curve(1.0, sb, eps_for(sb)) - mu * t_n, s_n * 1.01, 1.0, xtol=1e-15)
         eps = eps_for(s_b)
     return (lambda w: curve((w_sync - w) / w_sync, s_b, eps)), t_n, t_b, s_n, s_b
 
