@@ -303,7 +303,14 @@ def _pngs(folder: Path, record) -> dict[str, Figure]:
     return {name: fig for name, fig in figs.items() if fig is not None}
 
 
-SCENARIOS = ("belt-3km-start", "cst-start", "gear-ramp", "thermal-step", "torque-step")
+SCENARIOS = (
+    "belt-3km-start",
+    "cst-start",
+    "cst-start-dol",
+    "gear-ramp",
+    "thermal-step",
+    "torque-step",
+)
 
 
 @pytest.fixture(scope="module")

@@ -150,9 +150,13 @@ def _mark_events(axes, result) -> None:
 
 
 def overview(result, path: str | Path | None = None):
-    """Five stacked panels: speeds, torques, pressure and force, temperature, HTC."""
+    """Five stacked panels: speeds, torques, pressure and force, temperature, HTC; and a
+    sixth with an induction motor: its speed and line current."""
     t = result.outputs["time"]
-    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True, layout="constrained")
+    motor = _has_induction_motor(result)
+    fig, axes = plt.subplots(
+        5 + motor, 1, figsize=(9, 11 + 2 * motor), sharex=True, layout="constrained"
+    )
     s = result.summary
     fig.suptitle(
         f"{provenance(result.scenario.name, result.params, s.get('overrides'))}\n"
@@ -175,8 +179,10 @@ def overview(result, path: str | Path | None = None):
     )
     ax.plot(t, result.outputs["htc"], label="after delay and lag")
     ax.set_ylabel("HTC [W/m²K]")
-    ax.set_xlabel("time [s]")
     ax.legend(fontsize=SMALL, loc="best")
+    if motor:
+        _motor(axes[5], result, t)
+    axes[-1].set_xlabel("time [s]")
 
     for a in axes:
         a.grid(alpha=0.3)
@@ -185,6 +191,27 @@ def overview(result, path: str | Path | None = None):
         fig.savefig(path, dpi=110)
         plt.close(fig)
     return fig
+
+
+def _has_induction_motor(result) -> bool:
+    return (
+        result.scenario.kinematics == "gearbox"
+        and result.params.display("motor.model") == "induction"
+    )
+
+
+def _motor(ax, result, t) -> None:
+    """The induction motor's speed and, where its datasheet gives one, its line current."""
+    out = result.outputs
+    ax.plot(t, out["omega_motor"] * RPM, color="C0", label="motor speed")
+    ax.set_ylabel("motor speed [rpm]")
+    if result.summary.get("peak_motor_current") is None:
+        ax.legend(fontsize=SMALL, loc="best")
+        return
+    ax2 = ax.twinx()
+    ax2.plot(t, out["motor_current"], color="C1", lw=1.0, label="line current (right)")
+    ax2.set_ylabel("line current [A]", color="C1")
+    twin_legend(ax, ax2, loc="best")
 
 
 def _speeds(ax, result, t) -> None:
