@@ -26,7 +26,8 @@ from fmpy.validation import validate_fmu
 
 import cstsim
 from cstsim.cli import main
-from cstsim.core import OUTPUT_NAMES
+from cstsim.core import BELT_OUTPUTS, OUTPUT_NAMES, PARAMETERS, SIGNALS
+from cstsim.core import OUTPUTS as OUTPUTS_TABLE
 from cstsim.errors import CstError
 from cstsim.export import fmu as fmu_export
 from cstsim.model.scenario import Signal, load_scenario
@@ -933,3 +934,56 @@ def test_a_step_beyond_the_step_budget_is_refused_at_once(built):
         f.doStep(1.0, 1e5)
     assert "step budget" in log.text() and "HTC delay" in log.text(), log.text()
     f.freeInstance()
+
+
+# ---- the belt ----------------------------------------------------------------------
+
+
+def test_the_belt_channels_are_outputs_and_agree_with_cstsim_run(tmp_path):
+    # an elastic belt of 5 elements per strand, the first 20 s of its start (the
+    # breakaway and the first tension waves)
+    over = {"belt.elements": 5}
+    info = fmu_export.export(
+        tmp_path / "belt.fmu", scenario="belt-3km-start", overrides=over, interface="cs"
+    )
+    names = {v.name for v in read_model_description(str(info.path)).modelVariables}
+    channels = [f"belt.{c.name}" for c in BELT_OUTPUTS]
+    assert set(channels) <= names
+    run = cstsim.simulate("belt-3km-start", overrides=over, duration=20.0, rtol=TIGHT)
+    res = simulate_fmu(
+        str(info.path),
+        fmi_type="CoSimulation",
+        stop_time=20.0,
+        output_interval=run.summary["scenario_settings"]["output_interval"],
+        relative_tolerance=TIGHT,
+        record_events=False,
+        output=channels,
+    )
+    assert len(res) == len(run.belt.time)
+    reference = {f"belt.{c.name}": run.belt[c.name] for c in BELT_OUTPUTS}
+    worst = deviation(reference, res, channels, skip=at_events(run, run.belt.time))
+    # the same core at the same tolerance, stepped to each communication point. Measured:
+    # <= 8e-8 of each channel's range, but 4e-6 for the drive force just after the
+    # clutch engages (5.3-5.9 s), where the force is the difference of two stiff element
+    # forces k e and the restart at each point changes the steps; 1e-5 leaves room
+    assert max(worst.values()) < 1e-5, {k: v for k, v in worst.items() if v >= 1e-5}
+    assert max(v for k, v in worst.items() if k != "belt.drive_force") < 1e-6, worst
+
+
+def test_a_rigid_belt_exposes_only_the_channels_it_computes(tmp_path):
+    desc = fmu_export.describe(
+        tmp_path / "rigid.fmu", scenario="belt-3km-start", overrides={"belt.elements": 0}
+    )
+    names = {v.name for v in desc.variables if v.kind == "belt_output"}
+    # a rigid belt has tensions and speeds but no strain, take-up travel or works
+    assert {"belt.t1", "belt.t2", "belt.slip_margin", "belt.belt_speed"} <= names
+    assert not names & {"belt.strain_energy", "belt.takeup_position", "belt.damping_work"}
+    none = fmu_export.describe(tmp_path / "none.fmu", scenario="cst-start")
+    assert not [v for v in none.variables if v.kind == "belt_output"]
+
+
+def test_every_unit_of_the_core_has_an_fmi_unit():
+    # a unit missing here fails only the export of a configuration that uses it
+    units = {i.unit for i in PARAMETERS.values()} | {c.unit for c in OUTPUTS_TABLE}
+    units |= {c.unit for c in BELT_OUTPUTS} | {s.unit for s in SIGNALS.values()}
+    assert not sorted(u for u in units if u and u not in fmu_export.UNITS)

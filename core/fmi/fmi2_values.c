@@ -12,8 +12,9 @@
 /* What one fmi2GetReal call reads, each part computed at most once, and only if
  * a value reference asks for it. */
 typedef struct readings {
-    int have_out, have_x, have_dx;
+    int have_out, have_x, have_dx, have_belt;
     double out[CST_NUM_OUTPUTS];
+    double belt[CST_NUM_BELT_OUTPUTS];
     double x[CST_FMU_N_STATES > 0 ? CST_FMU_N_STATES : 1];
     double dx[CST_FMU_N_STATES > 0 ? CST_FMU_N_STATES : 1];
 } readings;
@@ -26,6 +27,12 @@ static fmi2Status get_one(component *c, const cst_fmu_var *v, double *value, rea
             return fmi2Error;
         r->have_out = 1;
         *value = r->out[v->id];
+        return fmi2OK;
+    case CST_FMU_BELT_OUTPUT:
+        if (!r->have_belt && cst_belt_get_channels(c->m, r->belt) != 0)
+            return fmi2Error;
+        r->have_belt = 1;
+        *value = r->belt[v->id];
         return fmi2OK;
     case CST_FMU_INPUT:
         *value = c->inputs[v->index];
@@ -66,13 +73,13 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
         return fmi2Error;
     const int running = c->phase != PH_INSTANTIATED && cst_state_count(c->m) > 0;
     readings r;
-    r.have_out = r.have_x = r.have_dx = 0;
+    r.have_out = r.have_x = r.have_dx = r.have_belt = 0;
     for (size_t i = 0; i < nvr; i++) {
         const cst_fmu_var *v = fmu_variable(c, "fmi2GetReal", vr[i], 0);
         if (!v)
             return fmi2Error;
-        if (!running && (v->kind == CST_FMU_OUTPUT || v->kind == CST_FMU_STATE ||
-                         v->kind == CST_FMU_DERIVATIVE)) {
+        if (!running && (v->kind == CST_FMU_OUTPUT || v->kind == CST_FMU_BELT_OUTPUT ||
+                         v->kind == CST_FMU_STATE || v->kind == CST_FMU_DERIVATIVE)) {
             fmu_log(c, fmi2Error, "logStatusError", "fmi2GetReal: %s is known only from "
                     "fmi2EnterInitializationMode on", v->name);
             return fmi2Error;

@@ -326,7 +326,8 @@ int cst_get_event_indicators(cst_model *m, double *g);
 /* dy/dt at the current time and state, in the current modes. */
 int cst_get_derivatives(cst_model *m, double *dydt);
 int cst_set_time(cst_model *m, double t);
-/* Name of state i, and the nominal magnitude of every state. */
+/* Name of state i (a belt state's is valid until the next call on the model), and the
+ * nominal magnitude of every state. */
 const char *cst_state_name(const cst_model *m, int i);
 int cst_get_state_nominals(const cst_model *m, double *nominal);
 int cst_set_state(cst_model *m, const double *y);
@@ -476,6 +477,9 @@ int cst_belt_set_rows(cst_model *m, double *rows, int max_rows);
 int cst_belt_get_summary(const cst_model *m, double *out);
 /* The belt channels at the current time, out[CST_NUM_BELT_OUTPUTS + 2 profile_size]. */
 int cst_belt_get_outputs(const cst_model *m, double *out);
+/* The belt channels alone at the current time, out[CST_NUM_BELT_OUTPUTS] (CST_E_STATE
+ * without a belt). */
+int cst_belt_get_channels(const cst_model *m, double *out);
 /* Structure of the solver's iteration matrix, all -1 where it is dense (every
  * model without an elastic belt): the states 0 .. border-1 are a dense border,
  * the next ones a band of lower and upper bandwidth; the border's rows reach
@@ -484,6 +488,13 @@ int cst_belt_get_outputs(const cst_model *m, double *out);
 int cst_jacobian_structure(const cst_model *m, int *border, int *coupling, int *lower,
                            int *upper);
 
+/* The ring-speed reference of the start (docs/model.md section 6) at time t [s], for a
+ * free ring speed w_free [rad/s]: the core's own ramp (controller.ramp_start,
+ * ramp_time, pretension_speed, pretension_time, ramp_shape CST_RAMP_*), as a run
+ * evaluates it. */
+double cst_ring_speed_reference(double w_free, double ramp_start, double ramp_time,
+                                double pretension_speed, double pretension_time, int shape,
+                                double t);
 /* --- component functions, for direct use and testing -------------------- */
 /* Planetary stage, Eq. 3.9: accelerations [dw_S, dw_C, dw_R] and mesh force F
  * for inertias J[3], radii r_S and r_R and torques tau = [sun, load, clutch]. */

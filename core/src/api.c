@@ -388,6 +388,14 @@ int cst_reset_peaks(cst_model *m)
     return 0;
 }
 
+double cst_ring_speed_reference(double w_free, double ramp_start, double ramp_time,
+                                double pretension_speed, double pretension_time, int shape,
+                                double t)
+{
+    const ring_ramp r = {ramp_start, ramp_time, pretension_speed, pretension_time, shape};
+    return ring_reference_ramp(&r, w_free, t, t); /* the piece that holds t itself */
+}
+
 double cst_effusivity_split(double k_steel, double rho_steel, double c_steel, double k_lining,
                             double rho_lining, double c_lining)
 {

@@ -6,6 +6,8 @@
  */
 #include "internal.h"
 
+#include <stdio.h>
+
 #include <string.h>
 
 #define IN_RANGE(i, n) ((i) >= 0 && (i) < (n))
@@ -175,6 +177,14 @@ int cst_belt_get_outputs(const cst_model *m, double *out)
     return 0;
 }
 
+int cst_belt_get_channels(const cst_model *m, double *out)
+{
+    if (!m->initialized || !m->has_belt)
+        return CST_E_STATE;
+    belt_channels((cst_model *)m, m->w->t, m->w->y, out, NULL);
+    return 0;
+}
+
 /* ---- the summary ------------------------------------------------------------------- */
 
 static void note_extremes(cst_model *m, double t, double t_prev, const double *o)
@@ -289,10 +299,15 @@ const char *belt_state_name(const cst_model *m, int i)
         return "belt speed at the tail pulley";
     if (j == 4 * (n - 1) + 3)
         return "take-up carriage speed";
-    static const char *const kinds[] = {"belt elongation (return strand)",
-                                        "belt elongation (carry strand)",
-                                        "belt speed (return strand)", "belt speed (carry strand)"};
-    return kinds[j % 4];
+    /* element k's elongations, node k + 1's speeds (cst_belt.h), named with their
+     * number so that every state's name is its own */
+    static const char *const kinds[] = {"belt elongation, element %d (return strand)",
+                                        "belt elongation, element %d (carry strand)",
+                                        "belt speed, node %d (return strand)",
+                                        "belt speed, node %d (carry strand)"};
+    char *buf = ((cst_model *)m)->state_name; /* valid until the next call */
+    snprintf(buf, sizeof m->state_name, kinds[j % 4], j / 4 + (j % 4 >= 2));
+    return buf;
 }
 
 /* ---- derived quantities, rules ------------------------------------------------------ */

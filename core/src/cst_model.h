@@ -157,6 +157,7 @@ struct cst_model {
     double out_t0, out_dt, out_end;
 
     char err[CST_ERR_SIZE];
+    char state_name[64]; /* the name cst_state_name gave last (belt_io.c) */
 };
 
 /* a model parameter by its id, e.g. P(m, RING_RADIUS) */

@@ -562,6 +562,23 @@ def effusivity_split(k_steel, rho_steel, c_steel, k_lining, rho_lining, c_lining
     )
 
 
+def ring_speed_reference(
+    times, w_free, ramp_start, ramp_time, pretension_speed=0.0, pretension_time=0.0, shape=0
+) -> np.ndarray:
+    """The core's ring-speed reference of a start at each of ``times`` (docs/model.md
+    section 6): the ramp a run with these controller settings follows; ``shape`` is the
+    code of controller.ramp_shape. [rad/s]"""
+    t = np.atleast_1d(np.asarray(times, dtype=float))
+    return np.array(
+        [
+            lib.cst_ring_speed_reference(
+                w_free, ramp_start, ramp_time, pretension_speed, pretension_time, shape, x
+            )
+            for x in t
+        ]
+    )
+
+
 def viscous_drag_from_oil(
     friction_surfaces, kinematic_viscosity, oil_density, outer_radius, inner_radius, plate_clearance
 ) -> float:

@@ -12,7 +12,7 @@ from ``controller.ramp_start`` on. The shapes:
 * ``linear``: b rises at a constant rate over ``controller.ramp_time`` T;
 * ``s-curve``: b = (1 - cos(pi u)) / 2, u = (t - t_start) / T: no jump of acceleration
   at either end (these two, with the pre-tension, are the C core's own ramp,
-  ``controller.ramp_shape``: this module draws them for figures and checks them);
+  ``controller.ramp_shape``, which this module asks the core for);
 * ``spline``: a monotone cubic (PCHIP) through K knots at equal spacing of u, whose
   heights follow from K + 1 positive increments (so that b can only rise).
 
@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core import ENUMS, ring_speed_reference
 from ..errors import ParameterError
 
 SHAPES = ("linear", "s-curve", "spline")
@@ -74,9 +75,14 @@ class Profile:
         return self.ramp_start + self.pretension_time + self.ramp_time
 
     def belt_fraction(self, t) -> np.ndarray:
-        """b(t): the fraction of the belt's full speed the reference asks for."""
+        """b(t): the fraction of the belt's full speed the reference asks for; the core's
+        own ramp for the linear and S-curve shapes."""
         t = np.asarray(t, dtype=float)
         p, tp = self.pretension_speed, self.pretension_time
+        if not self.needs_table:
+            code = ENUMS["controller.ramp_shape"][self.shape]
+            w = ring_speed_reference(t, 1.0, self.ramp_start, self.ramp_time, p, tp, code)
+            return (1.0 - w).reshape(t.shape)
         b = np.zeros_like(t)
         if tp > 0:
             pre = (t > self.ramp_start) & (t <= self.ramp_start + tp)
@@ -88,10 +94,7 @@ class Profile:
         return b
 
     def _shape(self, u: np.ndarray) -> np.ndarray:
-        if self.shape == "linear":
-            return u
-        if self.shape == "s-curve":
-            return 0.5 * (1.0 - np.cos(np.pi * u))
+        """The spline's main ramp, b from 0 to 1 as u runs from 0 to 1."""
         from scipy.interpolate import PchipInterpolator
 
         d = np.asarray(self.increments, dtype=float)

@@ -8,7 +8,8 @@ with the flags of ``core/flags.mk``, against the FMI 2.0 standard headers shippe
 ``core/fmi/include``, and carries those sources under ``sources/``.
 
 Value references: outputs 1.. (the core's output id), inputs 1000 + signal id,
-parameters 2000 + parameter id, states 3000 + i, state derivatives 4000 + i.
+parameters 2000 + parameter id, the belt's channels 2900 + channel id, states 3000 + i,
+state derivatives 13000 + i.
 """
 
 from __future__ import annotations
@@ -32,8 +33,9 @@ import numpy as np
 
 from .. import __version__ as VERSION
 from .._cflags import flags
-from ..core import ENUMS, EVENT_INDICATOR_COUNT, OUTPUTS, PARAMETERS, SIGNALS
+from ..core import BELT_OUTPUTS, ENUMS, EVENT_INDICATOR_COUNT, OUTPUTS, PARAMETERS, SIGNALS
 from ..errors import CstError
+from ..model.belt import has_belt
 from ..model.params import ParameterSet
 from ..model.scenario import Scenario, Signal
 from ..model.simulation import DEFAULT_RTOL, build_model, prepare
@@ -50,7 +52,10 @@ def model_identifier(out: Path) -> str:
 # parameters of the FMU, and Model Exchange refuses a value that changes the
 # number of states it declares.
 SHAPE = {"thermal.htc_rise_time", "thermal.htc_fall_time", "actuator.time_constant"}
-VR_INPUT, VR_PARAM, VR_STATE, VR_DERIVATIVE = 1000, 2000, 3000, 4000
+VR_INPUT, VR_PARAM, VR_BELT = 1000, 2000, 2900
+# states at 3000 + i and their derivatives at 13000 + i: room for the 2 000 states of an
+# elastic belt of 500 elements per strand
+VR_STATE, VR_DERIVATIVE = 3000, 13000
 # inputs that default to a parameter (as in cstsim run): while the importer leaves
 # the input unset, the FMU takes the parameter's value at initialisation
 INPUT_DEFAULTS = {
@@ -116,6 +121,12 @@ UNITS = {
     "W/m/K": ("W/(m.K)", {"kg": 1, "m": 1, "s": -3, "K": -1}),
     "W/m/K^2": ("W/(m.K2)", {"kg": 1, "m": 1, "s": -3, "K": -2}),
     "J/kg/K^2": ("J/(kg.K2)", {"m": 2, "s": -2, "K": -2}),
+    # the belt's (docs/model.md section 12)
+    "m/s": ("m/s", {"m": 1, "s": -1}),
+    "kg/m": ("kg/m", {"kg": 1, "m": -1}),
+    "N/m": ("N/m", {"kg": 1, "s": -2}),
+    "N*s/m": ("N.s/m", {"kg": 1, "s": -1}),
+    "rad": ("rad", {"rad": 1}),
     # the induction motor's (docs/model.md section 13)
     "A": ("A", {"A": 1}),
 }
@@ -185,7 +196,8 @@ def variables(scn, pset, model, defaulted=()) -> tuple[list[Variable], dict]:
     ``defaulted``: the inputs whose start value is a parameter's (INPUT_DEFAULTS)."""
     values = {name: model.get_param(name) for name in PARAMETERS}
     inputs = input_names(scn, values)
-    out = _output_variables() + _input_variables(inputs)
+    out = _output_variables() + _belt_variables(model, has_belt(scn, pset))
+    out += _input_variables(inputs)
     out += _parameter_variables(model, values, {INPUT_DEFAULTS[k]: k for k in defaulted})
     out += _state_variables(model.state_names(), len(out) + 1)
     return out, {"n_states": len(model.state_names()), "inputs": inputs, "values": values}
@@ -210,6 +222,29 @@ def _output_variables() -> list[Variable]:
             )
         )
     return out
+
+
+def _belt_variables(model, with_belt: bool) -> list[Variable]:
+    """With a belt (load.model = belt), its channels (cstsim_belt.def) as outputs named
+    belt.*: those the configuration computes (a rigid belt has no strain, no take-up
+    travel and no works of its own)."""
+    if not with_belt:
+        return []
+    row = model.belt_outputs()
+    return [
+        Variable(
+            f"belt.{c.name}",
+            VR_BELT + c.id,
+            "belt_output",
+            c.id,
+            c.unit,
+            c.description,
+            "output",
+            "continuous",
+        )
+        for c in BELT_OUTPUTS
+        if np.isfinite(row[c.id])
+    ]
 
 
 def _input_variables(inputs: dict[str, float]) -> list[Variable]:
@@ -351,6 +386,7 @@ def config_header(
     table = pset.htc_table if math.isnan(values["thermal.htc"]) else None
     kinds = {
         "output": "CST_FMU_OUTPUT",
+        "belt_output": "CST_FMU_BELT_OUTPUT",
         "input": "CST_FMU_INPUT",
         "param": "CST_FMU_PARAM",
         "state": "CST_FMU_STATE",
@@ -369,7 +405,14 @@ def config_header(
         f"#define CST_FMU_HAS_CS {int('cs' in interfaces)}",
         f"#define CST_FMU_HAS_ME {int('me' in interfaces)}",
         "",
-        "enum { CST_FMU_OUTPUT, CST_FMU_INPUT, CST_FMU_PARAM, CST_FMU_STATE, CST_FMU_DERIVATIVE };",
+        "enum {",
+        "    CST_FMU_OUTPUT,",
+        "    CST_FMU_INPUT,",
+        "    CST_FMU_PARAM,",
+        "    CST_FMU_STATE,",
+        "    CST_FMU_DERIVATIVE,",
+        "    CST_FMU_BELT_OUTPUT",
+        "};",
         "typedef struct cst_fmu_var {",
         "    unsigned vr;",
         "    int kind, id, index, is_integer, settable, tunable;",
@@ -442,6 +485,9 @@ def dependencies(vars_: list[Variable], facts: dict) -> dict[int, list[int]]:
     valve_lag = values["actuator.time_constant"] > 0
     deps = {}
     for v in vars_:
+        if v.kind == "belt_output":  # the belt's states and the carrier's speed
+            deps[v.vr] = states
+            continue
         if v.kind != "output":
             continue
         if v.name == "ambient_temperature":

@@ -15,6 +15,13 @@ from ..core import BELT_OUTPUTS, CoreModel
 from ..files import json_number
 
 BELT_INDEX = {c.name: c.id for c in BELT_OUTPUTS}
+
+
+def has_belt(scn, pset) -> bool:
+    """Whether a run of this scenario on this set has a belt (load.model = belt)."""
+    return scn.kinematics == "gearbox" and pset.display("load.model") == "belt"
+
+
 BELT_TABLE_FORMS = ("wide", "long")
 
 

@@ -11,7 +11,7 @@ from .. import __version__
 from ..core import CoreModel
 from ..errors import ParameterError
 from . import DEFAULT_RTOL
-from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect
+from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
 from .params import ParameterSet, implausible, load_parameter_set, other_origins
 from .result import Outputs, Result, assess, check_finite_rows, make_summary
 from .scenario import Scenario, load_scenario
@@ -86,8 +86,8 @@ def simulate(
     check_grid(t_end, dt)
     model = build_model(scn, pset, rtol, max_step, fixed_step)
     model.initialize(0.0)
-    has_belt = scn.kinematics == "gearbox" and pset.display("load.model") == "belt"
-    if has_belt:
+    with_belt = has_belt(scn, pset)
+    if with_belt:
         rows, belt_rows = model.run(t_end, dt, belt=True)
     else:
         rows = model.run(t_end, dt)
@@ -108,7 +108,7 @@ def simulate(
     summary["parameters"] = pset.nested()
     summary["version"] = __version__
     belt = None
-    if has_belt:
+    if with_belt:
         values = pset.resolved()
         belt = collect(model, rows[:, 0], belt_rows, values["belt.length"])
         drives = int(values["belt.drives"])
