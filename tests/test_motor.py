@@ -188,6 +188,8 @@ def test_simple_kloss_without_locked_rotor_torque():
         ({"motor.synchronous_speed": "1480 rpm"}, "motor.synchronous_speed"),
         ({"motor.locked_rotor_torque_ratio": 3.0}, "motor.locked_rotor_torque_ratio"),
         ({"motor.locked_rotor_current_ratio": 0.5}, "motor.locked_rotor_current_ratio"),
+        # a curve flat at the rated point (a relay): millions of steps, refused
+        ({"motor.breakdown_torque_ratio": 1.0000001}, "motor.breakdown_torque_ratio"),
     ],
 )
 def test_bad_datasheets_are_refused_with_the_parameter_named(over, key):

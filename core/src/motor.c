@@ -97,6 +97,20 @@ int induction_setup(induction_motor *im, const induction_data *d, char *why, int
         im->s_b = 0.5 * (lo + hi);
         im->eps = kloss_eps(s_n, im->s_b, lambda);
     }
+    /* near synchronous speed the curve rises as T = 2 T_b (1 + eps) s / s_b; a motor's
+     * runs nearly straight up to its rated point, about T_n s / s_n. A curve more
+     * than 20 times steeper is flat at the rated point (T(s_n) next to T_b): a relay,
+     * not a motor, and no solver steps it in reasonable time */
+    const double steep = 2.0 * lambda * (1.0 + im->eps) * s_n / im->s_b;
+    if (steep > 20.0) {
+        snprintf(why, (size_t)size,
+                 "motor.breakdown_torque_ratio\tand motor.locked_rotor_torque_ratio give a "
+                 "curve that is flat at the rated point (%.3g and %.3g: its slope at "
+                 "synchronous speed is %.3g times T_n / s_n, at most 20); datasheets give "
+                 "breakdown torques of 1.6-3 times rated",
+                 lambda, mu, steep);
+        return 1;
+    }
     if (im->s_b > 1.0 && isnan(mu)) {
         snprintf(why, (size_t)size,
                  "motor.breakdown_torque_ratio\tputs the breakdown slip beyond standstill (s_b = "
