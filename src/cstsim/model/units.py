@@ -41,6 +41,13 @@ _KIND = {
     "m^2/s": "a kinematic viscosity",
     "W": "a power",
     "J": "an energy",
+    "A": "a current",
+    "m/s": "a speed",
+    "kg/m": "a mass per length",
+    "N/m": "a force per length",
+    "N*s/m": "a force per speed",
+    "kg": "a mass",
+    "K": "a temperature difference",
     "": "a plain number",
 }
 
