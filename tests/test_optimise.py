@@ -20,6 +20,8 @@ from cstsim.errors import ParameterError
 from cstsim.files import read_table
 from cstsim.model.params import load_parameter_set
 
+ROOT = Path(__file__).resolve().parents[1]
+
 CST = load_parameter_set("cst-example").resolved()
 T0 = CST["controller.ramp_start"]  # 5 s
 
@@ -308,3 +310,19 @@ def test_cooling_and_belt_results_are_batch_results_a_study_can_limit():
     assert belt["min_slip_margin"] == pytest.approx(s["min_slip_margin"], rel=1e-2)
     limits = parse_limits(["peak_sump_temperature <= 80 degC", "min_belt_tension >= 20 kN"])
     assert [lim.unit for lim in limits] == ["degC", "N"]
+
+
+def test_a_motor_current_limit_binds_on_a_motor_on_the_line():
+    # the shipped example: the least clutch heat with an induction motor whose current
+    # during the start may not pass 560 A
+    prob = optimise.load_problem(ROOT / "examples" / "current-limited.toml")
+    out = optimise.optimise(prob, progress=False)
+    best = out.best_rows.iloc[0]
+    assert bool(best["feasible"])
+    assert best["peak_motor_current"] <= 560.0 * (1 + 1e-6)  # COBYLA's feasibility
+    # the limit is what stops a shorter ramp: without it the least heat within the
+    # start time is a shorter ramp, which draws more current
+    t = float(best["controller.ramp_time"])
+    runs = run_batch(prob.spec, ["controller.ramp_time"], [[t], [0.8 * t]], progress=False).table
+    assert runs["peak_motor_current"].iloc[1] > 560.0
+    assert runs["clutch_heat"].iloc[1] < runs["clutch_heat"].iloc[0]
