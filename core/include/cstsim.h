@@ -148,7 +148,8 @@ enum {
     CST_E_NONFINITE = -4, /* NaN or inf in the state */
     CST_E_MEMORY = -5,
     CST_E_RANGE = -6,   /* index out of range, buffer too small */
-    CST_E_STOPPED = -7  /* stopped on request (cst_request_stop), e.g. by Ctrl-C */
+    CST_E_STOPPED = -7, /* stopped on request (cst_request_stop), e.g. by Ctrl-C */
+    CST_E_PIECE = -8    /* cst_run_piece: the piece's rows are not cst_run's (see there) */
 };
 /* Limits of physical plausibility, in the SI units the core works in: a
  * parameter or input whose magnitude lies beyond CST_PLAUSIBLE_MAX, or a
@@ -308,6 +309,22 @@ int cst_initialize(cst_model *m, double t0);
  * into rows[max_rows * CST_NUM_OUTPUTS]. */
 int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_rows,
             int *n_rows);
+/* cst_run in pieces, for a caller that takes the rows as they come (the replay
+ * of a long log keeps a few channels of each): the rows of one cst_run, bit for
+ * bit.  cst_run_begin is cst_run's setup (the same arguments but n_rows; the
+ * first row is written).  Each cst_run_piece integrates on to the first time
+ * breakpoint at or after t_until (an input table's time, where the solver stops
+ * in any case) or to t_end, and sets n_rows to the rows written so far, which
+ * stay as they are; the piece that reaches t_end writes the last row and ends
+ * the run (done = 1), as does a failed one.  Each piece is one call for the step
+ * budget.  CST_E_PIECE: the piece ended at a breakpoint that one cst_run skips
+ * (its last step began within the breakpoints' rounding before it, e.g. at a
+ * state event), so the rows would no longer be cst_run's: initialise again and
+ * run in one piece.  cst_run_end ends a run in pieces where it is: the buffer
+ * is written no more (a caller that stops reading, or whose buffer goes). */
+int cst_run_begin(cst_model *m, double t_end, double dt_out, double *rows, int max_rows);
+int cst_run_piece(cst_model *m, double t_until, int *n_rows, int *done);
+void cst_run_end(cst_model *m);
 /* Integrate to exactly t_target and stop there (co-simulation). */
 int cst_advance(cst_model *m, double t_target);
 /* Continuous state: count, current values, and the derivative at any (t, y)

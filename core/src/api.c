@@ -265,10 +265,13 @@ static int check_end_time(cst_model *m, double t_end)
 
 /* ---- running ---------------------------------------------------------------- */
 
-int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_rows, int *n_rows)
+/* cst_run's setup: the rows from now to t_end every dt_out into rows, the first
+ * of them written. */
+static int run_begin(cst_model *m, const char *who, double t_end, double dt_out, double *rows,
+                     int max_rows)
 {
     if (!m->initialized)
-        return set_error(m, CST_E_STATE, "cst_run called before cst_initialize");
+        return set_error(m, CST_E_STATE, "%s called before cst_initialize", who);
     const double t = m->w->t;
     if (!(t_end > t))
         return set_error(m, CST_E_PARAM, "end time %g must be after the current time %g", t_end,
@@ -288,12 +291,20 @@ int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_row
     m->out_t0 = t;
     m->out_dt = dt_out;
     m->out_end = t_end;
+    ros_first_step(m->w, t_end); /* the first piece's step is the whole run's */
     model_outputs(m, t, m->w->y, rows);
     model_belt_row(m, 0, t, m->w->y);
     m->nrows = 1;
-    int rc = model_advance(m, t_end);
-    if (rc == 0 && m->nrows < max_rows && output_time(m, m->nrows) >= t_end) {
-        model_outputs(m, t_end, m->w->y, rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
+    return 0;
+}
+
+/* cst_run's end, after the integration to t_end returned rc: the last row at
+ * t_end, and the buffers forgotten. */
+static int run_end(cst_model *m, int rc, int *n_rows)
+{
+    const double t_end = m->out_end;
+    if (rc == 0 && m->nrows < m->max_rows && output_time(m, m->nrows) >= t_end) {
+        model_outputs(m, t_end, m->w->y, m->rows + (size_t)m->nrows * CST_NUM_OUTPUTS);
         model_belt_row(m, m->nrows, t_end, m->w->y);
         m->nrows++;
     }
@@ -301,6 +312,78 @@ int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_row
     m->rows = NULL;
     m->belt_rows = NULL;
     return rc;
+}
+
+int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_rows, int *n_rows)
+{
+    int rc = run_begin(m, "cst_run", t_end, dt_out, rows, max_rows);
+    if (rc)
+        return rc;
+    return run_end(m, model_advance(m, t_end), n_rows);
+}
+
+int cst_run_begin(cst_model *m, double t_end, double dt_out, double *rows, int max_rows)
+{
+    return run_begin(m, "cst_run_begin", t_end, dt_out, rows, max_rows);
+}
+
+/* The first static breakpoint (an input table's time, ...) at or after t and
+ * after the current time, INFINITY if none. */
+static double breakpoint_from(const cst_model *m, double t)
+{
+    const double after = dmax(t, m->w->t);
+    int lo = 0, hi = m->nbp;
+    while (lo < hi) {
+        const int mid = (lo + hi) / 2;
+        if (m->bp[mid] >= after)
+            hi = mid;
+        else
+            lo = mid + 1;
+    }
+    while (lo < m->nbp && !(m->bp[lo] > m->w->t))
+        lo++;
+    return lo < m->nbp ? m->bp[lo] : INFINITY;
+}
+
+int cst_run_piece(cst_model *m, double t_until, int *n_rows, int *done)
+{
+    *done = 0;
+    *n_rows = 0;
+    if (!m->rows)
+        return set_error(m, CST_E_STATE, "cst_run_piece without a run begun by cst_run_begin");
+    const double t_end = m->out_end;
+    const double t_bp = t_until < t_end ? breakpoint_from(m, t_until) : INFINITY;
+    if (!(t_bp < t_end)) {
+        *done = 1;
+        return run_end(m, model_advance(m, t_end), n_rows);
+    }
+    int rc = model_advance(m, t_bp);
+    if (rc == 0) {
+        /* one cst_run stops at t_bp too unless its last step began so close before it that
+         * the breakpoint's rounding skips it (model_next_breakpoint): then this piece took
+         * a step that run does not take */
+        const double t0 = m->w->t_step0;
+        if (t_bp > t0 + 1e-12 * (1.0 + fabs(t0))) {
+            *n_rows = m->nrows;
+            return 0;
+        }
+        rc = set_error(m, CST_E_PIECE,
+                       "a piece of the run ended at the breakpoint t = %.17g s within rounding "
+                       "of the step before it (from t = %.17g s), where one cst_run does not "
+                       "stop: run it in one piece",
+                       t_bp, t0);
+    }
+    *done = 1;
+    *n_rows = m->nrows;
+    m->rows = NULL;
+    m->belt_rows = NULL;
+    return rc;
+}
+
+void cst_run_end(cst_model *m)
+{
+    m->rows = NULL;
+    m->belt_rows = NULL;
 }
 
 int cst_advance(cst_model *m, double t_target)

@@ -80,6 +80,9 @@ ros_work *ros_create_banded(int n, int n_events, int nb, int kc, int ml, int mu)
 void ros_destroy(ros_work *w);
 /* Start at (t, y): y is copied. */
 void ros_start(ros_work *w, double t, const double *y);
+/* The first step size towards t_target, unless a step has been taken: what
+ * ros_advance starts with (a run in pieces sets it for the whole run). */
+void ros_first_step(ros_work *w, double t_target);
 /* Integrate to exactly t_target. */
 int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target);
 /* Interpolated state at t within the last accepted piece. */

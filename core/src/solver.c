@@ -1074,6 +1074,12 @@ static int out_of_budget(ros_work *w, double t_target)
     return fail(w, CST_E_SOLVER, msg);
 }
 
+void ros_first_step(ros_work *w, double t_target)
+{
+    if (!(w->h > 0.0))
+        w->h = dmin(1e-3, 1e-3 * (t_target - w->t));
+}
+
 int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
 {
     const double wall0 = now_seconds();
@@ -1083,8 +1089,7 @@ int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target)
         return 0;
     if ((rc = check_step_cap(w, t_target)))
         return rc;
-    if (!(w->h > 0.0))
-        w->h = dmin(1e-3, 1e-3 * (t_target - w->t));
+    ros_first_step(w, t_target);
     cb->set_anchor(cb->ctx, w->t);
     fresh_events(w, cb);
     while (w->t < t_target) {

@@ -321,6 +321,138 @@ void test_rows(void)
     cst_free(m);
 }
 
+/* A replay's model: the pressure-driven clutch on a prescribed slip, both
+ * sampled every dt as a log is (every sample a breakpoint): two engagements,
+ * the first locking up, the second slipping to the end. */
+static cst_model *sampled_replay(double dt, int *n_samples)
+{
+    cst_model *m = make_scenario(CST_START, 0.0);
+    set(m, "scenario.kinematics", CST_KIN_PRESCRIBED_SLIP);
+    set(m, "scenario.clutch_control", CST_CTRL_PRESSURE_COMMAND);
+    set(m, "actuator.time_constant", 0.0);
+    const int n = (int)floor(200.0 / dt + 1e-9) + 1;
+    double *t = xmalloc((size_t)n * sizeof(double)), *w = xmalloc((size_t)n * sizeof(double));
+    double *p = xmalloc((size_t)n * sizeof(double));
+    for (int i = 0; i < n; i++) {
+        const double ti = i * dt;
+        t[i] = ti;
+        const int on = (ti >= 20.0 && ti < 90.0) || ti >= 130.0;
+        const double since = ti >= 130.0 ? ti - 130.0 : ti - 20.0;
+        p[i] = on ? fmin(1.0, since / 5.0) * (ti >= 130.0 ? 8e5 : 20e5) : 0.0;
+        w[i] = on ? fmax(ti >= 130.0 ? 40.0 : 0.0, 100.0 - 100.0 * since / 30.0) : 100.0;
+    }
+    set_signal(m, CST_SIG_SLIP_SPEED, n, t, w);
+    set_signal(m, CST_SIG_PRESSURE_COMMAND, n, t, p);
+    free(t);
+    free(w);
+    free(p);
+    *n_samples = n;
+    return m;
+}
+
+/* Run m (set up, not initialised) as s says, in pieces of `piece` seconds of
+ * t_until; the number of pieces in *count. */
+static void run_in_pieces(cst_model *m, const scenario *s, double piece, result *r, int *count)
+{
+    memset(r, 0, sizeof *r);
+    const int cap = rows_needed(s);
+    r->rows = xmalloc((size_t)cap * NOUT * sizeof(double));
+    r->rc = cst_initialize(m, 0.0);
+    if (r->rc == 0)
+        r->rc = cst_run_begin(m, s->t_end, s->dt_out, r->rows, cap);
+    int done = r->rc != 0, written = 1;
+    *count = 0;
+    for (double until = piece; !done; until += piece) {
+        r->rc = cst_run_piece(m, until, &r->n_rows, &done);
+        if (r->n_rows < written) /* rows once written stay */
+            r->rc = -101;
+        written = r->n_rows;
+        ++*count;
+    }
+    snprintf(r->err, sizeof r->err, "%s", cst_last_error(m));
+    if (r->rc == 0 && cst_get_summary(m, &r->summary) != 0)
+        r->rc = -100;
+    r->n_events = cst_event_count(m);
+    for (int i = 0; i < r->n_events && i < 64; i++)
+        cst_event_get(m, i, &r->ev_t[i], &r->ev_k[i]);
+}
+
+/* cst_run_begin and cst_run_piece give one cst_run's rows, summary and events
+ * bit for bit, whatever the pieces: on a sampled replay (every sample a
+ * breakpoint) and on cst-start (few breakpoints, many state events). */
+void test_run_pieces(const result *solo)
+{
+    const double dt = 0.25;
+    int n_samples;
+    result whole;
+    cst_model *m = sampled_replay(dt, &n_samples);
+    const scenario s = {"sampled-replay", 200.0, dt, 0};
+    run_model(m, &s, &whole);
+    cst_free(m);
+    const double pieces[] = {0.3, 7.3, 61.0, 1e9};
+    int same = whole.rc == 0 && whole.n_rows == n_samples, counts[4];
+    for (int k = 0; k < 4; k++) {
+        result r;
+        m = sampled_replay(dt, &n_samples);
+        run_in_pieces(m, &s, pieces[k], &r, &counts[k]);
+        if (!same_result(&r, &whole)) {
+            note("pieces of %g s: rc %d (%s), %d rows", pieces[k], r.rc, r.err, r.n_rows);
+            same = 0;
+        }
+        cst_free(m);
+        free(r.rows);
+    }
+    check(same && counts[0] > 600 && counts[3] == 1,
+          "pieces: a sampled replay run in pieces of 0.3, 7.3 and 61 s (%d, %d, %d pieces) and "
+          "in one gives one cst_run's %d rows, summary and events bit for bit",
+          counts[0], counts[1], counts[2], whole.n_rows);
+    free(whole.rows);
+
+    same = 1;
+    for (int k = 0; k < 2; k++) {
+        result r;
+        m = make_scenario(CST_START, 0.0);
+        run_in_pieces(m, &SCENARIOS[CST_START], k == 0 ? 1.0 : 40.0, &r, &counts[k]);
+        same = same && same_result(&r, &solo[CST_START]);
+        cst_free(m);
+        free(r.rows);
+    }
+    check(same && counts[0] >= 2,
+          "pieces: cst-start in pieces from every 1 s (%d pieces: at its breakpoints) and 40 s "
+          "(%d) gives one cst_run's rows, summary and events bit for bit",
+          counts[0], counts[1]);
+
+    /* two breakpoints closer than the breakpoints' rounding: one cst_run lands on the
+     * first and skips the second; a piece ending at the second would take a step that
+     * run does not: refused */
+    m = sampled_replay(dt, &n_samples);
+    const double tc[4] = {0.0, 10.0, 10.0 + 5e-12, 200.0}, wc[4] = {100.0, 100.0, 99.0, 99.0};
+    set_signal(m, CST_SIG_SLIP_SPEED, 4, tc, wc);
+    double *rows = xmalloc((size_t)rows_needed(&s) * NOUT * sizeof(double));
+    int n_rows = 0, ended = 0, rc = cst_initialize(m, 0.0);
+    if (rc == 0)
+        rc = cst_run_begin(m, s.t_end, dt, rows, rows_needed(&s));
+    if (rc == 0)
+        rc = cst_run_piece(m, 10.0 + 1e-12, &n_rows, &ended);
+    char why[300];
+    snprintf(why, sizeof why, "%s", cst_last_error(m));
+    const int first_ended = ended, after = cst_run_piece(m, 20.0, &n_rows, &ended);
+    check(rc == CST_E_PIECE && first_ended && contains(why, "one piece") && after == CST_E_STATE,
+          "pieces: a piece that would end at a breakpoint one cst_run skips is CST_E_PIECE "
+          "(%d: \"%s\") and ends the run (then %d)",
+          rc, why, after);
+    free(rows);
+    cst_free(m);
+
+    /* a piece without a begun run */
+    m = sampled_replay(dt, &n_samples);
+    int n = 0, done = 0;
+    const int early = cst_initialize(m, 0.0) == 0 ? cst_run_piece(m, 10.0, &n, &done) : 1;
+    check(early == CST_E_STATE && done == 0,
+          "pieces: cst_run_piece before cst_run_begin is CST_E_STATE (%d)", early);
+    cst_free(m);
+}
+
 /* A stop request (Ctrl-C) ends a run at its next step with CST_E_STOPPED and
  * holds until cleared; then the model runs on. */
 void test_stop_request(void)

@@ -702,6 +702,7 @@ int main(void)
     test_derived();
     test_not_initialized();
     test_rows();
+    test_run_pieces(solo);
     test_stop_request();
     test_invalid_param("gearbox.sun_inertia", -6.0, "gearbox.sun_inertia", "negative inertia");
     test_invalid_param("clutch.inner_radius", 0.42, "clutch.inner_radius",

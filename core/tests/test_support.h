@@ -67,6 +67,7 @@ void test_tunable(void);
 void test_derived(void);
 void test_not_initialized(void);
 void test_rows(void);
+void test_run_pieces(const result *solo);
 void test_stop_request(void);
 void test_invalid_param(const char *name, double value, const char *key, const char *what);
 void test_several_faults(void);

@@ -8,6 +8,7 @@ names here can never drift from the model.
 from __future__ import annotations
 
 import math
+import mmap
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,6 +182,26 @@ def _solver_error(message: str, rc: int) -> BaseException:
     return SolverError(message)
 
 
+def _row_buffer(n_rows: int, width: int):
+    """An (n_rows, width) buffer of doubles, and ``release(k)``, which gives back the
+    memory of its rows below row k once they are read: an anonymous private mapping,
+    whose pages madvise(MADV_DONTNEED) frees (a plain array where that is missing)."""
+    if not (hasattr(mmap, "MADV_DONTNEED") and hasattr(mmap, "MAP_PRIVATE")):
+        return np.empty((n_rows, width)), lambda k: None
+    row_bytes = width * 8
+    mapping = mmap.mmap(-1, max(n_rows * row_bytes, 1), flags=mmap.MAP_PRIVATE)
+    rows = np.frombuffer(mapping, dtype=np.float64, count=n_rows * width).reshape(n_rows, width)
+    done = [0]  # bytes given back so far
+
+    def release(k: int) -> None:
+        end = k * row_bytes // mmap.PAGESIZE * mmap.PAGESIZE
+        if end > done[0]:
+            mapping.madvise(mmap.MADV_DONTNEED, done[0], end - done[0])
+            done[0] = end
+
+    return rows, release
+
+
 class CoreModel:
     """One instance of the C model."""
 
@@ -268,6 +289,41 @@ class CoreModel:
         if belt_rows is not None:
             return rows[: n[0]], belt_rows[: n[0]]
         return rows[: n[0]]
+
+    def run_pieces(self, t0: float, t_end: float, dt_out: float, piece_rows: int):
+        """:meth:`run`'s rows from :meth:`initialize` at ``t0`` to ``t_end``, handed over
+        as the run reaches them: yields ``(first, rows)``, rows ``first`` onwards of the
+        run, about ``piece_rows`` at a time. Each piece ends at an input table's time,
+        where the solver stops in any case, so that the rows are one run's bit for bit
+        (the core's cst_run_piece); a piece is valid until the next is asked for, and the
+        memory of the rows handed over is given back, so that a long run holds a piece at
+        a time. Should a piece not end where one run stops (CST_E_PIECE: a step began
+        within the breakpoints' rounding before it), the model starts again and the whole
+        run comes as one piece from row 0. No belt rows."""
+        n_max = int(np.floor((t_end - t0) / dt_out + 1e-9)) + 2
+        rows, release = _row_buffer(n_max, len(OUTPUTS))
+        self.initialize(t0)
+        lib.cst_belt_set_rows(self._m, ffi.NULL, 0)
+        rc = lib.cst_run_begin(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max)
+        if rc != 0:
+            raise _solver_error(self.error(), rc)
+        n, done, given = ffi.new("int *"), ffi.new("int *"), 0
+        try:
+            while not done[0]:
+                until = t0 + (given + piece_rows) * dt_out
+                rc = lib.cst_run_piece(self._m, until, n, done)
+                if rc == lib.CST_E_PIECE:
+                    self.initialize(t0)
+                    yield 0, self.run(t_end, dt_out)
+                    return
+                if rc != 0:
+                    raise _solver_error(self.error(), rc)
+                if n[0] > given:
+                    yield given, rows[given : n[0]]
+                    release(n[0])
+                given = n[0]
+        finally:
+            lib.cst_run_end(self._m)  # the buffer goes with this generator
 
     # -- the belt (load.model = belt) ------------------------------------------
     def belt_profile_size(self) -> int:
