@@ -11,10 +11,12 @@ import pytest
 import cstsim
 from cstsim.analysis import fit as F
 from cstsim.analysis import replay as R
+from cstsim.core import CoreModel
 from cstsim.errors import CstError
 from cstsim.files import builtin_path
 from cstsim.io.logs import LogFormatError, load_map, read_log
 from cstsim.io.synthlog import NOMINALS, Plant, write_site_log
+from cstsim.model import simulation
 from cstsim.model.params import load_parameter_set
 from cstsim.model.units import RPM_PER_RAD_S
 
@@ -530,6 +532,61 @@ def test_the_replay_scenario_runs_again_as_the_replay_ran_it(clean):
         F.model_torque(rep, {"clutch.return_spring_force": f}, runs),
         rep.signals["model_tau_clutch"].to_numpy(),
     )
+
+
+def test_the_replay_samples_one_run_in_pieces_bit_for_bit(monkeypatch):
+    # the replay and the fit sample the model's run in pieces of PIECE_ROWS rows (a long
+    # log's run then holds a piece of its rows at a time); pieces of 7 rows on the
+    # shipped log (1621 samples: some 230 pieces) give np.interp of one run's rows
+    monkeypatch.setattr(simulation, "PIECE_ROWS", 7)
+    rep = R.replay(SHIPPED / "site-log-synthetic.csv")
+    whole = rep.model.timeseries  # simulate(): one cst_run
+    t = rep.column("time")
+    for c in R.MODEL_COLUMNS:
+        np.testing.assert_array_equal(
+            rep.column(f"model_{c}"), np.interp(t - t[0], whole["time"], whole[c])
+        )
+    # the table, made whole, and its columns made one by one are the same numbers
+    assert rep.signals.shape == (len(t), 25)
+    for name in rep.signals.columns:
+        np.testing.assert_array_equal(rep.signals[name].to_numpy(), rep.column(name))
+
+
+def test_a_piece_that_one_run_would_not_end_runs_again_in_one_piece(monkeypatch):
+    # two input times closer than the core's rounding of breakpoints (5e-12 s before the
+    # sample at 10 s): one run lands on the first and skips the second, so a piece may
+    # not end there (CST_E_PIECE); the run starts again in one piece, the same values
+    scn = R.replay(SHIPPED / "site-log-synthetic.csv").scenario
+    scn, pset = simulation.prepare(scn, "cst-example", None)
+    slip = scn.inputs["slip_speed"]
+    assert slip.time[10] == 10.0
+    t = np.insert(slip.time, 10, 10.0 - 5e-12)
+    w = np.insert(slip.value, 10, slip.value[10])
+    samples = np.linspace(0.0, scn.duration, 3001)
+
+    def sampled(piece_rows):
+        monkeypatch.setattr(simulation, "PIECE_ROWS", piece_rows)
+        model = simulation.build_model(scn, pset, 1e-6)
+        model.set_signal("slip_speed", t, w)
+        return simulation.sample_outputs(
+            model, scn.duration, scn.output_interval, samples, ["tau_clutch", "clutch_heat"]
+        )
+
+    calls = []
+    real = CoreModel.run
+
+    def run(self, *args, **kw):
+        calls.append(args)
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(CoreModel, "run", run)
+    # pieces of 10 rows (1 s apart): the first piece would end at the sample at 10 s
+    in_pieces = sampled(10)
+    assert len(calls) == 1  # the run in one piece after CST_E_PIECE
+    one = sampled(10**9)
+    assert len(calls) == 1
+    for a, b in zip(in_pieces, one, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_an_engagement_ends_at_lockup_else_release_else_the_log():

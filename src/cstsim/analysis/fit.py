@@ -28,11 +28,11 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from ..core import OUTPUT_NAMES, PARAMETERS
+from ..core import PARAMETERS
 from ..errors import CstError
 from ..files import write_json
 from ..model.params import ParameterSet
-from ..model.simulation import build_model, check_finite_rows
+from ..model.simulation import build_model, prepare, sample_outputs
 from ..text import frame_markdown, suggest
 from .replay import ReplayResult
 
@@ -119,21 +119,20 @@ class ModelRuns:
     columns (which :func:`onset_times` uses for the measured side)."""
 
     def __init__(self, rep: ReplayResult):
-        res = rep.model
-        self.scenario = res.scenario
-        self.model = build_model(res.scenario, res.params, res.summary["solver"]["rtol"])
-        t = rep.signals["time"].to_numpy()
+        # the scenario and the set as the replay's run had them (the scenario's overrides
+        # applied to the set), checked by that run already
+        self.scenario, pset = prepare(rep.scenario, rep.params, None, allow_implausible=True)
+        self.model = build_model(self.scenario, pset, rep.rtol)
+        t = rep.column("time")
         self.t_rel = t - t[0]
 
     def run(self, values: Mapping[str, float], *columns: str) -> list[np.ndarray]:
-        """``columns`` of the model's outputs at the log's samples, with ``values`` set."""
+        """``columns`` of the model's outputs at the log's samples, with ``values`` set
+        (the run sampled in pieces: a long log's run holds a piece of its rows at a time)."""
         for name, value in values.items():
             self.model.set_param(name, value)
-        self.model.initialize(0.0)
-        rows = self.model.run(self.scenario.duration, self.scenario.output_interval)
-        check_finite_rows(rows)
-        time = rows[:, OUTPUT_NAMES.index("time")]
-        return [np.interp(self.t_rel, time, rows[:, OUTPUT_NAMES.index(c)]) for c in columns]
+        t_end, dt = float(self.scenario.duration), float(self.scenario.output_interval)
+        return sample_outputs(self.model, t_end, dt, self.t_rel, columns)
 
 
 def model_torque(
@@ -145,7 +144,7 @@ def model_torque(
 
 def slip_samples(rep: ReplayResult, engagements=None) -> np.ndarray:
     """Boolean mask of the slipping samples of the chosen engagements (1-based)."""
-    t = rep.signals["time"].to_numpy()
+    t = rep.column("time")
     mask = np.zeros(len(t), bool)
     chosen = (
         rep.engagements
@@ -253,7 +252,7 @@ def _problem(rep, free, engagements, bounds, start, residual) -> _Problem:
         raise CstError(f"the start values lie outside the bounds: {'; '.join(outside)}")
     mask = slip_samples(rep, engagements)
     col = "tau_clutch_dynamic" if residual == "dynamic" else "tau_clutch_static"
-    target = rep.signals[col].to_numpy()[mask]
+    target = rep.column(col)[mask]
     ok = np.isfinite(target)
     if ok.sum() <= len(names):
         raise FitError(f"only {int(ok.sum())} usable samples for {len(names)} parameters")
@@ -351,7 +350,7 @@ def _result(rep, prob: _Problem, sol, cov, corr, wall_time: float) -> FitResult:
             f"at a bound: {', '.join(at_bound)}; "
             f"{'its interval is' if len(at_bound) == 1 else 'their intervals are'} not meaningful"
         )
-    t = rep.signals["time"].to_numpy()[prob.mask][prob.ok]
+    t = rep.column("time")[prob.mask][prob.ok]
     res_df = pd.DataFrame(
         {
             "time": t,
@@ -431,7 +430,7 @@ def onset_times(
 def _model_power(rep: ReplayResult, values, runs: ModelRuns | None) -> np.ndarray:
     """The modelled clutch power at the log's samples: the replay's, or with ``values``."""
     if not values:
-        return rep.signals["model_clutch_power"].to_numpy()
+        return rep.column("model_clutch_power")
     return (runs or ModelRuns(rep)).run(values, "clutch_power")[0]
 
 
@@ -439,9 +438,9 @@ def _onsets(rep: ReplayResult, k: int, p_model: np.ndarray | None) -> tuple[floa
     """(measured onset, model onset) of engagement ``k`` (0-based); the model's is inf
     when ``p_model`` is None."""
     e = rep.engagements[k]
-    t = rep.signals["time"].to_numpy()
+    t = rep.column("time")
     sel = (t >= e["start"]) & (t <= e["end"])
-    tt, pm = t[sel], rep.signals["clutch_power_static"].to_numpy()[sel]
+    tt, pm = t[sel], rep.column("clutch_power_static")[sel]
     # one absolute threshold for both: a tenth of the way from the idle drag to the
     # peak of the power derived from the measurements
     thr = pm[0] + 0.1 * (np.max(pm) - pm[0])
@@ -467,7 +466,7 @@ def fit_spring_onset(rep: ReplayResult, engagement: int = 1) -> dict:
     if not 0 <= k < len(rep.engagements):
         raise CstError(f"engagement {engagement}: the log has {len(rep.engagements)}")
     values = rep.params.resolved()
-    p_max = float(np.max(rep.signals["measured_clutch_pressure"]))
+    p_max = float(np.max(rep.column("measured_clutch_pressure")))
     upper = 0.95 * values["clutch.piston_area"] * p_max
     runs = ModelRuns(rep)
     meas = _onsets(rep, k, None)[0]  # the measured onset does not depend on the spring

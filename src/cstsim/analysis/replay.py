@@ -24,11 +24,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
-from scipy.integrate import trapezoid as _trapezoid  # noqa: E402
 
 from ..core import CoreModel
 from ..errors import CstError, ParameterError
@@ -37,9 +36,19 @@ from ..io.logs import NEGATIVE_TOLERANCE, Log, LogFormatError, read_log, runs, s
 from ..model.gearbox import gear_model, kinematics, static_torques, viscous_input_torque
 from ..model.params import ParameterSet, implausible, load_parameter_set
 from ..model.scenario import Scenario, Signal
-from ..model.simulation import Result, simulate
+from ..model.simulation import (
+    Result,
+    build_model,
+    check_grid,
+    prepare,
+    sample_outputs,
+    simulate,
+)
 from ..model.units import RPM_PER_RAD_S as RPM
 from ..text import more, number
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 FREE_RUNNING = 0.9  # ring speed above this fraction of its free speed: clutch open, belt at rest
 IDLE_WINDOW_GAP = 2.0  # s between the end of the idle window and the start of the engagement
@@ -59,13 +68,48 @@ class ReplayOptions:
 
 @dataclass
 class ReplayResult:
+    """A replayed log: its engagements with their metrics, and its signals.
+
+    ``signals`` is the table of every signal at the log's samples (:data:`COLUMNS`),
+    made on first use; :meth:`column` gives one column, or a part of one, without it,
+    and :func:`save` writes the table in chunks, so that the replay of a long log holds
+    the log and a few whole columns, not the table. ``model`` is the model's run on the
+    measured slip and pressure (:func:`~cstsim.model.simulation.simulate` of
+    ``scenario``), also made on first use: the replay samples the same run in pieces."""
+
     log: Log
     params: ParameterSet
-    signals: pd.DataFrame
     engagements: list[dict]
-    model: Result
+    scenario: Scenario  # the model's run: the measured slip and pressure as inputs
+    rtol: float
     warnings: list[str] = field(default_factory=list)
     tau_visc_max: float = 0.0
+    _signals: _Signals | None = field(default=None, repr=False, compare=False)
+    _table: pd.DataFrame | None = field(default=None, repr=False, compare=False)
+    _model: Result | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def samples(self) -> int:
+        return len(self.log.data)
+
+    def column(self, name: str, rows: slice = slice(None)) -> np.ndarray:
+        """The column ``name`` of :attr:`signals` (its ``rows``), made from the replay's
+        arrays: the same numbers, without the table."""
+        assert self._signals is not None
+        return self._signals.columns([name], rows)[name]
+
+    @property
+    def signals(self) -> pd.DataFrame:
+        if self._table is None:
+            assert self._signals is not None
+            self._table = pd.DataFrame(self._signals.columns(self._signals.names))
+        return self._table
+
+    @property
+    def model(self) -> Result:
+        if self._model is None:
+            self._model = simulate(self.scenario, self.params, rtol=self.rtol)
+        return self._model
 
     def diagnostics(self) -> dict[str, list[str]]:
         """What the reading and the replay found: the log's repairs and notes, the warnings."""
@@ -75,7 +119,7 @@ class ReplayResult:
         return {
             "log": self.log.source,
             "parameter_set": self.params.name,
-            "samples": len(self.signals),
+            "samples": self.samples,
             "sample_interval": self.log.sample_interval,
             "tau_visc_max": self.tau_visc_max,
             "engagements": self.engagements,
@@ -184,8 +228,9 @@ def replay(
     the path of a log file with its column map next to it (``LOG.map.toml``).
 
     The stages: the gear's speeds from the measured ones, the engagements, the idle bias
-    before each, the torques of Eqs. 7.1-7.5, the slip the model sees, the model run,
-    and the table of signals with each engagement's metrics."""
+    before each, the slip the model sees, the model run, and each engagement's metrics;
+    the torques of Eqs. 7.1-7.5 and the rest of the table of signals are made from
+    these when asked for (:meth:`ReplayResult.column`)."""
     if isinstance(log, (str, Path)):
         log = read_log(log)
     elif not isinstance(log, Log):
@@ -207,30 +252,33 @@ def replay(
     warnings: list[str] = []
 
     gear = gear_model(pset)
-    speeds = kinematics(gear, w_motor, d["output_speed"].to_numpy(dtype=float))
-    ring_free = _check_speeds(log, pset, gear, speeds)
-    engagements, held = _engagements(log, pset, speeds[2], ring_free, opts, warnings)
+    ring = kinematics(gear, w_motor, d["output_speed"].to_numpy(dtype=float))[2]
+    ring_free = _check_speeds(log, pset, gear, ring)
+    engagements, held = _engagements(log, pset, ring, ring_free, opts, warnings)
     for text in log.constant.values():  # the log has engagements: a source or a setpoint
         warnings.append(
             f"{text} for the whole log (an ideal source, or a PLC logging its setpoint?): "
             "the replay takes it as measured"
         )
     tau_visc = viscous_input_torque(gear)
-    tau0 = np.where(w_motor > 0, power / np.where(w_motor > 0, w_motor, 1.0), np.nan)
-    bias = _idle_bias(log, engagements, tau0, tau_visc, opts, warnings)
-    accel = derivative(t, speeds[2], opts.derivative, opts.smooth_window)
-    torques = static_torques(gear, power, w_motor, bias, accel)
-    slip, locked = _model_slip(speeds[2], engagements, held, warnings)
-    model = _run_model(log, pset, slip, np.clip(pressure, 0.0, None), rtol)
-    sig = _signal_table(log, model, speeds, accel, tau0, bias, torques, slip, locked)
+    bias = _idle_bias(log, engagements, power, w_motor, tau_visc, opts, warnings)
+    accel = derivative(t, ring, opts.derivative, opts.smooth_window)
+    slip, locked = _model_slip(ring, engagements, held, warnings)
+    scn, model = _run_model(log, pset, slip, np.clip(pressure, 0.0, None), rtol)
+    sig = _Signals(log, gear, ring, accel, bias, slip, locked, model)
     for e in engagements:
         e.update(engagement_metrics(t, sig, e))
         for key in ("i_start", "i_lock", "i_end"):
             e.pop(key)
-    return ReplayResult(log, pset, sig, engagements, model, warnings, tau_visc)
+    return ReplayResult(log, pset, engagements, scn, rtol, warnings, tau_visc, _signals=sig)
 
 
-def _check_speeds(log: Log, pset: ParameterSet, gear: CoreModel, speeds) -> float:
+def _input_torque(power: np.ndarray, w_motor: np.ndarray) -> np.ndarray:
+    """tau_in,0 = P_in / omega_in (Eq. 7.4), NaN where the motor stands."""
+    return np.where(w_motor > 0, power / np.where(w_motor > 0, w_motor, 1.0), np.nan)
+
+
+def _check_speeds(log: Log, pset: ParameterSet, gear: CoreModel, w_ring) -> float:
     """Refuse output speeds the gear cannot give; the free ring speed (clutch open, belt
     at rest)."""
     values = pset.resolved()
@@ -244,7 +292,7 @@ def _check_speeds(log: Log, pset: ParameterSet, gear: CoreModel, speeds) -> floa
         d["time"].to_numpy(dtype=float),
         d["motor_speed"].to_numpy(dtype=float),
         d["output_speed"].to_numpy(dtype=float),
-        speeds[2],
+        w_ring,
         ring_free,
         ratio,
     )
@@ -294,26 +342,31 @@ def _engagements(log: Log, pset, w_ring, ring_free, opts: ReplayOptions, warning
     return engagements, held
 
 
-def _idle_bias(log: Log, engagements, tau0, tau_visc, opts: ReplayOptions, warnings) -> np.ndarray:
+def _idle_bias(
+    log: Log, engagements, power, w_motor, tau_visc, opts: ReplayOptions, warnings
+) -> np.ndarray:
     """The idle bias tau_comp - tau_visc,max at each sample (Eqs. 7.5-7.7), tau_comp
-    measured in the idle window before each engagement (or given)."""
+    measured in the idle window before each engagement (or given): from the start of
+    that window (the log's start for the first) on, until the next engagement's."""
     t = log.data["time"].to_numpy(dtype=float)
     bias = np.zeros_like(t)
     prev_end = t[0]
+    firsts = []
     for k, e in enumerate(engagements):
         if opts.tau_comp is not None:
             tau_comp = float(opts.tau_comp)
             e["idle_window"] = None
         else:
-            tau_comp, e["idle_window"] = _idle_torque(log, e, tau0, prev_end, opts, warnings)
+            tau_comp, e["idle_window"] = _idle_torque(
+                log, e, power, w_motor, prev_end, opts, warnings
+            )
         e["tau_comp"] = tau_comp
         e["idle_bias"] = tau_comp - tau_visc
-        first = (
+        firsts.append(
             0
             if k == 0
-            else np.searchsorted(t, e["idle_window"][0] if e["idle_window"] else e["start"])
+            else int(np.searchsorted(t, e["idle_window"][0] if e["idle_window"] else e["start"]))
         )
-        bias[first:] = e["idle_bias"]
         if e["release"] is not None:
             prev_end = e["release"] + RELEASE_SETTLE
         if e["lockup"] is None:
@@ -324,16 +377,24 @@ def _idle_bias(log: Log, engagements, tau0, tau_visc, opts: ReplayOptions, warni
                     f"engagement {e['index']} has a gap in the log from {g0:.1f} to "
                     f"{g1:.1f} s: its values there are interpolated"
                 )
+    # each engagement's bias holds from its first sample on until a later engagement's
+    # first sample (as if each were written from its first sample to the end in turn)
+    until = len(t)
+    for first, e in reversed(list(zip(firsts, engagements, strict=True))):
+        if first < until:
+            bias[first:until] = e["idle_bias"]
+            until = first
     return bias
 
 
-def _idle_torque(log: Log, e: dict, tau0, prev_end: float, opts: ReplayOptions, warnings):
+def _idle_torque(log: Log, e: dict, power, w_motor, prev_end: float, opts: ReplayOptions, warnings):
     """tau_comp: the median input torque over the idle window before engagement ``e``."""
     t = log.data["time"].to_numpy(dtype=float)
     w1 = e["start"] - IDLE_WINDOW_GAP
     w0 = max(w1 - opts.idle_window, prev_end)
-    sel = (t >= w0) & (t <= w1)
-    if sel.sum() < 3:
+    # the samples with w0 <= t <= w1 (the times increase)
+    i0, i1 = int(np.searchsorted(t, w0, "left")), int(np.searchsorted(t, w1, "right"))
+    if i1 - i0 < 3:
         raise LogFormatError(
             f"{log.source}: engagement {e['index']} at t = {e['start']:.1f} s has no idle "
             f"running before it to measure the idle torque (needs {opts.idle_window:g} s);"
@@ -352,7 +413,8 @@ def _idle_torque(log: Log, e: dict, tau0, prev_end: float, opts: ReplayOptions, 
             f"{w1 - w0:.1f} s ({w0:.1f} to {w1:.1f} s), not the {opts.idle_window:g} s "
             f"asked: {why}"
         )
-    return float(np.median(tau0[sel])), [float(w0), float(w1)]
+    tau0 = _input_torque(power[i0:i1], w_motor[i0:i1])
+    return float(np.median(tau0)), [float(w0), float(w1)]
 
 
 def _model_slip(w_ring, engagements, held, warnings) -> tuple[np.ndarray, np.ndarray]:
@@ -377,9 +439,13 @@ def _model_slip(w_ring, engagements, held, warnings) -> tuple[np.ndarray, np.nda
     return slip, locked
 
 
-def _run_model(log: Log, pset: ParameterSet, slip, pressure, rtol: float) -> Result:
+def _run_model(
+    log: Log, pset: ParameterSet, slip, pressure, rtol: float
+) -> tuple[Scenario, dict[str, np.ndarray]]:
     """The pressure-driven clutch model (Eq. 4.4) with the disc temperature, on the
-    measured slip and pressure."""
+    measured slip and pressure: its scenario, and its :data:`MODEL_COLUMNS` at the log's
+    samples. The run is ``simulate(scenario, pset, rtol=rtol)``'s, sampled as the
+    replay always has (``np.interp`` of its rows), in pieces."""
     d = log.data
     t = d["time"].to_numpy(dtype=float)
     t_rel = t - t[0]
@@ -401,7 +467,12 @@ def _run_model(log: Log, pset: ParameterSet, slip, pressure, rtol: float) -> Res
         overrides={"actuator.time_constant": 0.0},
         path=log.source,
     )
-    return simulate(scn, pset, rtol=rtol)
+    run_scn, run_pset = prepare(scn, pset, None)
+    t_end, dt_out = float(run_scn.duration), float(run_scn.output_interval)
+    check_grid(t_end, dt_out)
+    model = build_model(run_scn, run_pset, rtol)
+    values = sample_outputs(model, t_end, dt_out, t_rel, MODEL_COLUMNS)
+    return scn, dict(zip(MODEL_COLUMNS, values, strict=True))
 
 
 MODEL_COLUMNS = (
@@ -413,33 +484,88 @@ MODEL_COLUMNS = (
     "htc",
     "clutch_heat",
 )
+# the replay's own columns of the table of signals, after the time and the measured ones
+DERIVED_COLUMNS = (
+    "omega_sun",
+    "omega_carrier",
+    "omega_ring",
+    "ring_acceleration",
+    "tau_in_raw",
+    "idle_bias",
+    "tau_in",
+    "tau_clutch_static",
+    "tau_clutch_dynamic",
+    "tau_load_static",
+    "clutch_power_static",
+    "locked",
+)
 
 
-def _signal_table(log, model, speeds, accel, tau0, bias, torques, slip, locked) -> pd.DataFrame:
-    """The measured signals, the replay's derived ones and the model's, at the log's times."""
-    d = log.data
-    t = d["time"].to_numpy(dtype=float)
-    t_rel = t - t[0]
-    tau_in, tau_cl_static, tau_load, tau_cl_dyn = torques
-    m = model.timeseries
-    mt = m["time"].to_numpy()
-    sig = pd.DataFrame({"time": t})
-    for name in d.columns:
-        if name != "time":
-            sig[f"measured_{name}"] = d[name].to_numpy()
-    sig["omega_sun"], sig["omega_carrier"], sig["omega_ring"] = speeds
-    sig["ring_acceleration"] = accel
-    sig["tau_in_raw"] = tau0
-    sig["idle_bias"] = bias
-    sig["tau_in"] = tau_in
-    sig["tau_clutch_static"] = tau_cl_static
-    sig["tau_clutch_dynamic"] = tau_cl_dyn
-    sig["tau_load_static"] = tau_load
-    sig["clutch_power_static"] = tau_cl_static * slip
-    sig["locked"] = locked.astype(int)
-    for col in MODEL_COLUMNS:
-        sig[f"model_{col}"] = np.interp(t_rel, mt, m[col].to_numpy())
-    return sig
+class _Signals:
+    """The table of signals of a replay, made column by column and chunk by chunk from
+    what the replay keeps: the log, the ring speed and its acceleration, the idle bias,
+    the slip the model saw, where the clutch is locked, and the model's columns. The
+    speeds and torques are made again where asked for (elementwise, so the same numbers
+    for any part of the rows)."""
+
+    def __init__(self, log: Log, gear: CoreModel, ring, accel, bias, slip, locked, model):
+        self.log, self.gear = log, gear
+        self.ring, self.accel, self.bias, self.slip, self.locked = ring, accel, bias, slip, locked
+        self.model = model
+        measured = [f"measured_{n}" for n in log.data.columns if n != "time"]
+        self.names = ["time", *measured, *DERIVED_COLUMNS, *(f"model_{c}" for c in MODEL_COLUMNS)]
+
+    def __len__(self) -> int:
+        return len(self.ring)
+
+    def columns(self, names, rows: slice = slice(None)) -> dict[str, np.ndarray]:
+        """The columns ``names`` over ``rows``, in the table's order."""
+        unknown = [n for n in names if n not in self.names]
+        if unknown:
+            raise KeyError(f"no signal {unknown[0]!r} (signals: {', '.join(self.names)})")
+        d = self.log.data
+        want = set(names)
+        out: dict[str, np.ndarray] = {}
+
+        def col(name: str) -> np.ndarray:
+            return d[name].to_numpy()[rows]
+
+        if want & {"omega_sun", "omega_carrier"}:
+            speeds = kinematics(self.gear, col("motor_speed"), col("output_speed"))
+            out["omega_sun"], out["omega_carrier"] = speeds[0], speeds[1]
+        torques = {"tau_in", "tau_clutch_static", "tau_clutch_dynamic", "tau_load_static"}
+        if want & (torques | {"clutch_power_static"}):
+            tau_in, tau_cl, tau_load, tau_dyn = static_torques(
+                self.gear,
+                col("input_power"),
+                col("motor_speed"),
+                self.bias[rows],
+                self.accel[rows],
+            )
+            assert tau_dyn is not None  # asked for with the acceleration
+            out["tau_in"], out["tau_clutch_static"] = tau_in, tau_cl
+            out["tau_load_static"], out["tau_clutch_dynamic"] = tau_load, tau_dyn
+            out["clutch_power_static"] = tau_cl * self.slip[rows]
+        for name in names:
+            if name in out:
+                continue
+            if name == "time":
+                out[name] = col("time")
+            elif name.startswith("measured_"):
+                out[name] = col(name.removeprefix("measured_"))
+            elif name.startswith("model_"):
+                out[name] = self.model[name.removeprefix("model_")][rows]
+            elif name == "omega_ring":
+                out[name] = self.ring[rows]
+            elif name == "ring_acceleration":
+                out[name] = self.accel[rows]
+            elif name == "tau_in_raw":
+                out[name] = _input_torque(col("input_power"), col("motor_speed"))
+            elif name == "idle_bias":
+                out[name] = self.bias[rows]
+            elif name == "locked":
+                out[name] = self.locked[rows].astype(int)
+        return {n: out[n] for n in names}
 
 
 def _check_ring_speed(source, t, w_motor, w_out, w_ring, ring_free, ratio) -> None:
@@ -473,18 +599,25 @@ def _onset(t, p, p_idle, frac=0.1):
     return float(t[above[0]]) if len(above) else math.nan
 
 
-def engagement_metrics(t, sig: pd.DataFrame, e: dict) -> dict:
+def _trapezoid(y: np.ndarray, x: np.ndarray) -> float:
+    """The trapezoidal integral of y over x (as scipy.integrate.trapezoid computes it)."""
+    return float(np.sum((x[1:] - x[:-1]) * (y[1:] + y[:-1]) / 2.0))
+
+
+def engagement_metrics(t, sig: _Signals, e: dict) -> dict:
+    """Heat, peak disc temperature, power overshoot and onsets of engagement ``e`` (its
+    sample indices ``i_start``, ``i_lock``, ``i_end``)."""
     i0 = e["i_start"]
     i1 = e["i_lock"] if e["i_lock"] is not None else e["i_end"] - 1
     sl = slice(i0, i1 + 1)
-    tt = t[sl]
-    p_static = sig["clutch_power_static"].to_numpy()[sl]
-    p_model = sig["model_clutch_power"].to_numpy()[sl]
-    q = sig["model_clutch_heat"].to_numpy()
-    heat_static = float(_trapezoid(p_static, tt)) if len(tt) > 1 else 0.0
-    heat_model = float(q[i1] - q[i0])
     after = slice(i0, min(len(t), e["i_end"] + 1))
-    temp = sig["model_disc_temperature"].to_numpy()[after]
+    tt = t[sl]
+    cols = sig.columns(["clutch_power_static", "model_clutch_power"], sl)
+    p_static, p_model = cols["clutch_power_static"], cols["model_clutch_power"]
+    q = sig.model["clutch_heat"]
+    heat_static = _trapezoid(p_static, tt) if len(tt) > 1 else 0.0
+    heat_model = float(q[i1] - q[i0])
+    temp = sig.model["disc_temperature"][after]
     k = int(np.argmax(temp))
     peak_static = float(np.max(p_static)) if len(p_static) else math.nan
     onset_static = _onset(tt, p_static, p_static[0])
@@ -529,30 +662,77 @@ def iter_figures(res: ReplayResult, max_engagements: int | None = None):
         yield f"engagement{e['index']}", _engagement_figure(res, e, head)
 
 
+# an overview of more samples than this draws each curve as its envelope, the lowest and
+# the highest sample of each of OVERVIEW_BINS spans of time: the figure is 990 pixels
+# wide, so the envelope shows every excursion a line through all samples shows, and
+# drawing it takes a fraction of a second where a million-sample line took many
+OVERVIEW_SAMPLES = 20_000
+OVERVIEW_BINS = 4_000
+# engagements shaded as one collection per axes above this many (one patch each below)
+SHADED_ONE_BY_ONE = 50
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = OVERVIEW_BINS):
+    """(t, y) of the lowest and the highest sample of each of ``bins`` runs of samples,
+    in time order, or ``t, y`` themselves up to :data:`OVERVIEW_SAMPLES` samples."""
+    n = len(t)
+    if n <= max(OVERVIEW_SAMPLES, 2 * bins):
+        return t, y
+    keep = np.zeros(n, dtype=bool)
+    edges = np.linspace(0, n, bins + 1).astype(int)
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        part = y[a:b]
+        if len(part) and not np.isnan(part).all():
+            keep[a + int(np.nanargmin(part))] = True
+            keep[a + int(np.nanargmax(part))] = True
+    return t[keep], y[keep]
+
+
 def _overview_figure(res: ReplayResult, head: str) -> Figure:
-    """The measured signals and the modelled disc temperature, engagements shaded."""
+    """The measured signals and the modelled disc temperature, engagements shaded; a long
+    log's curves drawn as their envelopes (:func:`envelope`)."""
     from ..model.figures import TITLE_SIZE, plt, twin_legend
 
-    s = res.signals
-    t = s["time"]
+    s = res._signals
+    assert s is not None
+    names = [
+        "measured_input_power",
+        "measured_motor_speed",
+        "measured_output_speed",
+        "measured_clutch_pressure",
+        "model_disc_temperature",
+    ]
+    t = res.column("time")
+    curves = {n: envelope(t, c) for n, c in s.columns(names).items()}
+
+    def curve(name: str, scale: float = 1.0):
+        tt, yy = curves[name]
+        return tt, yy * scale
+
     fig, axes = plt.subplots(4, 1, figsize=(9, 9), sharex=True, layout="constrained")
-    axes[0].plot(t, s["measured_input_power"] / 1e3, lw=0.8)
+    axes[0].plot(*curve("measured_input_power", 1e-3), lw=0.8)
     axes[0].set_ylabel("input power [kW]")
-    axes[1].plot(t, s["measured_motor_speed"] * RPM, lw=0.8, label="motor (left)")
+    axes[1].plot(*curve("measured_motor_speed", RPM), lw=0.8, label="motor (left)")
     axes[1].set_ylabel("motor speed [rpm]")
     ax = axes[1].twinx()
-    ax.plot(t, s["measured_output_speed"] * RPM, lw=0.8, color="C1", label="output (right)")
+    ax.plot(*curve("measured_output_speed", RPM), lw=0.8, color="C1", label="output (right)")
     ax.set_ylabel("output speed [rpm]", color="C1")
     twin_legend(axes[1], ax, loc="lower right", framealpha=0.9)
-    axes[2].plot(t, s["measured_clutch_pressure"] / 1e5, lw=0.8)
+    axes[2].plot(*curve("measured_clutch_pressure", 1e-5), lw=0.8)
     axes[2].set_ylabel("clutch pressure [bar]")
-    axes[3].plot(t, s["model_disc_temperature"], color="C3", lw=1.0)
+    axes[3].plot(*curve("model_disc_temperature"), color="C3", lw=1.0)
     axes[3].set_ylabel("disc temperature [°C]\n(model)")
     axes[3].set_xlabel("time [s]")
+    spans = [(e["start"], e["end"] - e["start"]) for e in res.engagements]
     for a in axes:
         a.grid(alpha=0.3)
-        for e in res.engagements:
-            a.axvspan(e["start"], e["end"], color="0.85", alpha=0.5, lw=0)
+        if len(spans) > SHADED_ONE_BY_ONE:
+            a.broken_barh(
+                spans, (0, 1), transform=a.get_xaxis_transform(), color="0.85", alpha=0.5, lw=0
+            )
+        else:
+            for start, width in spans:
+                a.axvspan(start, start + width, color="0.85", alpha=0.5, lw=0)
     fig.suptitle(
         f"{head}\nmeasurements, engagements shaded (pressure rise to lockup; thesis Fig. 7.4)",
         fontsize=TITLE_SIZE,
@@ -569,20 +749,36 @@ def _engagement_figure(res: ReplayResult, e: dict, head: str) -> Figure:
     while locked, and the locked time shaded."""
     from ..model.figures import SMALL, TITLE_SIZE, plt
 
-    s = res.signals
-    t = s["time"].to_numpy()
-    sel = (t >= e["start"] - 20.0) & (t <= e["end"] + 30.0)
+    t = res.column("time")
+    # the samples from 20 s before the engagement to 30 s after it (the times increase)
+    sel = slice(
+        int(np.searchsorted(t, e["start"] - 20.0, "left")),
+        int(np.searchsorted(t, e["end"] + 30.0, "right")),
+    )
+    s = res._signals
+    assert s is not None
+    c = s.columns(
+        [
+            "locked",
+            "model_tau_clutch",
+            "model_clutch_power",
+            "clutch_power_static",
+            "tau_clutch_static",
+            "tau_clutch_dynamic",
+        ],
+        sel,
+    )
     tt = t[sel]
-    locked = s["locked"].to_numpy()[sel] == 1
+    locked = c["locked"] == 1
     # the sample on either side of a change belongs to both curves, so that they meet
     edge = np.r_[False, locked[1:] != locked[:-1]]
     edge = edge | np.r_[edge[1:], False]
-    model = s["model_tau_clutch"].to_numpy()[sel] / 1e3
+    model = c["model_tau_clutch"] / 1e3
     slipping_part = np.where(~locked | edge, model, np.nan)
     capacity_part = np.where(locked | edge, model, np.nan)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, layout="constrained")
-    a1.plot(tt, s["model_clutch_power"].to_numpy()[sel] / 1e3, label="model (pressure, Eq. 4.4)")
-    a1.plot(tt, s["clutch_power_static"].to_numpy()[sel] / 1e3, label="from input power (Eq. 7.3)")
+    a1.plot(tt, c["model_clutch_power"] / 1e3, label="model (pressure, Eq. 4.4)")
+    a1.plot(tt, c["clutch_power_static"] / 1e3, label="from input power (Eq. 7.3)")
     a1.set_ylabel("clutch power [kW]")
     a2.plot(tt, slipping_part, color="C0", label="model, slipping (pressure, Eq. 4.4)")
     if locked.any():
@@ -596,13 +792,13 @@ def _engagement_figure(res: ReplayResult, e: dict, head: str) -> Figure:
         )
     a2.plot(
         tt,
-        s["tau_clutch_static"].to_numpy()[sel] / 1e3,
+        c["tau_clutch_static"] / 1e3,
         color="C1",
         label="from input power, static (Eq. 7.3): transmitted, also when locked",
     )
     a2.plot(
         tt,
-        s["tau_clutch_dynamic"].to_numpy()[sel] / 1e3,
+        c["tau_clutch_dynamic"] / 1e3,
         "--",
         color="C2",
         label="from input power with -J_R dω_R/dt (Eq. 7.8)",
@@ -623,27 +819,38 @@ def _engagement_figure(res: ReplayResult, e: dict, head: str) -> Figure:
     return fig
 
 
-def _write_csv(frame, path: Path, float_format: str = "%.9g", chunk: int = 20_000) -> None:
-    """``frame.to_csv(path, index=False, float_format=float_format)``, the same text,
-    written ``chunk`` rows at a time: pandas formats every float cell through several
-    Python calls (a million-row log's derived.csv took minutes), and the rows of a chunk
-    are all the text held at once. Missing values are empty cells, as pandas writes them."""
+FLOAT_FORMAT = "%.9g"  # derived.csv: nine digits, as a float32 would not hold them
+CSV_CHUNK = 20_000  # rows of derived.csv made and written at a time
+
+
+def _cells(values: np.ndarray, float_format: str) -> list[str]:
+    """The CSV cells of a column, as pandas writes them with ``float_format``: missing
+    values empty."""
+    if values.dtype.kind != "f":
+        return [str(x) for x in values.tolist()]
+    cells = [float_format % x for x in values.tolist()]
+    for i in np.flatnonzero(np.isnan(values)).tolist():
+        cells[i] = ""
+    return cells
+
+
+def write_signals(res: ReplayResult, path: Path, chunk: int = CSV_CHUNK) -> None:
+    """The table of signals as CSV, the text of ``res.signals.to_csv(path, index=False,
+    float_format="%.9g")``, made and written ``chunk`` rows at a time: a million-row
+    log's table is never whole in memory, and pandas' writer, which formats each cell
+    through several Python calls, took minutes on it. No cell holds a delimiter, a quote
+    or a line end (numbers, and the signals' names), so none is quoted."""
     import csv
 
-    def cells(values: np.ndarray) -> list[str]:
-        if values.dtype.kind == "f":
-            return ["" if x != x else float_format % x for x in values.tolist()]
-        return [
-            "" if x is None or (isinstance(x, float) and x != x) else str(x)
-            for x in values.tolist()
-        ]
-
+    sig = res._signals
+    assert sig is not None
     with open(path, "w", newline="") as fh:
-        out = csv.writer(fh, lineterminator="\n")
-        out.writerow([str(c) for c in frame.columns])
-        columns = [frame[c].to_numpy() for c in frame.columns]
-        for start in range(0, len(frame), chunk):
-            out.writerows(zip(*(cells(v[start : start + chunk]) for v in columns), strict=True))
+        csv.writer(fh, lineterminator="\n").writerow(sig.names)
+        for start in range(0, len(sig), chunk):
+            cols = sig.columns(sig.names, slice(start, start + chunk))
+            text = [_cells(v, FLOAT_FORMAT) for v in cols.values()]
+            fh.write("\n".join(map(",".join, zip(*text, strict=True))))
+            fh.write("\n")
 
 
 def save(
@@ -660,7 +867,7 @@ def save(
     from ..model.figures import plt
 
     with RunOutput(directory, overwrite=overwrite) as run:
-        _write_csv(res.signals, run.path("derived.csv"))
+        write_signals(res, run.path("derived.csv"))
         for name, fig in iter_figures(res, max_figures):
             try:
                 fig.savefig(run.path(f"{name}.png"), dpi=110)

@@ -541,7 +541,7 @@ def log_spec(
         if not map_path.is_absolute():
             map_path = base_dir / map_path
     rep = replay(read_log(log_path, load_map(map_path)), params, overrides=overrides or None)
-    scn = rep.model.scenario
+    scn = rep.scenario
     # the set's ambient temperature, not the log's oil temperature, so that it can vary
     oil = scn.inputs.get("ambient_temperature")
     inputs = {k: v for k, v in scn.inputs.items() if k != "ambient_temperature"}
@@ -554,7 +554,7 @@ def log_spec(
         scales=scales,
         scales_origin=scales_origin,
     )
-    t0 = float(rep.signals["time"].iloc[0])
+    t0 = float(rep.column("time")[0])
     windows = []
     for e in rep.engagements:  # from the pressure rise to lockup, on the model's clock
         windows.append((e["start"] - t0, e["end"] - t0))

@@ -214,7 +214,7 @@ def cmd_replay(args) -> int:
         lambda: rp.save(res, out, max_figures=args.max_figures, overwrite=args.overwrite),
     )
     print(
-        f"cstsim replay: {res.log.source}, {len(res.signals)} samples, "
+        f"cstsim replay: {res.log.source}, {res.samples} samples, "
         f"{len(res.engagements)} engagement(s), parameter set {res.params.name}"
     )
     for e in res.engagements:

@@ -348,13 +348,25 @@ def _table_edge(pset: ParameterSet, summary: dict, values: dict) -> list[str]:
 
 def check_finite_rows(rows: np.ndarray) -> None:
     """Refuse to return outputs that hold NaN or inf, naming the first one."""
+    bad = first_nonfinite(rows)
+    if bad is not None:
+        raise nonfinite_error(*bad)
+
+
+def first_nonfinite(rows: np.ndarray) -> tuple[float, int, float] | None:
+    """(time, output index, value) of the first NaN or inf in output rows, or None."""
     bad = ~np.isfinite(rows)
-    if bad.any():
-        i, j = np.argwhere(bad)[0]
-        raise SolverError(
-            f"output {OUTPUT_NAMES[j]} is {rows[i, j]} at t = {rows[i, 0]:.9g} s; "
-            "the run is not valid (check the parameters and inputs for extreme values)"
-        )
+    if not bad.any():
+        return None
+    i, j = np.argwhere(bad)[0]
+    return float(rows[i, 0]), int(j), float(rows[i, j])
+
+
+def nonfinite_error(t: float, j: int, value: float) -> SolverError:
+    return SolverError(
+        f"output {OUTPUT_NAMES[j]} is {value} at t = {t:.9g} s; "
+        "the run is not valid (check the parameters and inputs for extreme values)"
+    )
 
 
 def make_summary(

@@ -7,13 +7,24 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
+
 from .. import __version__
 from ..core import CoreModel
 from ..errors import ParameterError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect
 from .params import ParameterSet, implausible, load_parameter_set, other_origins
-from .result import Outputs, Result, assess, check_finite_rows, make_summary
+from .result import (
+    OUTPUT_INDEX,
+    Outputs,
+    Result,
+    assess,
+    check_finite_rows,
+    first_nonfinite,
+    make_summary,
+    nonfinite_error,
+)
 from .scenario import Scenario, load_scenario
 
 
@@ -122,6 +133,43 @@ def simulate(
 
 
 MAX_ROWS = 5_000_000
+# rows of a run's piece when its outputs are sampled (sample_outputs): what a long run
+# holds of its rows at a time (50 outputs of 8 bytes: 20 MB)
+PIECE_ROWS = 50_000
+
+
+def sample_outputs(model: CoreModel, t_end: float, dt: float, times, columns) -> list[np.ndarray]:
+    """The output ``columns`` of ``model`` (set up) run from t = 0 to ``t_end`` with rows
+    every ``dt``, at ``times`` (increasing): ``np.interp(times, rows' time, rows'
+    column)`` of the run's rows, bit for bit, from a run in pieces of :data:`PIECE_ROWS`
+    rows (:meth:`~cstsim.core.CoreModel.run_pieces`), so that a run of millions of rows
+    holds a piece at a time. Non-finite outputs are refused after the run, as
+    :func:`~cstsim.model.result.check_finite_rows` refuses them in one run's rows."""
+    times = np.asarray(times, dtype=float)
+    ids = [OUTPUT_INDEX[c] for c in columns]
+    out = [np.empty(len(times)) for _ in columns]
+    none_t, none_v = np.empty(0), np.empty((0, len(ids)))
+    last_t, last_v = none_t, none_v  # the last row of the piece before: time, columns
+    bad = None  # the first non-finite output: (time, column, value)
+    done = 0  # samples interpolated so far
+    for first, rows in model.run_pieces(0.0, t_end, dt, PIECE_ROWS):
+        if first == 0:  # the first piece, or all the rows again in one
+            last_t, last_v, done, bad = none_t, none_v, 0, None
+        if bad is None:
+            bad = first_nonfinite(rows)
+        t = np.concatenate((last_t, rows[:, 0]))
+        v = np.concatenate((last_v, rows[:, ids]))
+        # the samples up to the piece's last row lie between its rows (or the row before)
+        upto = int(np.searchsorted(times, t[-1], side="right"))
+        for k, column in enumerate(out):
+            column[done:upto] = np.interp(times[done:upto], t, v[:, k])
+        done = upto
+        last_t, last_v = t[-1:].copy(), v[-1:].copy()
+    if bad is not None:
+        raise nonfinite_error(*bad)
+    for k, column in enumerate(out):  # samples after the last row: its values
+        column[done:] = np.interp(times[done:], last_t, last_v[:, k])
+    return out
 
 
 def check_grid(t_end: float, dt: float) -> None:
@@ -168,4 +216,4 @@ def prepare(scenario, params, overrides, origin: str = "override", allow_implaus
     return scn, pset
 
 
-__all__ = ["simulate", "prepare", "build_model", "Result"]
+__all__ = ["simulate", "prepare", "build_model", "sample_outputs", "Result"]
