@@ -740,3 +740,69 @@ def test_normalised_values_are_shown_with_si(tmp_path, log_map):
         log_map,
         f"goes down to -0.5 (= {-0.5 * N_NOMINAL:.6g} rad/s) at t = 0.3 s",
     )
+
+
+# ---------------------------------------------------------------------------
+# a plain numeric CSV is read at once (pandas' C parser), with the same outcome
+
+
+def _outcome(path, log_map):
+    """Everything read_log gives for ``path``: the table's bits and what it reported, or
+    the error and its problems."""
+    try:
+        log = read_log(path, log_map)
+    except LogFormatError as exc:
+        return ("error", exc.problems)
+    data = {c: log.data[c].to_numpy().tobytes() for c in log.data.columns}
+    return ("log", data, log.repairs, log.notes, log.gaps, log.constant, log.sample_interval)
+
+
+PLAIN_VARIANTS = {
+    # name: (edit of the rows of ramp_rows(40) as strings, read at once?)
+    "plain": (lambda rows: None, True),
+    "markers": (lambda rows: rows[5].__setitem__(2, "N/A") or rows[7].__setitem__(3, ""), True),
+    "signed-zero": (lambda rows: rows[6].__setitem__(3, "-0"), True),
+    "tiny-and-spaced": (lambda rows: rows[8].__setitem__(4, " 1e-320 "), True),
+    "repeated-time": (lambda rows: rows[9].__setitem__(0, rows[8][0]), True),
+    "time-backwards": (lambda rows: rows.insert(12, ["3.5", "1", "1", "1", "1"]), True),
+    "missing-time": (lambda rows: rows[14].__setitem__(0, ""), True),
+    "beyond-plausibility": (lambda rows: rows[3].__setitem__(1, "1e13"), False),
+    "infinite": (lambda rows: rows[3].__setitem__(1, "-inf"), False),
+    "word": (lambda rows: rows[3].__setitem__(2, "high"), False),
+    "quoted": (lambda rows: rows[3].__setitem__(2, '"12"'), False),
+    "comment-inside": (lambda rows: rows.insert(10, ["# operator note"]), False),
+    "blank-line": (lambda rows: rows.insert(10, [""]), False),
+    "short-last-line": (lambda rows: rows.append(["40"]), False),
+}
+
+
+@pytest.mark.parametrize("sep", [",", ";", "\t"])
+@pytest.mark.parametrize("variant", list(PLAIN_VARIANTS))
+def test_a_plain_csv_reads_the_same_at_once_and_cell_by_cell(tmp_path, monkeypatch, sep, variant):
+    import cstsim.io.logs as logs
+
+    edit, at_once = PLAIN_VARIANTS[variant]
+    rows = [[str(c) for c in r] for r in ramp_rows(40)]
+    edit(rows)
+    # a comment and a blank line before the header, CRLF line ends, a text column and a
+    # cell in Windows-1252 the map does not use
+    lines = ["# exported by the PLC", "", sep.join(["t", "P", "n", "w", "p", "state"])]
+    lines += [sep.join([*r, "läuft" if len(r) == 5 else ""]) for r in rows]
+    path = tmp_path / "log.csv"
+    path.write_bytes(("\r\n".join(lines) + "\r\n").encode("cp1252"))
+    taken = []
+    plain = logs._plain_numeric_csv
+
+    def spy(*args):
+        table = plain(*args)
+        taken.append(table is not None)
+        return table
+
+    monkeypatch.setattr(logs, "_plain_numeric_csv", spy)
+    fast = _outcome(path, simple_map())
+    monkeypatch.setattr(logs, "NUMERIC_FAST_PATH", False)
+    slow = _outcome(path, simple_map())
+    assert taken == [at_once]
+    assert fast == slow
+    if variant == "time-backwards":  # the places are the file's lines either way
+        assert "at line 16 follows" in str(fast)

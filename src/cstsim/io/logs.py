@@ -114,6 +114,7 @@ Options syntax (:func:`map_from_options`)
 from __future__ import annotations
 
 import csv
+import io
 import math
 import re
 from collections.abc import Mapping
@@ -521,17 +522,23 @@ class _Table:
     """The cells of a file: ``column(name)`` gives a Series (str for CSV)."""
 
     header: list[str]
-    frame: pd.DataFrame | None = None  # Parquet
+    frame: pd.DataFrame | None = None  # Parquet; a plain numeric CSV's mapped columns
     rows: list[list[str]] | None = None  # CSV
     lines: list[int] | None = None  # CSV: file line number of each row
     sep: str = ""
     notes: list[str] = field(default_factory=list)
     repairs: list[str] = field(default_factory=list)
+    first_line: int | None = None  # a plain numeric CSV: the file line of its first row
 
     def __len__(self) -> int:
         if self.rows is not None:
             return len(self.rows)
         return 0 if self.frame is None else len(self.frame)
+
+    def release(self) -> None:
+        """Let go of the cells once they are read (where() still names their places)."""
+        self.frame = None
+        self.rows = None
 
     def column(self, name: str) -> pd.Series:
         if self.rows is None:
@@ -542,7 +549,11 @@ class _Table:
         return pd.Series([row[j] for row in self.rows], dtype=object)
 
     def where(self, i: int) -> str:
-        return f"line {self.lines[i]}" if self.lines is not None else f"row {i + 1}"
+        if self.lines is not None:
+            return f"line {self.lines[i]}"
+        if self.first_line is not None:
+            return f"line {self.first_line + i}"
+        return f"row {i + 1}"
 
 
 def _split(line: str, sep: str) -> list[str]:
@@ -562,27 +573,39 @@ def _pick_delimiter(lines: list[str]) -> str:
     return best
 
 
-def _decode(data: bytes, name: str, notes: list[str]) -> str:
+def _decode(data: bytes, name: str, notes: list[str]) -> tuple[str, str]:
+    """The text of a log file and the encoding it was read in."""
     try:
-        return data.decode("utf-8-sig")
+        return data.decode("utf-8-sig"), "utf-8-sig"
     except UnicodeDecodeError:
         notes.append(f"{name} is not valid UTF-8: read as Windows-1252")
-        return data.decode("cp1252", errors="replace")
+        return data.decode("cp1252", errors="replace"), "cp1252"
 
 
-def _read_csv(path: Path, name: str) -> _Table:
+def _read_csv(path: Path, name: str, columns: tuple[str, ...] = ()) -> _Table:
     try:
-        return _read_csv_cells(path, name)
+        return _read_csv_cells(path, name, columns)
     except csv.Error as exc:  # a field over csv's limit of 131 072 characters, a NUL
         raise LogFormatError(f"{name}: not a log table CSV can read ({exc})") from None
 
 
-def _read_csv_cells(path: Path, name: str) -> _Table:
+def _read_csv_cells(path: Path, name: str, columns: tuple[str, ...] = ()) -> _Table:
     notes: list[str] = []
     try:
-        text = _decode(path.read_bytes(), name, notes)
+        raw = path.read_bytes()
     except OSError as exc:
         raise LogFormatError(f"{name}: cannot read: {exc.strerror or exc}") from None
+    text, encoding = _decode(raw, name, notes)
+    if columns and NUMERIC_FAST_PATH:
+        table = _plain_numeric_csv(raw, text, encoding, columns, notes)
+        if table is not None:
+            return table
+    del raw
+    return _csv_cells(text, name, notes)
+
+
+def _csv_cells(text: str, name: str, notes: list[str]) -> _Table:
+    """The cells of a CSV log's text, line by line, with its repairs and problems."""
     content = [
         (lineno, line)
         for lineno, line in enumerate(text.splitlines(), start=1)
@@ -641,6 +664,94 @@ def _read_csv_cells(path: Path, name: str) -> _Table:
     return _Table(header, rows=rows, lines=lines, sep=sep, notes=notes, repairs=repairs)
 
 
+# a CSV log that is plain (one header, then rows of numbers, every row with the header's
+# fields; no comment, blank or quoted lines, no cell the number parser refuses in the mapped
+# columns) is read by pandas' C parser at once into float columns: what the reading cell by
+# cell below makes of it, bit for bit (the same parser turns the cells into numbers), in a
+# fraction of its time and memory (a million-row log: seconds and 100 MB, not 20 s and
+# 800 MB); anything else is read cell by cell, with its repairs and messages
+NUMERIC_FAST_PATH = True
+# NaN markers (NAN_MARKERS) as pandas' parser is told them: it compares cells as they are
+_NA_TEXTS = sorted(
+    {v for m in NAN_MARKERS for v in (m, m.upper(), m.capitalize(), m.title())} | {"NaN"}
+)
+# what str.splitlines takes as a line end besides \n and \r\n (pandas does not), and NUL
+_OTHER_BREAKS = re.compile("[\x00\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029]|\r(?!\n)")
+
+
+def _plain_numeric_csv(
+    raw: bytes, text: str, encoding: str, columns, notes: list[str]
+) -> _Table | None:
+    """The table of a plain numeric CSV (see NUMERIC_FAST_PATH) with the mapped
+    ``columns`` as float columns, or None if the file is not plain."""
+    if _OTHER_BREAKS.search(text):
+        return None
+    pos, lineno = 0, 0
+    while True:  # the header: the first line neither blank nor a comment
+        end = text.find("\n", pos)
+        line = text[pos : end if end >= 0 else len(text)].removesuffix("\r")
+        lineno += 1
+        if line.strip() and not line.lstrip().startswith("#"):
+            break
+        if end < 0:
+            return None
+        pos = end + 1
+    start = end + 1
+    stop = len(text) - 1 if text.endswith("\n") else len(text)  # the data lines' text
+    if end < 0 or start >= stop or text.find("#", start) >= 0 or text.find('"', start) >= 0:
+        return None
+    head = [line]
+    at = start
+    while len(head) < _SNIFF_ROWS and at < stop:
+        nl = text.find("\n", at, stop)
+        nl = stop if nl < 0 else nl
+        head.append(text[at:nl].removesuffix("\r"))
+        at = nl + 1
+    sep = _pick_delimiter(head)
+    header = [cell.strip() for cell in _split(line, sep)]
+    width, n_rows = len(header), text.count("\n", start, stop) + 1
+    first_stop = text.find("\n", start, stop)
+    first_stop = stop if first_stop < 0 else first_stop
+    blank = re.compile(f"(?m)^[ \t{re.escape(sep)}]*\r?$")
+    if (
+        text.count(sep, start, first_stop) != width - 1
+        or text.count(sep, start, stop) != n_rows * (width - 1)
+        or blank.search(text, start, stop)
+    ):
+        return None
+    wanted = [c for c in dict.fromkeys(columns) if header.count(c) == 1]
+    if not wanted:
+        return None
+    try:
+        frame = pd.read_csv(
+            io.BytesIO(raw),
+            sep=sep,
+            header=None,
+            skiprows=lineno,
+            usecols=[header.index(c) for c in wanted],
+            dtype=np.float64,
+            engine="c",
+            na_values=_NA_TEXTS,
+            keep_default_na=False,
+            skip_blank_lines=False,
+            quoting=csv.QUOTE_NONE,
+            index_col=False,
+            encoding=encoding,
+            encoding_errors="replace",
+        )
+    except (ValueError, OverflowError, pd.errors.ParserError):
+        return None  # a cell the parser refuses, a row with more fields: cell by cell
+    if len(frame) != n_rows:
+        return None
+    values = {}
+    for c in wanted:
+        v = frame[header.index(c)].to_numpy(dtype=np.float64)
+        if not (np.abs(v[~np.isnan(v)]) <= CELL_MAX).all():
+            return None  # infinite or implausible cells: named cell by cell
+        values[c] = v
+    return _Table(header, frame=pd.DataFrame(values), sep=sep, notes=notes, first_line=lineno + 1)
+
+
 def _read_parquet(path: Path, name: str) -> _Table:
     try:
         import pyarrow.parquet as pq
@@ -660,14 +771,16 @@ def _read_parquet(path: Path, name: str) -> _Table:
     return _Table(list(frame.columns), frame=frame)
 
 
-def _read_table(path: Path, name: str) -> _Table:
+def _read_table(path: Path, name: str, columns: tuple[str, ...] = ()) -> _Table:
+    """The cells of a log file; ``columns``, the mapped ones, as numbers where the file
+    is a plain numeric CSV."""
     if not path.is_file():
         raise LogFormatError(f"{name}: no such file")
     with open(path, "rb") as fh:
         magic = fh.read(4)
     if path.suffix.lower() in (".parquet", ".pq") or magic == b"PAR1":
         return _read_parquet(path, name)
-    return _read_csv(path, name)
+    return _read_csv(path, name, columns)
 
 
 def _is_number(text: str) -> bool:
@@ -869,10 +982,10 @@ def read_log(path: str | Path, log_map: LogMap | str | Path | Mapping | None = N
     log_map = _resolve_map(path, log_map)
     r = _open(path, log_map)
     _read_cells(r)
+    r.table.release()
     t, rows = _time_axis(r)
     median, gaps = _sampling(r, t)
-    data = _signals(r, t, rows, median)
-    frame = pd.DataFrame({k: np.asarray(v, dtype=np.float64) for k, v in data.items()})
+    frame = _signals(r, t, rows, median)
     return Log(
         data=frame,
         repairs=r.repairs,
@@ -924,8 +1037,14 @@ def _open(path: Path, log_map: LogMap) -> _Reading:
     """Check the map, read the table, and find the mapped columns in it."""
     name = str(path)
     problems, convs = _check_map(log_map)
+    mapped = [spec for spec in (log_map.time, *log_map.signals.values())]
+    columns = tuple(
+        spec.column.strip()
+        for spec in mapped
+        if isinstance(spec, ColumnSpec) and isinstance(spec.column, str)
+    )
     try:
-        table = _read_table(path, name)
+        table = _read_table(path, name, columns)
     except LogFormatError as exc:
         raise LogFormatError(problems + exc.problems) from None
     problems += _missing_columns(table, log_map, name)
@@ -1005,9 +1124,9 @@ def _read_cells(r: _Reading) -> None:
         raise LogFormatError(problems)
 
 
-def _time_axis(r: _Reading) -> tuple[np.ndarray, np.ndarray]:
+def _time_axis(r: _Reading) -> tuple[np.ndarray, np.ndarray | slice]:
     """The time in s, present and increasing; rows repeating a time are dropped (a
-    repair). Returns the times and the indices of the rows kept."""
+    repair). Returns the times and the indices of the rows kept (all: a slice)."""
     name, table, time_spec = r.name, r.table, r.entries[0][1]
     if r.timestamps:
         t = r.raw["time"] + time_spec.offset
@@ -1046,7 +1165,7 @@ def _time_axis(r: _Reading) -> tuple[np.ndarray, np.ndarray]:
         if differ.any():
             text += f"; {int(differ.sum())} of them had other values than the kept row"
         r.repairs.append(text)
-    rows = np.flatnonzero(keep)
+    rows = np.flatnonzero(keep) if not keep.all() else slice(None)
     t = t[rows]
     if len(t) < 2:
         raise LogFormatError(f"{name}: only one time sample; a log needs at least two")
@@ -1082,19 +1201,24 @@ def _sampling(r: _Reading, t: np.ndarray) -> tuple[float, list[tuple[float, floa
     return median, gaps
 
 
-def _signals(r: _Reading, t: np.ndarray, rows: np.ndarray, median: float) -> dict:
-    """Each signal in SI, checked for plausibility, its missing values repaired."""
+def _signals(r: _Reading, t: np.ndarray, rows, median: float) -> pd.DataFrame:
+    """Each signal in SI, checked for plausibility, its missing values repaired: the
+    log's table ("time" and the signals), its columns in one float64 block (rows of
+    ``block``, as pandas keeps them) written in place, not copied into a frame."""
     name = r.name
     max_run = r.log_map.max_nan_run
     if max_run is None:
         max_run = NAN_RUN_FACTOR * median
     problems: list[str] = []
-    data = {"time": t}
-    for signal, spec in r.entries[1:]:
+    names = [s for s, _ in r.entries]
+    block = np.empty((len(names), len(t)))
+    block[0] = t
+    for k, (signal, spec) in enumerate(r.entries[1:], start=1):
         si = SIGNALS[signal][0]
         conv = r.convs[signal]
-        col = r.raw[signal][rows]
-        v = col * conv.scale + conv.shift
+        col = r.raw.pop(signal)[rows]
+        v = block[k]
+        np.add(col * conv.scale, conv.shift, out=v)
         label = f"signal {signal} (column {spec.column!r})"
         valid = ~np.isnan(v)
         if not valid.any():
@@ -1121,7 +1245,6 @@ def _signals(r: _Reading, t: np.ndarray, rows: np.ndarray, median: float) -> dic
                     "(sensor offset or noise): kept as they are"
                 )
         _fill_nan(label, name, t, v, max_run, r.repairs, problems)
-        data[signal] = v
     if problems:
         raise LogFormatError(problems)
-    return data
+    return pd.DataFrame(block.T, columns=names, copy=False)
