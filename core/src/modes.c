@@ -542,5 +542,10 @@ int model_build_breakpoints(cst_model *m)
         if (u == 0 || m->bp[i] > m->bp[u - 1])
             m->bp[u++] = m->bp[i];
     m->nbp = u;
+    /* give back the room of the repeats: the inputs of a replayed log share their
+     * times, and most delayed times are times of the log too (a third of the whole) */
+    double *fit = realloc(m->bp, (size_t)(u > 0 ? u : 1) * sizeof(double));
+    if (fit)
+        m->bp = fit;
     return 0;
 }

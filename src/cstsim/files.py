@@ -316,10 +316,7 @@ class RunOutput:
         """Write the manifest and put the run in place; the paths of its files."""
         manifest = dict(summary)
         manifest["run_id"] = self.run_id
-        manifest["files"] = {
-            name: hashlib.sha256((self.folder / name).read_bytes()).hexdigest()
-            for name in self.files
-        }
+        manifest["files"] = {name: file_sha256(self.folder / name) for name in self.files}
         write_json(self.folder / RUN_MANIFEST, manifest)
         old = None
         if self.target.exists():
@@ -339,6 +336,16 @@ class RunOutput:
     def __exit__(self, kind, exc, tb) -> None:
         if self.folder.exists():  # not committed
             self.discard()
+
+
+def file_sha256(path: Path, block: int = 1 << 20) -> str:
+    """The SHA-256 of a file, read a block at a time (a replay's derived.csv of a long log
+    is hundreds of MB)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while chunk := fh.read(block):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def _umask() -> int:

@@ -820,7 +820,7 @@ def _engagement_figure(res: ReplayResult, e: dict, head: str) -> Figure:
 
 
 FLOAT_FORMAT = "%.9g"  # derived.csv: nine digits, as a float32 would not hold them
-CSV_CHUNK = 20_000  # rows of derived.csv made and written at a time
+CSV_CHUNK = 5_000  # rows of derived.csv made and written at a time (their text: ~8 MB)
 
 
 def _cells(values: np.ndarray, float_format: str) -> list[str]:
