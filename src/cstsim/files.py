@@ -272,7 +272,7 @@ class RunOutput:
         self.target = Path(directory)
         self.overwrite = overwrite
         self.run_id = uuid.uuid4().hex[:16]
-        self._check_target()
+        check_output_folder(self.target, overwrite)
         parent = self.target.parent
         try:
             parent.mkdir(parents=True, exist_ok=True)
@@ -283,21 +283,6 @@ class RunOutput:
         except OSError as exc:
             raise OutputError(f"cannot write to {parent}: {exc.strerror or exc}") from None
         self.files: list[str] = []
-
-    def _check_target(self) -> None:
-        t = self.target
-        if t.is_symlink():
-            raise OutputError(f"{t} is a symbolic link: give the real folder")
-        if t.exists() and not t.is_dir():
-            raise OutputError(f"{t} exists and is not a folder")
-        if t.is_dir() and not self.overwrite:
-            foreign = _foreign_files(t)
-            if foreign:
-                raise OutputError(
-                    f"{t} holds files that are not a cstsim run's ({', '.join(foreign[:3])}"
-                    f"{' ...' if len(foreign) > 3 else ''}): give an empty or new folder, or "
-                    "--overwrite to replace it"
-                )
 
     def path(self, name: str) -> Path:
         """Where to write the file ``name`` (a plain file name) of this run."""
@@ -346,6 +331,25 @@ def file_sha256(path: Path, block: int = 1 << 20) -> str:
         while chunk := fh.read(block):
             digest.update(chunk)
     return digest.hexdigest()
+
+
+def check_output_folder(target: Path, overwrite: bool = False) -> None:
+    """Refuse an output folder :class:`RunOutput` would refuse: a symbolic link, a file, or
+    (without ``overwrite``) a folder of files that are not a run's. Commands whose work
+    takes long ask before they begin it, not only when they write."""
+    t = Path(target)
+    if t.is_symlink():
+        raise OutputError(f"{t} is a symbolic link: give the real folder")
+    if t.exists() and not t.is_dir():
+        raise OutputError(f"{t} exists and is not a folder")
+    if t.is_dir() and not overwrite:
+        foreign = _foreign_files(t)
+        if foreign:
+            raise OutputError(
+                f"{t} holds files that are not a cstsim run's ({', '.join(foreign[:3])}"
+                f"{' ...' if len(foreign) > 3 else ''}): give an empty or new folder, or "
+                "--overwrite to replace it"
+            )
 
 
 def _umask() -> int:

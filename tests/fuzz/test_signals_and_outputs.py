@@ -327,3 +327,137 @@ def test_a_parameter_set_name_stays_inside_out():
     )
     strays = [f for f in out["findings"] if f["kind"] == "stray-write"]
     assert not strays, harness.describe(out)
+
+
+# -- sensitivity, fit and synth-log write through RunOutput too -------------------------
+
+# each writes an output folder: a small one-at-a-time study (three runs), the thesis's
+# onset fit of the spring on the shipped log, a synthetic site log
+WRITERS = {
+    "sensitivity": (
+        ["sensitivity", "oat", "{d}/study.toml", "--workers", "1"],
+        "report.html",
+    ),
+    "fit": (["fit", "site-log-synthetic", "--free", "F_spring", "--onset"], "fitted.toml"),
+    "synth-log": (["synth-log", "--seed", "1"], "site-log.csv"),
+}
+WRITER_FILES = {"study.toml": STUDY.format(name="small", n=4).encode()}
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+@pytest.mark.parametrize("link", ["summary.json", "own"])
+@pytest.mark.parametrize("command", list(WRITERS))
+def test_a_symlink_planted_in_the_out_of_a_study_fit_or_log_is_not_followed(
+    command, link, overwrite
+):
+    argv, own = WRITERS[command]
+    name = own if link == "own" else link
+    out = _case(
+        [*argv, "--out", "{d}/out", *(["--overwrite"] if overwrite else [])],
+        files={**WRITER_FILES, "elsewhere.txt": b"ORIGINAL"},
+        symlinks={f"out/{name}": "{d}/elsewhere.txt"},
+        inspect=("elsewhere.txt", f"out/{name}"),
+    )
+    assert out["inspect"]["elsewhere.txt"].get("head") == "ORIGINAL", (
+        f"{command} wrote through the symlink out/{name} ({harness.describe(out)})"
+    )
+    # without --overwrite the folder is not a run's (its manifest is a link, or missing):
+    # refused in one line; with it, the folder is replaced, the link with it
+    if overwrite:
+        assert out["rc"] == 0, harness.describe(out)
+        assert out["inspect"][f"out/{name}"]["type"] == "file", out["inspect"]
+    else:
+        assert out["rc"] == 2 and out["stderr"].startswith("error:"), harness.describe(out)
+
+
+def _cli(tmp_path, *args):
+    proc = subprocess.run(
+        doors.cli_command(*args), cwd=tmp_path, env=ENV, capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc
+
+
+def _manifest_state(out: Path) -> tuple[str, dict]:
+    """("none" | "complete" | "a mixture", manifest): complete if the folder holds the
+    files its summary.json names, with their SHA-256, and nothing else."""
+    if not out.exists():
+        return "none", {}
+    manifest = out / "summary.json"
+    if not manifest.is_file():
+        return "a mixture", {}
+    listed = json.loads(manifest.read_text()).get("files", {})
+    names = {p.name for p in out.iterdir()} - {"summary.json"}
+    ok = names == set(listed) and all(_digest(out / n) == h for n, h in listed.items())
+    return ("complete" if ok else "a mixture"), json.loads(manifest.read_text())
+
+
+# a first run, and a second into the same folder that writes fewer or other files
+RERUNS = {
+    "sensitivity": (
+        ["sensitivity", "mc", "study.toml", "--workers", "1"],
+        ["sensitivity", "oat", "study.toml", "--workers", "1"],
+    ),
+    "fit": (
+        ["fit", "site-log-synthetic", "--free", "F_spring"],
+        ["fit", "site-log-synthetic", "--free", "F_spring", "--onset"],
+    ),
+    "synth-log": (["synth-log", "--name", "a"], ["synth-log", "--name", "b"]),
+}
+
+
+@pytest.mark.parametrize("command", list(RERUNS))
+def test_a_rerun_of_a_study_fit_or_log_leaves_no_file_of_the_earlier_one(tmp_path, command):
+    (tmp_path / "study.toml").write_bytes(WRITER_FILES["study.toml"])
+    first, second = RERUNS[command]
+    _cli(tmp_path, *first, "--out", "out")
+    before = {p.name for p in (tmp_path / "out").iterdir()}
+    _cli(tmp_path, *second, "--out", "out")
+    state, _ = _manifest_state(tmp_path / "out")
+    after = {p.name for p in (tmp_path / "out").iterdir()}
+    # the folder holds what the second run's manifest names and nothing else: none of the
+    # files only the first wrote (there are some, else this would show nothing)
+    assert state == "complete", f"{command}: the folder holds {sorted(after)}"
+    assert before - after, f"the second run writes every file of the first: {sorted(before)}"
+    assert not list(tmp_path.glob(".out.*")), "a temporary folder stayed beside out/"
+
+
+# the second run of each writes for a second or more: a study's figures, a fit's
+# residuals figure, a synthetic log of 162 000 rows
+SLOW_WRITES = {
+    "sensitivity": (
+        ["sensitivity", "oat", "study.toml", "--workers", "1"],
+        ["sensitivity", "mc", "study.toml", "--workers", "1"],
+    ),
+    "fit": (
+        ["fit", "site-log-synthetic", "--free", "F_spring", "--onset"],
+        ["fit", "site-log-synthetic", "--free", "F_spring,C2"],
+    ),
+    "synth-log": (["synth-log"], ["synth-log", "--sample-interval", "0.01"]),
+}
+
+
+@pytest.mark.parametrize("command", list(SLOW_WRITES))
+def test_sigterm_while_a_study_fit_or_log_is_written_leaves_the_earlier_outputs_or_none(
+    tmp_path, command
+):
+    (tmp_path / "study.toml").write_bytes(WRITER_FILES["study.toml"])
+    first, second = SLOW_WRITES[command]
+    out = tmp_path / "out"
+    _cli(tmp_path, *first, "--out", "out")
+    earlier = {p.name: _digest(p) for p in out.iterdir()}
+    proc = _start([*second, "--out", "out"], tmp_path)
+    t0 = time.monotonic()
+    # the new outputs go into a hidden folder beside out/ (.out.*.part) until all are there
+    while not list(tmp_path.glob(".out.*.part/*")) and proc.poll() is None:
+        assert time.monotonic() - t0 < 120, "the second run never began writing"
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=60)
+    state, _ = _manifest_state(out)
+    if state == "complete" and {p.name: _digest(p) for p in out.iterdir()} == earlier:
+        state = "the earlier run's, complete"
+    elif state == "complete":
+        state = "the new run's, complete"  # it finished before the signal
+    harness.note(f"SIGTERM while {command} writes: exit {proc.returncode}, out/ holds {state}")
+    assert state != "a mixture", f"after SIGTERM out/ holds {sorted(p.name for p in out.iterdir())}"

@@ -30,7 +30,7 @@ from scipy import optimize, stats
 
 from ..core import PARAMETERS
 from ..errors import CstError
-from ..files import write_json
+from ..files import RunOutput
 from ..model.params import ParameterSet
 from ..model.simulation import build_model, prepare, sample_outputs
 from ..text import frame_markdown, suggest
@@ -603,53 +603,46 @@ def residuals_figure(rep: ReplayResult, fitted: FitResult):
 
 
 def save(
-    rep: ReplayResult, fitted: FitResult | None, values: dict[str, float], directory
+    rep: ReplayResult,
+    fitted: FitResult | None,
+    values: dict[str, float],
+    directory,
+    overwrite: bool = False,
 ) -> list[Path]:
+    """``fitted.toml``, with a least-squares fit its estimates (CSV and Markdown), the
+    correlations, the residuals (CSV and figure), and ``summary.json`` in ``directory``,
+    all or nothing (:class:`~cstsim.files.RunOutput`: an earlier fit's files there are
+    replaced, none stays behind, none is written through a symbolic link)."""
     from ..model.figures import plt
 
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    p = out / "fitted.toml"
-    p.write_text(fitted_toml(rep, values, fitted))
-    files.append(p)
-    summary: dict[str, object] = {
-        "log": rep.log.source,
-        "parameter_set": rep.params.name,
-        "values": values,
-        **rep.diagnostics(),
-    }
-    if fitted is not None:
-        table = fitted.table()
-        p = out / "estimates.csv"
-        table.to_csv(p, index=False, float_format="%.10g")
-        files.append(p)
-        p = out / "estimates.md"
-        p.write_text(frame_markdown(table, False) + "\n")
-        files.append(p)
-        p = out / "correlation.csv"
-        fitted.correlation.to_csv(p, float_format="%.6g")
-        files.append(p)
-        p = out / "residuals.csv"
-        fitted.residuals.to_csv(p, index=False, float_format="%.9g")
-        files.append(p)
-        summary.update(
-            {
-                "estimates": table.to_dict(orient="records"),
-                "correlation": fitted.correlation.to_dict(),
-                "residual_std": fitted.sigma,
-                "degrees_of_freedom": fitted.dof,
-                "model_runs": fitted.nfev,
-                "wall_time": fitted.wall_time,
-                "fit_notes": fitted.notes,
-            }
-        )
-        fig = residuals_figure(rep, fitted)
-        p = out / "residuals.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(p)
-    p = out / "summary.json"
-    write_json(p, summary)
-    files.append(p)
-    return files
+    with RunOutput(directory, overwrite=overwrite) as run:
+        run.write_text("fitted.toml", fitted_toml(rep, values, fitted))
+        summary: dict[str, object] = {
+            "log": rep.log.source,
+            "parameter_set": rep.params.name,
+            "values": values,
+            **rep.diagnostics(),
+        }
+        if fitted is not None:
+            table = fitted.table()
+            table.to_csv(run.path("estimates.csv"), index=False, float_format="%.10g")
+            run.write_text("estimates.md", frame_markdown(table, False) + "\n")
+            fitted.correlation.to_csv(run.path("correlation.csv"), float_format="%.6g")
+            fitted.residuals.to_csv(run.path("residuals.csv"), index=False, float_format="%.9g")
+            summary.update(
+                {
+                    "estimates": table.to_dict(orient="records"),
+                    "correlation": fitted.correlation.to_dict(),
+                    "residual_std": fitted.sigma,
+                    "degrees_of_freedom": fitted.dof,
+                    "model_runs": fitted.nfev,
+                    "wall_time": fitted.wall_time,
+                    "fit_notes": fitted.notes,
+                }
+            )
+            fig = residuals_figure(rep, fitted)
+            try:
+                fig.savefig(run.path("residuals.png"), dpi=110)
+            finally:
+                plt.close(fig)
+        return run.commit(summary)

@@ -43,6 +43,7 @@ from matplotlib.figure import Figure
 from matplotlib.text import Text
 
 from ..errors import CstError
+from ..files import RunOutput
 from ..model.figures import (
     OVERRIDE_ORIGINS,
     SMALL,
@@ -1037,37 +1038,52 @@ ANALYSES = {"oat": run_oat, "sobol": run_sobol, "morris": run_morris, "mc": run_
 WIDE_TABLES = ("r_comp", "r_norm", "dT_max")
 
 
-def save(result: Analysis, directory: str | Path) -> list[Path]:
-    """Tables (CSV and Markdown), figures (PNG), all runs (CSV) and report.html."""
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    for name, table in result.tables.items():
-        index = name in WIDE_TABLES
-        p = out / f"{name}.csv"
-        table.to_csv(p, index=index, float_format="%.6g")
-        files.append(p)
-        p = out / f"{name}.md"
-        p.write_text(frame_markdown(display_table(name, table), index) + "\n")
-        files.append(p)
-    images = {}  # the figures the report shows, as the PNG files written
-    for name, fig in result.figures.items():
-        if not isinstance(fig, Figure):
-            fig = fig()  # figures are drawn when saved
-        p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(p)
-        if not name.startswith("curves_"):  # the per-factor files repeat the panels of "curves"
-            images[name] = base64.b64encode(p.read_bytes()).decode()
-    if result.runs is not None:
-        p = out / "runs.csv"
-        result.runs.to_csv(p, index=False, float_format="%.9g")
-        files.append(p)
-    p = out / "report.html"
-    p.write_text(_html(result, images))
-    files.append(p)
-    return files
+def save(result: Analysis, directory: str | Path, overwrite: bool = False) -> list[Path]:
+    """Tables (CSV and Markdown), figures (PNG), all runs (CSV), report.html and the
+    run's manifest summary.json in ``directory``, all or nothing
+    (:class:`~cstsim.files.RunOutput`: an earlier study's files there are replaced, none
+    stays behind, none is written through a symbolic link)."""
+    with RunOutput(directory, overwrite=overwrite) as run:
+        for name, table in result.tables.items():
+            index = name in WIDE_TABLES
+            table.to_csv(run.path(f"{name}.csv"), index=index, float_format="%.6g")
+            run.write_text(f"{name}.md", frame_markdown(display_table(name, table), index) + "\n")
+        images = {}  # the figures the report shows, as the PNG files written
+        for name, fig in result.figures.items():
+            if not isinstance(fig, Figure):
+                fig = fig()  # figures are drawn when saved
+            p = run.path(f"{name}.png")
+            try:
+                fig.savefig(p, dpi=110, metadata={"Description": run.run_id})
+            finally:
+                plt.close(fig)
+            if not name.startswith("curves_"):  # the per-factor files repeat "curves"
+                images[name] = base64.b64encode(p.read_bytes()).decode()
+        if result.runs is not None:
+            result.runs.to_csv(run.path("runs.csv"), index=False, float_format="%.9g")
+        run.write_text("report.html", _html(result, images))
+        return run.commit(summary(result))
+
+
+def summary(result: Analysis) -> dict:
+    """What a study's summary.json says besides its files: the method, the study, the
+    runs and what the study found worth a note or a warning."""
+    s = result.study
+    return {
+        "kind": "sensitivity",
+        "method": result.kind,
+        "study": s.name,
+        "study_file": s.path,
+        "parameter_set": s.spec.params.name,
+        "seed": s.seed,
+        "factors": [f.name for f in s.factors],
+        "outputs": list(s.outputs),
+        "runs": result.n_runs,
+        "failed_runs": result.n_failed,
+        "wall_time": result.wall_time,
+        "warnings": result.warnings,
+        "notes": result.notes,
+    }
 
 
 def display_table(name: str, table: pd.DataFrame) -> pd.DataFrame:

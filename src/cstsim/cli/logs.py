@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import CstError
-from ..files import builtin_names, builtin_path
+from ..files import builtin_names, builtin_path, check_output_folder
 from ..io.signals import SIGNALS as LOG_SIGNALS
 from .common import (
     add_implausible_option,
@@ -76,7 +76,16 @@ def log_options(p: argparse.ArgumentParser) -> None:
         help="pressure rise that marks an engagement (default 0.05 of the range)",
     )
     p.add_argument("--out", required=True, help="output directory")
+    add_overwrite_option(p)
     add_implausible_option(p)
+
+
+def add_overwrite_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that holds files other than an earlier run's",
+    )
 
 
 # engagement figures a replay draws unless told otherwise: each costs about a second
@@ -96,11 +105,6 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
         default=MAX_FIGURES,
         help=f"draw the figures of the first N engagements only (default {MAX_FIGURES}): "
         "a long log's figures are most of a replay's time",
-    )
-    rp.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace an output folder that holds files other than an earlier run's",
     )
     rp.set_defaults(func=cmd_replay)
     fp = sub.add_parser(
@@ -130,6 +134,7 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     sp.add_argument("--seed", type=seed_int, default=0)
     sp.add_argument("--no-noise", action="store_true", help="no sensor noise or offsets")
     sp.add_argument("--sample-interval", type=finite_float, default=1.0, metavar="S")
+    add_overwrite_option(sp)
     sp.set_defaults(func=cmd_synth_log)
 
 
@@ -244,8 +249,9 @@ def cmd_replay(args) -> int:
 def cmd_fit(args) -> int:
     from ..analysis import fit as ft
 
-    res = _replay(args)
     out = Path(args.out)
+    check_output_folder(out, args.overwrite)  # before the fit's model runs
+    res = _replay(args)
     free = [n.strip() for n in args.free.split(",") if n.strip()]
     engagements = args.engagements
     if args.onset:
@@ -261,7 +267,7 @@ def cmd_fit(args) -> int:
     else:
         fitted = ft.fit(res, free, engagements=engagements)
         values = fitted.values()
-    files = write(out, lambda: ft.save(res, fitted, values, out))
+    files = write(out, lambda: ft.save(res, fitted, values, out, overwrite=args.overwrite))
     if fitted is not None:
         print(
             f"cstsim fit: {len(fitted.names)} parameter(s) from {res.log.source}, "
@@ -280,12 +286,17 @@ def cmd_fit(args) -> int:
 def cmd_synth_log(args) -> int:
     from ..io.synthlog import write_site_log
 
-    paths = write_site_log(
-        args.out,
-        name=args.name,
-        seed=args.seed,
-        noise=not args.no_noise,
-        sample_interval=args.sample_interval,
+    out = Path(args.out)
+    paths = write(
+        out,
+        lambda: write_site_log(
+            out,
+            name=args.name,
+            seed=args.seed,
+            noise=not args.no_noise,
+            sample_interval=args.sample_interval,
+            overwrite=args.overwrite,
+        ),
     )
     print(
         f"cstsim synth-log: a SYNTHETIC two-start site log (seed {args.seed}, noise "

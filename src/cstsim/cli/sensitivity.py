@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..files import out_name
+from ..files import check_output_folder, out_name
 from .common import positive_int, seed_int, write
 
 METHODS = {
@@ -63,6 +63,11 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
             help="run on the Dask cluster at ADDR, e.g. tcp://10.0.0.5:8786",
         )
         m.add_argument("--seed", type=seed_int, help="override the study's seed")
+        m.add_argument(
+            "--overwrite",
+            action="store_true",
+            help="replace an output folder that holds files other than an earlier run's",
+        )
         m.set_defaults(func=cmd_sensitivity)
 
 
@@ -74,13 +79,14 @@ def cmd_sensitivity(args) -> int:
     study = load_study(args.study)
     if args.seed is not None:
         study.seed = args.seed
+    out = Path(args.out) if args.out else Path("out") / out_name(f"{study.name}-{args.method}")
+    check_output_folder(out, args.overwrite)  # before a study of minutes or hours
     if args.scheduler:
         with dask_executor(args.scheduler) as executor:
             result = sensitivity.ANALYSES[args.method](study, executor=executor)
     else:
         result = sensitivity.ANALYSES[args.method](study, workers=args.workers)
-    out = Path(args.out) if args.out else Path("out") / out_name(f"{study.name}-{args.method}")
-    files = write(out, lambda: sensitivity.save(result, out))
+    files = write(out, lambda: sensitivity.save(result, out, overwrite=args.overwrite))
     print(
         f"cstsim sensitivity {args.method}: {study.name}, {result.n_runs} runs "
         f"({result.n_failed} failed) in {result.wall_time:.2f} s"

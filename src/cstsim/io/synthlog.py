@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..files import write_json
+from ..files import RunOutput, write_json
 from ..model.gearbox import kinematics
 from ..model.params import load_parameter_set
 from ..model.simulation import simulate
@@ -215,8 +215,12 @@ def write_site_log(
     sample_interval: float = 1.0,
     plant: Plant | None = None,
     sensors: SensorModel | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Path]:
-    """Simulate, record and write the log, its column map and its truth."""
+    """Simulate, record and write the log, its column map and its truth into ``out_dir``,
+    with the run's manifest ``summary.json``, all or nothing
+    (:class:`~cstsim.files.RunOutput`: an earlier log's files there are replaced, none
+    stays behind, none is written through a symbolic link)."""
     plant = plant or Plant()
     sensors = sensors or SensorModel()
     if not noise:
@@ -232,12 +236,32 @@ def write_site_log(
         )
     true, results = simulate_site(plant, sample_interval)
     log = record(true, sensors, np.random.default_rng(seed))
+    with RunOutput(out_dir, overwrite=overwrite) as run:
+        _write_site_files(run, name, seed, noise, sample_interval, plant, sensors, log, results)
+        run.commit(
+            {
+                "kind": "synth-log",
+                "synthetic": True,
+                "name": name,
+                "seed": seed,
+                "noise": noise,
+                "sample_interval": sample_interval,
+            }
+        )
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {
+    return {
         "log": out / f"{name}.csv",
         "map": out / f"{name}.map.toml",
         "truth": out / f"{name}.truth.json",
+    }
+
+
+def _write_site_files(run, name, seed, noise, sample_interval, plant, sensors, log, results):
+    """The log, its map and its truth, into the run's folder."""
+    paths = {
+        "log": run.path(f"{name}.csv"),
+        "map": run.path(f"{name}.map.toml"),
+        "truth": run.path(f"{name}.truth.json"),
     }
     header = (
         "# SYNTHETIC site log made by cstsim synth-log (not plant data): two starts of "
@@ -268,4 +292,3 @@ def write_site_log(
         **results,
     }
     write_json(paths["truth"], truth)
-    return paths
