@@ -226,6 +226,88 @@ def test_cli_sensitivity_with_scheduler(cli, tmp_path, dask_cluster):
     assert "run/s" not in res.stderr and "it/s" not in res.stderr
 
 
+VANISHING_STUDY = """[study]
+name = "vanishing"
+scenario = "cst-start"
+duration = "70 s"
+[mc]
+n = 8000
+series_points = 11
+[[factor]]
+name = "clutch.friction_offset"
+relative = 0.1
+"""
+
+
+def test_a_cluster_closed_mid_study_is_one_error_line(tmp_path):
+    """A Dask cluster on 127.0.0.1 (in this process, one worker thread) closed from a
+    thread a second after the first of the eight chunks of an 8000-run study is done
+    (the second it leaves for the result to reach the client; a chunk takes about 2 s):
+    the command line says in one line that the scheduler went away after K of N runs,
+    exit 2, within seconds."""
+    import logging
+    import os
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    import distributed
+
+    (tmp_path / "study.toml").write_text(VANISHING_STUDY)
+    cluster = distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+        silence_logs=logging.CRITICAL,
+    )
+    address = cluster.scheduler_address
+    closed = {}
+
+    def close_after_a_chunk():
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 120:  # until a chunk is done
+            if any(ts.state == "memory" for ts in list(cluster.scheduler.tasks.values())):
+                break
+            time.sleep(0.02)
+        time.sleep(1.0)
+        closed["at"] = time.monotonic()
+        cluster.close()
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cstsim.cli", "sensitivity", "mc", "study.toml"]
+        + ["--scheduler", address, "--out", "out"],
+        cwd=tmp_path,
+        env=dict(os.environ, MPLBACKEND="Agg"),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    closer = threading.Thread(target=close_after_a_chunk, daemon=True)
+    closer.start()
+    try:
+        _, err = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+        closer.join(timeout=30)
+        cluster.close()
+    took = time.monotonic() - closed["at"]
+    lines = err.strip().splitlines()
+    assert proc.returncode == 2, err[-3000:]
+    assert len(lines) == 1 and lines[0].startswith(f"error: --scheduler {address}: "), err
+    found = re.search(r"went away after (\d+) of (\d+) runs", lines[0])
+    assert found, lines[0]
+    done, total = int(found[1]), int(found[2])
+    assert 0 < done < total == 8000, lines[0]  # a chunk was back, not all of them
+    assert "without --scheduler" in lines[0]
+    # the client gives up on a closed scheduler at once (20 s when it cannot tell)
+    assert took < 30.0, f"{took:.1f} s from the close to the error"
+    assert not (tmp_path / "out").exists()
+
+
 def test_cli_sensitivity_bad_study(cli, tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text(

@@ -26,14 +26,14 @@ import pickle
 import sys
 import threading
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor, ThreadPoolExecutor, as_completed
+from concurrent.futures import CancelledError, Executor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreModel
-from ..errors import ParameterError
+from ..errors import CstError, ParameterError
 from ..model.params import ParameterSet
 from ..model.scenario import Scenario
 from ..model.simulation import DEFAULT_RTOL, build_model, prepare
@@ -297,13 +297,21 @@ def run_task(
     pool: Executor = ThreadPoolExecutor(max_workers=workers) if executor is None else executor
     bar = _progress_bar(n, progress, label)
     chunks: list[ChunkResult] = []
+    done = 0  # runs finished
     try:
         futures = [
             pool.submit(task, values[s : s + chunk_size], s) for s in range(0, n, chunk_size)
         ]
         for fut in as_completed(futures):
-            res = fut.result()
+            try:
+                res = fut.result()
+            except CancelledError:
+                # a Dask client cancels every future when its scheduler goes away
+                if isinstance(pool, DaskExecutor):
+                    raise pool.gone(done, n) from None
+                raise
             chunks.append(res)
+            done += len(res.status)
             if bar is not None:
                 bar.update(len(res.status))
     finally:
@@ -334,23 +342,56 @@ def _progress_bar(total: int, progress: bool | None, label: str):
     return tqdm(total=total, unit="run", desc=label, file=sys.stderr, leave=False)
 
 
+class ClusterLost(CstError, RuntimeError):
+    """The Dask cluster of a batch went away before its runs were done."""
+
+
+# the Dask client's own account of a lost scheduler (it tries to reconnect for its
+# timeout, then closes and cancels every future): ClusterLost says it in one line
+QUIET_LOGGERS = ("distributed.client",)
+
+
 class DaskExecutor(Executor):
     """A concurrent.futures executor on a Dask distributed cluster; closing it (or
-    leaving its ``with`` block) closes the connection."""
+    leaving its ``with`` block) closes the connection. If the scheduler goes away, the
+    client gives up after ``timeout`` (cancelling the runs), and :func:`run_task` raises
+    :class:`ClusterLost`."""
 
-    def __init__(self, address: str):
+    def __init__(self, address: str, timeout: str = "20s"):
+        import logging
+
         from distributed import Client
 
         self.address = address
-        self.client = Client(address, timeout="20s")
+        self.client = Client(address, timeout=timeout)
         self._executor = self.client.get_executor()
+        self._levels = {}
+        for name in QUIET_LOGGERS:
+            logger = logging.getLogger(name)
+            self._levels[name] = logger.level
+            logger.setLevel(logging.CRITICAL)
 
     def submit(self, fn, /, *args, **kwargs):
         return self._executor.submit(fn, *args, **kwargs)
 
+    def gone(self, done: int, total: int) -> ClusterLost:
+        """The error of a batch whose scheduler went away after ``done`` of its runs."""
+        return ClusterLost(
+            f"--scheduler {self.address}: the Dask scheduler went away after {done} of "
+            f"{total} runs (the cluster was closed or the connection lost); start the "
+            "cluster again and rerun the study, or run it here without --scheduler"
+        )
+
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        self._executor.shutdown(wait=wait)
-        self.client.close()
+        import logging
+
+        try:
+            if self.client.status == "running":
+                self._executor.shutdown(wait=wait)
+            self.client.close()
+        finally:
+            for name, level in self._levels.items():
+                logging.getLogger(name).setLevel(level)
 
 
 def dask_executor(address: str) -> DaskExecutor:
