@@ -552,6 +552,24 @@ def test_the_replay_samples_one_run_in_pieces_bit_for_bit(monkeypatch):
         np.testing.assert_array_equal(rep.signals[name].to_numpy(), rep.column(name))
 
 
+def test_a_fit_of_the_first_engagement_runs_the_model_only_that_far(monkeypatch):
+    # the fit's model runs stop with the first piece past the last sample fitted: the
+    # same numbers there as a run to the end, NaN after it, and the same estimates
+    rep = R.replay(SHIPPED / "site-log-synthetic.csv")
+    whole = F.fit(rep, ["F_spring"], engagements=[1])  # 1621 rows: one piece, to the end
+    monkeypatch.setattr(simulation, "PIECE_ROWS", 7)
+    end = rep.engagements[0]["end"]
+    cut = F.ModelRuns(rep, until=end).run({}, "tau_clutch")[0]
+    full = rep.column("model_tau_clutch")
+    t = rep.column("time")
+    reached = ~np.isnan(cut)
+    assert reached[t <= end].all() and not reached[-1]
+    np.testing.assert_array_equal(cut[reached], full[reached])
+    part = F.fit(rep, ["F_spring"], engagements=[1])  # in pieces of 7 rows, stopped early
+    np.testing.assert_array_equal(part.estimates, whole.estimates)
+    np.testing.assert_array_equal(part.stderr, whole.stderr)
+
+
 def test_a_piece_that_one_run_would_not_end_runs_again_in_one_piece(monkeypatch):
     # two input times closer than the core's rounding of breakpoints (5e-12 s before the
     # sample at 10 s): one run lands on the first and skips the second, so a piece may

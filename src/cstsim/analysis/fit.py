@@ -118,13 +118,16 @@ class ModelRuns:
     the model the replay ran, and at the replay's values gives back its ``model_*``
     columns (which :func:`onset_times` uses for the measured side)."""
 
-    def __init__(self, rep: ReplayResult):
+    def __init__(self, rep: ReplayResult, until: float | None = None):
         # the scenario and the set as the replay's run had them (the scenario's overrides
         # applied to the set), checked by that run already
         self.scenario, pset = prepare(rep.scenario, rep.params, None, allow_implausible=True)
         self.model = build_model(self.scenario, pset, rep.rtol)
         t = rep.column("time")
         self.t_rel = t - t[0]
+        # the log's time up to which the samples are needed (None: all): the runs stop
+        # there, the same numbers up to it (sample_outputs), NaN after it
+        self.until = None if until is None else until - t[0]
 
     def run(self, values: Mapping[str, float], *columns: str) -> list[np.ndarray]:
         """``columns`` of the model's outputs at the log's samples, with ``values`` set
@@ -132,7 +135,7 @@ class ModelRuns:
         for name, value in values.items():
             self.model.set_param(name, value)
         t_end, dt = float(self.scenario.duration), float(self.scenario.output_interval)
-        return sample_outputs(self.model, t_end, dt, self.t_rel, columns)
+        return sample_outputs(self.model, t_end, dt, self.t_rel, columns, self.until)
 
 
 def model_torque(
@@ -261,7 +264,9 @@ def _problem(rep, free, engagements, bounds, start, residual) -> _Problem:
 
 
 def _solve(rep: ReplayResult, prob: _Problem):
-    runs = ModelRuns(rep)
+    # the model runs as far as the last sample fitted: a fit of a long log's first
+    # engagements does not run through the rest of it each time
+    runs = ModelRuns(rep, until=float(rep.column("time")[np.flatnonzero(prob.mask)[-1]]))
 
     def resid(u):
         values = dict(zip(prob.names, u * prob.scale, strict=True))
@@ -468,7 +473,7 @@ def fit_spring_onset(rep: ReplayResult, engagement: int = 1) -> dict:
     values = rep.params.resolved()
     p_max = float(np.max(rep.column("measured_clutch_pressure")))
     upper = 0.95 * values["clutch.piston_area"] * p_max
-    runs = ModelRuns(rep)
+    runs = ModelRuns(rep, until=rep.engagements[k]["end"])  # its onset is in the engagement
     meas = _onsets(rep, k, None)[0]  # the measured onset does not depend on the spring
     onsets: dict[float, float] = {}  # model onset per spring force tried
 

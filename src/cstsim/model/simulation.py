@@ -138,13 +138,19 @@ MAX_ROWS = 5_000_000
 PIECE_ROWS = 50_000
 
 
-def sample_outputs(model: CoreModel, t_end: float, dt: float, times, columns) -> list[np.ndarray]:
+def sample_outputs(
+    model: CoreModel, t_end: float, dt: float, times, columns, until: float | None = None
+) -> list[np.ndarray]:
     """The output ``columns`` of ``model`` (set up) run from t = 0 to ``t_end`` with rows
     every ``dt``, at ``times`` (increasing): ``np.interp(times, rows' time, rows'
     column)`` of the run's rows, bit for bit, from a run in pieces of :data:`PIECE_ROWS`
     rows (:meth:`~cstsim.core.CoreModel.run_pieces`), so that a run of millions of rows
     holds a piece at a time. Non-finite outputs are refused after the run, as
-    :func:`~cstsim.model.result.check_finite_rows` refuses them in one run's rows."""
+    :func:`~cstsim.model.result.check_finite_rows` refuses them in one run's rows.
+
+    ``until``: only the samples up to this time are needed (a fit of the first
+    engagements of a long log): the run stops with the first piece that reaches it, the
+    samples after that piece are NaN, and the outputs are checked up to there."""
     times = np.asarray(times, dtype=float)
     ids = [OUTPUT_INDEX[c] for c in columns]
     out = [np.empty(len(times)) for _ in columns]
@@ -165,10 +171,18 @@ def sample_outputs(model: CoreModel, t_end: float, dt: float, times, columns) ->
             column[done:upto] = np.interp(times[done:upto], t, v[:, k])
         done = upto
         last_t, last_v = t[-1:].copy(), v[-1:].copy()
+        if until is not None and t[-1] >= until:
+            break
+    else:
+        if bad is not None:
+            raise nonfinite_error(*bad)
+        for k, column in enumerate(out):  # samples after the last row: its values
+            column[done:] = np.interp(times[done:], last_t, last_v[:, k])
+        return out
     if bad is not None:
         raise nonfinite_error(*bad)
-    for k, column in enumerate(out):  # samples after the last row: its values
-        column[done:] = np.interp(times[done:], last_t, last_v[:, k])
+    for column in out:  # the samples after ``until`` the run did not reach
+        column[done:] = np.nan
     return out
 
 
