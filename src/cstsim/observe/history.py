@@ -106,7 +106,8 @@ class History:
     _samples: list[tuple] = field(default_factory=list)
     _starts: dict[tuple, tuple] = field(default_factory=dict)
     _journal: list[tuple] = field(default_factory=list)
-    _checkpoints: dict[str, Checkpoint] = field(default_factory=dict)
+    # per drive: (drive, t, model, meta as JSON, digest), encoded when queued
+    _checkpoints: dict[str, tuple] = field(default_factory=dict)
     _pruned_at: float = 0.0
     written: int = 0  # samples written since opened
 
@@ -171,7 +172,12 @@ class History:
         self._journal.append((drive, _num(t), time.time(), kind, name, state, message, by_user))
 
     def checkpoint(self, cp: Checkpoint) -> None:
-        self._checkpoints[cp.drive] = cp
+        """Queue a drive's checkpoint, encoded at once: the batch holds its text, not
+        the estimator's snapshot, so that a batch with the checkpoints of every drive
+        holds one string per drive rather than every drive's snapshot at the same time."""
+        meta = json.dumps(cp.meta)
+        digest = hashlib.sha256(cp.model + meta.encode()).hexdigest()
+        self._checkpoints[cp.drive] = (cp.drive, cp.t, cp.model, meta, digest)
 
     @property
     def queued(self) -> int:
@@ -200,14 +206,12 @@ class History:
             if journal:
                 cols = ("drive", "t", "wall", "kind", "name", "state", "message", "by_user")
                 cur.executemany(self._sql(_insert("journal", cols)), journal)
-            for cp in cps:
-                meta = json.dumps(cp.meta)
-                digest = hashlib.sha256(cp.model + meta.encode()).hexdigest()
+            for drive, t, model, meta, digest in cps:
                 cur.execute(
                     self._sql(
                         _upsert("checkpoints", ("drive", "t", "wall", "model", "meta", "digest"), 1)
                     ),
-                    (cp.drive, cp.t, time.time(), cp.model, meta, digest),
+                    (drive, t, time.time(), model, meta, digest),
                 )
         self._samples, self._starts, self._journal, self._checkpoints = [], {}, [], {}
         self.written += len(samples)
