@@ -9,6 +9,8 @@ the solver's tolerance and the sub-steps' error, not exactly."""
 from __future__ import annotations
 
 import json
+import math
+from dataclasses import asdict, is_dataclass
 from importlib import resources
 
 import numpy as np
@@ -147,3 +149,52 @@ def test_a_saved_model_state_continues_exactly():
     assert np.array_equal(a.outputs(), b.outputs())
     with pytest.raises(Exception, match="saved state"):
         b.restore_state(saved[:-40] if len(saved) > 80 else b"")
+
+
+def leaves(x):
+    """The values of a nested estimate (dataclasses, dicts, lists), in order."""
+    if is_dataclass(x):
+        x = asdict(x)
+    if isinstance(x, dict):
+        for v in x.values():
+            yield from leaves(v)
+    elif isinstance(x, list | tuple):
+        for v in x:
+            yield from leaves(v)
+    else:
+        yield x
+
+
+def same(a, b) -> bool:
+    """Equal, the numbers to 1e-9 relative: a forecast run from a restored model's state
+    differs from the uninterrupted one's in the last digits (1e-14 relative seen)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9)
+    return a == b
+
+
+@pytest.mark.parametrize("version", [2, 1])
+def test_a_checkpoint_continues_and_one_of_version_1_still_loads(version):
+    """Restored mid-start (its checkpoint through JSON, as the history keeps it), the
+    estimator goes on as the one that was not stopped. Version 1 wrote the idle level's
+    pressures as a (time, value) pair each; a service updated over such a checkpoint
+    continues from it."""
+    truth = json.loads(LOG.with_suffix(".truth.json").read_text())
+    data = read_log(str(LOG)).data
+    before, after = data[data["time"] <= 330.0], data[data["time"] > 330.0]
+    a = DriveEstimator("cst-example", plant_overrides(truth))
+    feed(a, before)
+    model, meta = a.snapshot()
+    assert meta["version"] == 2 and isinstance(meta["free_p"]["t"], str)
+    if version == 1:
+        meta = dict(meta, version=1, free_p=a.free_p.items())
+    b = DriveEstimator("cst-example", plant_overrides(truth))
+    b.restore(model, json.loads(json.dumps(meta)))
+    assert np.array_equal(np.sort(b.free_p.values()), np.sort(a.free_p.values()))
+    went_on, kept_on = feed(b, after), feed(a, after)
+    assert len(went_on) == len(kept_on) == len(after)
+    for x, y in zip(went_on, kept_on, strict=True):
+        assert all(same(u, v) for u, v in zip(leaves(x), leaves(y), strict=True)), (x, y)
+    assert len(b.starts) == len(a.starts) == 1 and b.current.index == a.current.index == 2
+    for x, y in zip([*b.starts, b.current], [*a.starts, a.current], strict=True):
+        assert all(same(u, v) for u, v in zip(leaves(x), leaves(y), strict=True)), (x, y)

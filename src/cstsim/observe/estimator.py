@@ -32,6 +32,7 @@ as a CST's do, gets the replay's threshold.
 
 from __future__ import annotations
 
+import base64
 import json
 import math
 from collections import deque
@@ -50,9 +51,11 @@ from ..model.simulation import build_model
 
 OUT = {name: i for i, name in enumerate(OUTPUT_NAMES)}
 SETTLED = 0.95  # a forecast holds the pressure once the ring has slowed below this share
-IDLE_LEVEL_PERCENTILE = 5.0
+IDLE_LEVEL_PERCENTILE = 5.0  # the replay's idle level: 5th percentile of free-running pressure
 KEEP_STARTS = 20  # finished starts kept in memory (the history has them all)
-SNAPSHOT_VERSION = 1  # the replay's idle level: 5th percentile of free-running pressure
+# 2: the free-running pressures of the idle level packed as two arrays (1: a pair per
+# value, up to 6000 of them per drive at 10 Hz); version 1 is still read
+SNAPSHOT_VERSION = 2
 
 
 @dataclass
@@ -247,7 +250,7 @@ class DriveEstimator:
             "recent": [row(r) for r in rows],
             "last": row(self.last) if self.last is not None else None,
             "pending": [index[id(r)] for r in self.pending],
-            "free_p": self.free_p.items(),
+            "free_p": self.free_p.packed(),
             "base": [self.base, self._base_at, self.top],
             "state": self.state,
             "current": asdict(self.current) if self.current is not None else None,
@@ -261,7 +264,7 @@ class DriveEstimator:
 
     def restore(self, model: bytes, meta: dict) -> None:
         """Continue from a :meth:`snapshot` (of an estimator with the same parameters)."""
-        if meta.get("version") != SNAPSHOT_VERSION:
+        if meta.get("version") not in (1, SNAPSHOT_VERSION):
             raise ValueError(
                 f"a checkpoint of version {meta.get('version')!r}, not {SNAPSHOT_VERSION}"
             )
@@ -286,7 +289,11 @@ class DriveEstimator:
         last = meta["last"]
         self.last = None if last is None else next((r for r in rows if r.t == last[0]), row(last))
         self.pending = [rows[k] for k in meta["pending"]]
-        self.free_p = TimedValues(self.options.idle_level_window, meta["free_p"])
+        window = self.options.idle_level_window
+        if meta["version"] == 1:
+            self.free_p = TimedValues(window, meta["free_p"])
+        else:
+            self.free_p = TimedValues.unpack(window, meta["free_p"])
         self.base, self._base_at, self.top = meta["base"]
         self.state = meta["state"]
         self.starts = [Start(**s) for s in meta["starts"]]
@@ -623,13 +630,44 @@ class TimedValues:
             return self.v[:0]
         return self.v[self.t >= self.newest - self.window]
 
-    def items(self) -> list[list[float]]:
-        """(time, value) pairs, oldest first (for a checkpoint)."""
+    def _kept(self) -> tuple[np.ndarray, np.ndarray]:
+        """The times and values in the window, oldest first."""
         if self.n == 0:
-            return []
-        k = np.argsort(self.t)
+            return self.t[:0], self.v[:0]
+        k = np.argsort(self.t, kind="stable")
         keep = self.t[k] >= self.newest - self.window
-        return [[float(a), float(b)] for a, b in zip(self.t[k][keep], self.v[k][keep], strict=True)]
+        return self.t[k][keep], self.v[k][keep]
+
+    def items(self) -> list[list[float]]:
+        """(time, value) pairs, oldest first."""
+        t, v = self._kept()
+        return [[float(a), float(b)] for a, b in zip(t, v, strict=True)]
+
+    def packed(self) -> dict[str, str]:
+        """The values in the window for a checkpoint: their times and values, oldest
+        first, each as base64 of little-endian float64. Two strings where a list per
+        value would be thousands of Python objects for every drive at every checkpoint."""
+        t, v = self._kept()
+        return {"t": _pack(t), "v": _pack(v)}
+
+    @classmethod
+    def unpack(cls, window: float, d: dict, capacity: int = 8192) -> TimedValues:
+        """The ring of a :meth:`packed` checkpoint."""
+        t, v = _unpack(d["t"]), _unpack(d["v"])
+        if len(t) != len(v):
+            raise ValueError(f"{len(t)} times but {len(v)} values of the idle level")
+        out = cls(window, capacity=capacity)
+        for a, b in zip(t.tolist(), v.tolist(), strict=True):
+            out.add(a, b)
+        return out
+
+
+def _pack(a: np.ndarray) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype="<f8").tobytes()).decode("ascii")
+
+
+def _unpack(text: str) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(text.encode("ascii"), validate=True), dtype="<f8")
 
 
 def step(model: CoreModel, a: dict, b: dict, t_a: float, t_b: float, max_substep: float) -> None:
