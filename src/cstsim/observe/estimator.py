@@ -284,6 +284,7 @@ class DriveEstimator:
             m = CoreModel()
             m.restore_state(model)
             self.model = m
+            self._ahead.restore_state(model)  # set up now, as in _advance
         self.t0 = meta["t0"]
         self.recent = deque(rows)
         last = meta["last"]
@@ -509,6 +510,10 @@ class DriveEstimator:
         if self.model is None:
             self.t0 = r.t
             self.model = self._build(r)
+            # the forecast's copy set up now (its C memory, about 130 kB with the HTC
+            # delay's history), so that a drive's memory is whole from its first sample
+            # and does not rise at its first start
+            self._ahead.restore_state(self.model.save_state())
         elif self.last is not None:
             step(
                 self.model,
