@@ -12,7 +12,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from cstsim.observe.alarms import Alarm, AlarmError, DriveAlarms, Flood
+from cstsim.observe.alarms import FLOOD_WINDOW, Alarm, AlarmError, DriveAlarms, Flood
 from cstsim.observe.config import AlarmLimits, load_config
 from cstsim.observe.service import Observer
 
@@ -122,6 +122,15 @@ def test_flood_counts_ten_minutes():
     for k in range(11):
         f.add(float(k))
     assert f.flooding(20.0) and not f.flooding(700.0)
+
+
+def test_the_flood_keeps_only_its_window():
+    f = Flood()
+    for k in range(10_000):  # an alarm every 6 s for almost 17 hours, no one counting
+        f.add(6.0 * k)
+    assert len(f.times) == FLOOD_WINDOW / 6.0
+    assert f.count(6.0 * 9_999) == 100 and f.flooding(6.0 * 9_999)
+    assert f.count(6.0 * 9_999 + FLOOD_WINDOW) == 0
 
 
 def test_the_service_journals_every_alarm_change(tmp_path):

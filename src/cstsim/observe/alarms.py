@@ -24,6 +24,7 @@ would pass the high-high limit).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from ..errors import CstError
@@ -278,16 +279,23 @@ class DriveAlarms:
 
 class Flood:
     """Alarms annunciated per 10 minutes across the site (ISA-18.2: more than 10 is a
-    flood)."""
+    flood). Only the times within the window are kept: those older are dropped as new
+    ones come, whether or not anyone asks for the count (a service without the
+    dashboard), so that the list holds at most the alarms of 10 minutes."""
 
-    def __init__(self):
-        self.times: list[float] = []
+    def __init__(self) -> None:
+        self.times: deque[float] = deque()
 
     def add(self, wall: float) -> None:
         self.times.append(wall)
+        self._drop(wall)
+
+    def _drop(self, wall: float) -> None:
+        while self.times and self.times[0] <= wall - FLOOD_WINDOW:
+            self.times.popleft()
 
     def count(self, wall: float) -> int:
-        self.times = [t for t in self.times if t > wall - FLOOD_WINDOW]
+        self._drop(wall)
         return len(self.times)
 
     def flooding(self, wall: float) -> bool:
