@@ -159,6 +159,9 @@ def traced():
 
 
 def test_the_estimator_memory_levels_off_over_many_starts(cycle, few_starts_kept, traced):
+    # models other tests of this process left alive (a cached one, a fixture's) are not
+    # this estimator's: count from here
+    before = look().types.get("CoreModel", 0)
     est = DriveEstimator("cst-example", PLANT)
     t = 0.0
     looks = []
@@ -172,7 +175,7 @@ def test_the_estimator_memory_levels_off_over_many_starts(cycle, few_starts_kept
     assert est.count == WARM_UP + MORE and len(est.starts) == 3
     # the C models: the drive's, its forecast copy, the gear relations'; one per start
     # or per forecast not freed would be more
-    assert a.types["CoreModel"] == b.types["CoreModel"] == 3
+    assert a.types["CoreModel"] - before == b.types["CoreModel"] - before == 3
     more = grown(a, b)
     assert all(n <= OBJECTS for n in more.values()), more
     assert b.traced - a.traced - a.kept <= TRACED
@@ -186,6 +189,7 @@ def test_the_service_loop_memory_levels_off_over_many_starts(
     """A drive of the service: frames, estimator, alarms and the history (SQLite) with a
     checkpoint in every batch. No native check here: SQLite's page cache grows with the
     file up to its own cap (2 MiB), and the history's file grows all along."""
+    before = look().types.get("CoreModel", 0)  # as above
     names = tuple(cycle[0])
     drive = DriveConfig(
         "CV-101",
@@ -218,7 +222,7 @@ def test_the_service_loop_memory_levels_off_over_many_starts(
         obs.history.close()
     a, b = looks
     assert n_starts == WARM_UP + MORE and len(rt.estimator.starts) == 3
-    assert a.types["CoreModel"] == b.types["CoreModel"] == 3
+    assert a.types["CoreModel"] - before == b.types["CoreModel"] - before == 3
     more = grown(a, b)
     dead = b.types["dead weakref"] - a.types["dead weakref"]
     more.pop("dead weakref", None)

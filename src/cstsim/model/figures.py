@@ -155,7 +155,7 @@ def overview(result, path: str | Path | None = None):
     t = result.outputs["time"]
     motor = _has_induction_motor(result)
     fig, axes = plt.subplots(
-        5 + motor, 1, figsize=(9, 11 + 2 * motor), sharex=True, layout="constrained"
+        5 + motor, 1, figsize=(9, 11 + motor), sharex=True, layout="constrained"
     )
     s = result.summary
     fig.suptitle(
