@@ -78,6 +78,7 @@ SLOW_MODULES = {
     "tests/test_observe_service.py",  # the service in a subprocess, kill -9
     "tests/test_observe_dashboard.py",  # headless Chromium
     "tests/test_observe_postgres.py",  # a PostgreSQL server of its own
+    "tests/test_observe_memory.py",  # many starts, memory looked at between them
     "tests/fuzz/test_fuzz_families.py",
     "tests/fuzz/test_named_cases.py",
     "tests/fuzz/test_hangs_and_caps.py",
@@ -102,6 +103,7 @@ SLOW_TESTS = {
     "tests/test_replay.py::test_cli_replay_and_fit_round_trip",
     "tests/test_replay.py::test_fit_intervals_cover_the_truth_with_noise",
     "tests/test_replay.py::test_summary_json_has_null_for_nan",
+    "tests/test_sensitivity.py::test_a_cluster_closed_mid_study_is_one_error_line",
     "tests/test_sensitivity.py::test_cli_sensitivity_bad_study",
     "tests/test_sensitivity.py::test_cli_sensitivity_with_scheduler",
     "tests/test_sensitivity.py::test_dask_gives_the_same_tables",
