@@ -66,12 +66,29 @@ max_backoff = "1 s"
     return str(path)
 
 
+async def wait_for_server(endpoint: str, task: asyncio.Task, limit: float = 60.0) -> None:
+    """Until the observer's OPC UA server takes a connection (at most ``limit`` s)."""
+    loop = asyncio.get_running_loop()
+    end = loop.time() + limit
+    while True:
+        assert not task.done(), task
+        try:
+            async with Client(endpoint, timeout=2):
+                return
+        except (TimeoutError, OSError):
+            if loop.time() > end:
+                raise
+            await asyncio.sleep(0.2)
+
+
 async def observe_play(tmp_path, sim: PlcSim, server: str = "", drive_extra: str = "", after=None):
     await sim.open()
     obs = Observer(load_config(config(tmp_path, sim, server, drive_extra)))
     stop = asyncio.Event()
     task = asyncio.create_task(obs.run(stop))
     try:
+        if server:  # its address space takes seconds to build on a busy machine: wait for it
+            await wait_for_server(server, task)
         await asyncio.sleep(1.5)  # connected and subscribed
         await sim.play()
         rt, end = obs.drives["CV-101"], sim.base + float(sim.times[-1])
