@@ -570,6 +570,22 @@ def test_a_fit_of_the_first_engagement_runs_the_model_only_that_far(monkeypatch)
     np.testing.assert_array_equal(part.stderr, whole.stderr)
 
 
+def test_the_residuals_figure_shows_the_first_engagements_only(clean, monkeypatch):
+    # one column per engagement fitted: a long log's hundreds took the figure most of an
+    # hour; it shows the first RESIDUAL_COLUMNS (here 1 of the 2) and says so
+    from cstsim.model.figures import plt
+
+    _, _, rep = clean
+    fitted = F.fit(rep, ["F_spring"])
+    monkeypatch.setattr(F, "RESIDUAL_COLUMNS", 1)
+    fig = F.residuals_figure(rep, fitted)
+    try:
+        assert len(fig.axes) == 2  # the model and the residuals of engagement 1
+        assert "first 1 of the 2 engagements fitted" in fig._suptitle.get_text()
+    finally:
+        plt.close(fig)
+
+
 def test_a_piece_that_one_run_would_not_end_runs_again_in_one_piece(monkeypatch):
     # two input times closer than the core's rounding of breakpoints (5e-12 s before the
     # sample at 10 s): one run lands on the first and skips the second, so a piece may

@@ -8,6 +8,7 @@ case gets 20 s for that reason); each prints how long it took.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -185,13 +186,18 @@ def test_capped(name):
 # -- a 1e6-row log ---------------------------------------------------------------------
 
 ROWS = 1_000_000
-RSS_LIMIT = 1 << 30  # bytes
-REPLAY_TIMEOUT = 60.0
+# the replay keeps the log and a few whole columns (~150 MB of arrays beside ~130 MB of
+# numpy and pandas): measured 376-386 MiB; holding the table of signals (+250 MB) or one
+# run's rows of all outputs (+400 MB) breaks the limit
+RSS_LIMIT = 512 << 20  # bytes
+# measured 45-60 s on a shared 2-core machine: the C core's integration of 1.3e6 steps
+# ~25 s, derived.csv (25 columns) ~20 s, the reading ~4 s; twice that leaves room
+REPLAY_TIMEOUT = 120.0
 
 
 def big_log(path):
-    """The shipped synthetic log (two starts, 1623 rows) repeated to a million rows:
-    1232 engagements."""
+    """The shipped synthetic log (two starts, 1621 rows) repeated to a million rows:
+    1234 engagements."""
     src = (doors.data_dir("logs") / "site-log-synthetic.csv").read_text().splitlines()
     comment, header, rows = src[0], src[1], src[2:]
     period = float(rows[-1].split(",")[0]) + 1.0
@@ -211,19 +217,21 @@ def big_log(path):
 
 def test_replay_of_a_million_row_log_is_bounded(tmp_path, request):
     if not request.config.getoption("--fuzz-long"):
-        # issue 13 item "large logs stream" is open (FINDINGS.md): derived.csv and the
-        # figures are bounded now, but the replay itself still holds about 1.1 GB and
-        # takes over 60 s on a million rows; run with --fuzz-long to see where it stands
-        pytest.skip("open: a million-row replay is not yet bounded (run with --fuzz-long)")
+        # bounded in memory now, but about a minute long, most of it the C core's
+        # integration (FINDINGS.md): too long for the default run
+        pytest.skip("a million-row replay takes about a minute: run with --fuzz-long")
     log = tmp_path / "big.csv"
     big_log(log)
     (tmp_path / "big.map.toml").write_bytes(fam_logs.MAP)
     env = dict(os.environ, MPLBACKEND="Agg")
+    stdout, stderr = open(tmp_path / "stdout", "wb"), open(tmp_path / "stderr", "wb")
     t0 = time.perf_counter()
+    # one engagement figure: they are bounded by --max-figures (default 50), each about a
+    # second whatever the log's length, which is what this test is about
     proc = subprocess.Popen(
-        doors.cli_command("replay", str(log), "--out", str(tmp_path / "out")),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        doors.cli_command("replay", str(log), "--out", str(tmp_path / "out"), "--max-figures", "1"),
+        stdout=stdout,  # files: three lines per engagement would fill a pipe
+        stderr=stderr,
         env=env,
     )
     peak, status, usage, killed = 0, None, None, False
@@ -247,11 +255,12 @@ def test_replay_of_a_million_row_log_is_bounded(tmp_path, request):
         time.sleep(0.2)
     took = time.perf_counter() - t0
     peak = max(peak, usage.ru_maxrss * 1024)
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stdout.close()
-    proc.stderr.close()
+    stdout.close()
+    stderr.close()
+    err = (tmp_path / "stderr").read_text(errors="replace")
+    found = re.search(r"(\d+) engagement\(s\)", (tmp_path / "stdout").read_text())
     harness.note(
-        f"replay of a {ROWS:,}-row log ({ROWS // 1623 * 2} engagements): "
+        f"replay of a {ROWS:,}-row log ({found[1] if found else '?'} engagements): "
         f"{'killed after' if killed else 'finished in'} {took:.1f} s, peak RSS "
         f"{peak / 2**20:.0f} MiB, exit {os.waitstatus_to_exitcode(status)}"
     )

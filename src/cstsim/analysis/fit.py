@@ -538,15 +538,22 @@ def fitted_toml(rep: ReplayResult, values: dict[str, float], fitted: FitResult |
     return "\n".join(lines) + "\n"
 
 
+# engagements the residuals figure shows, a column each (a long log's fit has hundreds:
+# as many columns took the figure most of an hour to lay out)
+RESIDUAL_COLUMNS = 6
+
+
 def residuals_figure(rep: ReplayResult, fitted: FitResult):
     """The fitted model against the clutch torque from the input power, and the residuals,
-    one column per fitted engagement (its slipping samples), with the estimates and
-    their 95 % intervals, in their units, in the title."""
+    one column per fitted engagement (its slipping samples; the first
+    :data:`RESIDUAL_COLUMNS` of them), with the estimates and their 95 % intervals, in
+    their units, in the title."""
     from ..model.figures import SMALL, TITLE_SIZE, plt, provenance, quantity, set_overrides
 
     r = fitted.residuals
     t = r["time"].to_numpy()
-    shown = [e for e in rep.engagements if np.any((t >= e["start"]) & (t <= e["end"]))]
+    fitted_engagements = [e for e in rep.engagements if np.any((t >= e["start"]) & (t <= e["end"]))]
+    shown = fitted_engagements[:RESIDUAL_COLUMNS]
     fig, axes = plt.subplots(
         2,
         len(shown),
@@ -602,6 +609,11 @@ def residuals_figure(rep: ReplayResult, fitted: FitResult):
             lines.append(p)
         else:
             lines[-1] += "; " + p
+    if len(fitted_engagements) > len(shown):
+        lines.append(
+            f"residuals of the first {len(shown)} of the {len(fitted_engagements)} "
+            "engagements fitted (all of them in residuals.csv)"
+        )
     head = provenance(f"fit to {Path(rep.log.source).name}", rep.params, set_overrides(rep.params))
     fig.suptitle("\n".join([head, *lines]), fontsize=TITLE_SIZE)
     return fig

@@ -70,8 +70,9 @@ class ReplayOptions:
 class ReplayResult:
     """A replayed log: its engagements with their metrics, and its signals.
 
-    ``signals`` is the table of every signal at the log's samples (:data:`COLUMNS`),
-    made on first use; :meth:`column` gives one column, or a part of one, without it,
+    ``signals`` is the table of every signal at the log's samples (the time, the measured
+    signals, :data:`DERIVED_COLUMNS` and the model's :data:`MODEL_COLUMNS`), made on first
+    use; :meth:`column` gives one column, or a part of one, without it,
     and :func:`save` writes the table in chunks, so that the replay of a long log holds
     the log and a few whole columns, not the table. ``model`` is the model's run on the
     measured slip and pressure (:func:`~cstsim.model.simulation.simulate` of
