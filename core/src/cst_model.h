@@ -227,6 +227,7 @@ int model_on_breakpoint(void *ctx, double t, double *y);
 double model_next_breakpoint(void *ctx, double t);
 int model_record_htc(cst_model *m, double t, const double *y, int force);
 void model_note_oil_peaks(cst_model *m, double T_out, double T_sump);
+void model_note_current(cst_model *m, const double *y);
 void model_note_damage(cst_model *m, const ros_work *w, double t0, double t1, double t_row);
 void model_start_damage(cst_model *m, double t, const double *y);
 void model_note_damage_at(cst_model *m, double t, const double *y);

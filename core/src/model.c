@@ -609,7 +609,7 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
             if (m->stream || m->sump)
                 model_note_oil_peaks(m, row[CST_OUT_OIL_OUTLET_TEMPERATURE],
                                      row[CST_OUT_SUMP_TEMPERATURE]);
-            m->peak_current = dmax(m->peak_current, row[CST_OUT_MOTOR_CURRENT]);
+            model_note_current(m, y);
             m->dmg_row = 0;
             m->nrows++;
         }
@@ -618,13 +618,12 @@ static int on_step(void *ctx, const ros_work *w, double t0, double t1)
     ros_dense(w, t1, y);
     model_note_peak(m, t1, y[m->ix_T]);
     model_belt_note(m, t1, t0, y);
-    if (m->stream || m->sump || m->motor == CST_MOTOR_INDUCTION) {
+    model_note_current(m, y);
+    if (m->stream || m->sump) {
         alg a;
         if ((rc = model_eval(m, t1, y, &a)))
             return rc;
-        if (m->stream || m->sump)
-            model_note_oil_peaks(m, a.T_out, m->sump ? a.T_s : a.T_in);
-        m->peak_current = dmax(m->peak_current, a.I_m);
+        model_note_oil_peaks(m, a.T_out, m->sump ? a.T_s : a.T_in);
     }
     return 0;
 }

@@ -72,6 +72,17 @@ void model_note_oil_peaks(cst_model *m, double T_out, double T_sump)
     m->peak_sump = dmax(m->peak_sump, T_sump);
 }
 
+/* The induction motor's line current at state y, into its peak: from the motor's
+ * speed alone (its curve), without evaluating the model. */
+void model_note_current(cst_model *m, const double *y)
+{
+    if (m->motor != CST_MOTOR_INDUCTION || m->kin != CST_KIN_GEARBOX ||
+        !induction_on(&m->im, m->anchor))
+        return;
+    const double wm = gearbox_input_speed(m->n12, y[m->ix_wS]);
+    m->peak_current = dmax(m->peak_current, induction_current(&m->im, wm));
+}
+
 /* ---- damage indices (C51, C52) from the dense output ----------------------------- */
 
 /* (C51)'s mass-weighted rate over the oil nodes (the sump and the pack oil, or
@@ -487,12 +498,8 @@ double model_next_breakpoint(void *ctx, double t)
 int model_on_breakpoint(void *ctx, double t, double *y)
 {
     cst_model *m = ctx;
-    int rc = model_settle_modes(m, t, y, 0);
-    if (!rc && m->motor == CST_MOTOR_INDUCTION) { /* a DOL start's inrush is here */
-        alg a;
-        if (!(rc = model_eval(m, t, y, &a)))
-            m->peak_current = dmax(m->peak_current, a.I_m);
-    }
+    const int rc = model_settle_modes(m, t, y, 0);
+    model_note_current(m, y); /* a DOL start's inrush is at its breakpoint */
     return rc ? rc : model_record_htc(m, t, y, 1);
 }
 

@@ -81,10 +81,6 @@ int induction_setup(induction_motor *im, const induction_data *d, char *why, int
                      lambda, mu);
             return 1;
         }
-        if (!(s_n < 1.0 - 1e-9)) {
-            snprintf(why, (size_t)size, "motor.speed\tleaves no room for a breakdown slip");
-            return 1;
-        }
         double lo = s_n * (1.0 + 1e-12), hi = 1.0;
         for (int i = 0; i < 200 && hi - lo > 1e-15; i++) {
             const double mid = 0.5 * (lo + hi);
