@@ -304,6 +304,7 @@ def _pngs(folder: Path, record) -> dict[str, Figure]:
 
 
 SCENARIOS = (
+    "belt-3km-head-tail",
     "belt-3km-start",
     "cst-start",
     "cst-start-dol",
@@ -323,6 +324,8 @@ def runs(record, tmp_path_factory):
         figs[name] = pngs["overview.png"]
         if "belt.png" in pngs:  # the elastic belt's heat map
             figs[f"{name}/belt"] = pngs["belt.png"]
+        if "drives.png" in pngs:  # several drives on the belt
+            figs[f"{name}/drives"] = pngs["drives.png"]
     return figs
 
 
@@ -339,6 +342,10 @@ def test_run_overview_reads_well(runs, name):
 
 def test_belt_heatmap_reads_well(runs):
     assert figure_problems(runs["belt-3km-start/belt"]) == []
+
+
+def test_drives_figure_reads_well(runs):
+    assert figure_problems(runs["belt-3km-head-tail/drives"]) == []
 
 
 @pytest.fixture(scope="module")

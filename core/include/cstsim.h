@@ -131,6 +131,7 @@ enum {
 enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2, CST_MOTOR_INDUCTION = 3 };
 enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1, CST_LOAD_BELT = 2 };
 enum { CST_TAKEUP_GRAVITY = 0, CST_TAKEUP_FIXED = 1 };
+enum { CST_DRIVE_HEAD = 0, CST_DRIVE_TAIL = 1 };
 enum { CST_HTC_MAP_RAW = 0, CST_HTC_MAP_EQUIVALENT = 1 };
 enum { CST_HTC_THESIS = 0, CST_HTC_GROOVE_FLOW = 1 };
 enum { CST_LIMIT_AUTO = 0, CST_LIMIT_ON = 1, CST_LIMIT_OFF = 2 };
@@ -504,6 +505,23 @@ int cst_belt_get_channels(const cst_model *m, double *out);
  * depend on the border. */
 int cst_jacobian_structure(const cst_model *m, int *border, int *coupling, int *lower,
                            int *upper);
+
+/* --- several drives on one elastic belt (docs/model.md section 14) -------
+ * The model m is the master: its drive sits on the head pulley and closes the
+ * ring-speed loop.  cst_add_drive attaches another model, set up with its own
+ * parameters (its own gearbox, clutch, thermal model, valve and motor), as a
+ * follower at its drive.position (tail): it turns the tail pulley of m's belt
+ * and its clutch tracks drive.share of m's carrier torque.  The follower is
+ * the caller's and must outlive m's use of it; cst_initialize(m) initialises
+ * both, cst_run(m) runs both, and the follower's own cst_get_summary,
+ * cst_get_outputs, cst_event_count and cst_event_get give its results.  At
+ * most CST_MAX_DRIVES - 1 followers; no saved states or model exchange. */
+enum { CST_MAX_DRIVES = 4 };
+int cst_add_drive(cst_model *m, cst_model *follower);
+/* Output rows (CST_NUM_OUTPUTS each, max_rows as cst_run's) the follower
+ * writes in its master's next cst_run, or NULL for none; forgotten when that
+ * run returns. */
+int cst_drive_set_rows(cst_model *follower, double *rows, int max_rows);
 
 /* The ring-speed reference of the start (docs/model.md section 6) at time t [s], for a
  * free ring speed w_free [rad/s]: the core's own ramp (controller.ramp_start,

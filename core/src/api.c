@@ -58,7 +58,8 @@ void cst_free(cst_model *m)
     free(m->dense_y);
     free(m->oil_cache);
     free(m->groove_cache);
-    ros_destroy(m->w);
+    if (!m->host) /* a follower borrows its master's solver */
+        ros_destroy(m->w);
     free(m);
 }
 
@@ -295,6 +296,7 @@ static int run_begin(cst_model *m, const char *who, double t_end, double dt_out,
     model_outputs(m, t, m->w->y, rows);
     model_belt_row(m, 0, t, m->w->y);
     m->nrows = 1;
+    drives_run_begin(m, t);
     return 0;
 }
 
@@ -311,6 +313,7 @@ static int run_end(cst_model *m, int rc, int *n_rows)
     *n_rows = m->nrows;
     m->rows = NULL;
     m->belt_rows = NULL;
+    drives_run_end(m, rc);
     return rc;
 }
 
@@ -324,6 +327,8 @@ int cst_run(cst_model *m, double t_end, double dt_out, double *rows, int max_row
 
 int cst_run_begin(cst_model *m, double t_end, double dt_out, double *rows, int max_rows)
 {
+    if (m->n_drives > 0)
+        return set_error(m, CST_E_STATE, "several drives run in one cst_run, not in pieces");
     return run_begin(m, "cst_run_begin", t_end, dt_out, rows, max_rows);
 }
 

@@ -155,30 +155,38 @@ void belt_rest_state(const belt_line *b, double v, double *yb)
         yb[ix_xdot(b)] = 0.0;
 }
 
-static double speed_r(const belt_line *b, const double *yb, double v_head, int k)
+/* the tail node's speed: its state, or the tail drive's pulley (v_tail not NaN) */
+static double tail_speed(const belt_line *b, const double *yb, double v_tail)
 {
-    return k == 0 ? v_head : (k == b->n ? yb[ix_tail(b)] : yb[ix_vr(k)]);
+    return isnan(v_tail) ? yb[ix_tail(b)] : v_tail;
 }
 
-static double speed_c(const belt_line *b, const double *yb, double v_head, int k)
+static double speed_r(const belt_line *b, const double *yb, double v_head, double v_tail, int k)
 {
-    return k == 0 ? v_head : (k == b->n ? yb[ix_tail(b)] : yb[ix_vc(k)]);
+    return k == 0 ? v_head : (k == b->n ? tail_speed(b, yb, v_tail) : yb[ix_vr(k)]);
+}
+
+static double speed_c(const belt_line *b, const double *yb, double v_head, double v_tail, int k)
+{
+    return k == 0 ? v_head : (k == b->n ? tail_speed(b, yb, v_tail) : yb[ix_vc(k)]);
 }
 
 /* Speed of node i of the loop in travel order from the head (0 = head,
  * 1 .. N-1 return, N = tail, N+1 .. 2N-1 carry towards the head). */
-double belt_speed_at(const belt_line *b, const double *yb, double v_head, int node)
+double belt_speed_at(const belt_line *b, const double *yb, double v_head, double v_tail, int node)
 {
-    return node <= b->n ? speed_r(b, yb, v_head, node) : speed_c(b, yb, v_head, 2 * b->n - node);
+    return node <= b->n ? speed_r(b, yb, v_head, v_tail, node)
+                        : speed_c(b, yb, v_head, v_tail, 2 * b->n - node);
 }
 
 /* The force of the belt on the drive pulley, braking forward [N]: T1 - T2 and
  * the head node's resistance (out->t1, out->t2 and out->head set). */
-double belt_head_force(const belt_line *b, const double *yb, double v_head, belt_forces *out)
+double belt_head_force(const belt_line *b, const double *yb, double v_head, double v_tail,
+                       belt_forces *out)
 {
     const double xd = b->n == 1 && b->gravity ? yb[ix_xdot(b)] : 0.0;
-    const double der = speed_r(b, yb, v_head, 1) - v_head + xd;
-    const double dec = v_head - speed_c(b, yb, v_head, 1) + xd;
+    const double der = speed_r(b, yb, v_head, v_tail, 1) - v_head + xd;
+    const double dec = v_head - speed_c(b, yb, v_head, v_tail, 1) + xd;
     out->t1 = b->k * yb[ix_ec(0)] + b->c * dec;
     out->t2 = b->k * yb[ix_er(0)] + b->c * der;
     const double R_end = 0.5 * (b->R_carry + b->R_return) * b->l;
@@ -190,8 +198,8 @@ double belt_head_force(const belt_line *b, const double *yb, double v_head, belt
 /* The elastic belt's right-hand side fb (laid out as its states yb) with the
  * head node moving at v_head (the drive pulley's surface); tensions of the
  * elements in T_ret[k] = T(r_k) and T_car[k] = T(c_k). */
-int belt_rhs(const belt_line *b, const double *yb, double v_head, double *fb, double *T_ret,
-             double *T_car, belt_forces *out)
+int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail, double *fb,
+             double *T_ret, double *T_car, belt_forces *out)
 {
     const int n = b->n;
     const double l = b->l;
@@ -199,8 +207,10 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, double *fb, do
     double p_damp = 0.0, p_res = 0.0;
     for (int k = 0; k < n; k++) {
         const double grow = k == n - 1 ? xd : 0.0; /* the carriage lengthens both tail elements */
-        const double der = speed_r(b, yb, v_head, k + 1) - speed_r(b, yb, v_head, k) + grow;
-        const double dec = speed_c(b, yb, v_head, k) - speed_c(b, yb, v_head, k + 1) + grow;
+        const double der =
+            speed_r(b, yb, v_head, v_tail, k + 1) - speed_r(b, yb, v_head, v_tail, k) + grow;
+        const double dec =
+            speed_c(b, yb, v_head, v_tail, k) - speed_c(b, yb, v_head, v_tail, k + 1) + grow;
         T_ret[k] = b->k * yb[ix_er(k)] + b->c * der;
         T_car[k] = b->k * yb[ix_ec(k)] + b->c * dec;
         p_damp += b->c * (der * der + dec * dec);
@@ -218,9 +228,10 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, double *fb, do
     }
     const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
     const double G_end = 0.5 * (b->G_carry + b->G_return) * l;
-    const double vt = yb[ix_tail(b)];
+    const double vt = tail_speed(b, yb, v_tail);
     const double Rt = belt_node_resistance(b, R_end, kvl, G_end, vt);
-    fb[ix_tail(b)] = (T_car[n - 1] - T_ret[n - 1] - Rt) / b->m_tail;
+    /* a tail drive turns the tail pulley: the node's state is left at rest */
+    fb[ix_tail(b)] = isnan(v_tail) ? (T_car[n - 1] - T_ret[n - 1] - Rt) / b->m_tail : 0.0;
     const double Rh = belt_node_resistance(b, R_end, kvl, G_end, v_head);
     p_res += Rt * vt + Rh * v_head;
     double p_fric = 0.0;
@@ -249,16 +260,33 @@ double belt_strain_energy(const belt_line *b, const double *yb)
     return 0.5 * b->k * s;
 }
 
-/* kinetic energy of the free nodes, the tail and the carriage [J] (the head
- * node's is the carrier's) */
-double belt_kinetic_energy(const belt_line *b, const double *yb)
+/* The force of the belt on a tail drive's pulley turning at v_tail, braking
+ * forward [N]: the tight side (the return strand arriving) less the slack side
+ * (the carry strand leaving) and the tail node's resistance. */
+double belt_tail_force(const belt_line *b, const double *yb, double v_head, double v_tail)
+{
+    const int n = b->n;
+    const double xd = b->gravity ? yb[ix_xdot(b)] : 0.0;
+    const double der = v_tail - speed_r(b, yb, v_head, v_tail, n - 1) + xd;
+    const double dec = speed_c(b, yb, v_head, v_tail, n - 1) - v_tail + xd;
+    const double t_r = b->k * yb[ix_er(n - 1)] + b->c * der;
+    const double t_c = b->k * yb[ix_ec(n - 1)] + b->c * dec;
+    const double R_end = 0.5 * (b->R_carry + b->R_return) * b->l;
+    const double G_end = 0.5 * (b->G_carry + b->G_return) * b->l;
+    return t_r - t_c + belt_node_resistance(b, R_end, b->kv * b->l, G_end, v_tail);
+}
+
+/* kinetic energy of the free nodes, the tail (unless a tail drive turns it:
+ * then it is that drive's carrier's) and the carriage [J] (the head node's is
+ * the carrier's) */
+double belt_kinetic_energy(const belt_line *b, const double *yb, int tail_driven)
 {
     double sr = 0.0, sc = 0.0;
     for (int k = 1; k < b->n; k++) {
         sr += yb[ix_vr(k)] * yb[ix_vr(k)];
         sc += yb[ix_vc(k)] * yb[ix_vc(k)];
     }
-    const double vt = yb[ix_tail(b)];
+    const double vt = tail_driven ? 0.0 : yb[ix_tail(b)];
     double e = 0.5 * b->l * (b->m_return * sr + b->m_carry * sc) + 0.5 * b->m_tail * vt * vt;
     if (b->gravity)
         e += 0.5 * b->m_c * yb[ix_xdot(b)] * yb[ix_xdot(b)];

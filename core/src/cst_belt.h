@@ -75,12 +75,17 @@ void belt_setup(belt_line *b, const double *p, double w_carrier_nominal);
 void belt_rigid_load(const belt_line *b, double *inertia, double *coulomb, double *viscous,
                      double *gravity, double *breakaway);
 void belt_rest_state(const belt_line *b, double v, double *yb);
-double belt_head_force(const belt_line *b, const double *yb, double v_head, belt_forces *out);
-int belt_rhs(const belt_line *b, const double *yb, double v_head, double *fb, double *T_ret,
-             double *T_car, belt_forces *out);
+/* v_tail: the tail pulley's surface speed where a tail drive turns it, NaN
+ * where the tail node is free (its state) */
+double belt_head_force(const belt_line *b, const double *yb, double v_head, double v_tail,
+                       belt_forces *out);
+double belt_tail_force(const belt_line *b, const double *yb, double v_head, double v_tail);
+int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail, double *fb,
+             double *T_ret, double *T_car, belt_forces *out);
 double belt_strain_energy(const belt_line *b, const double *yb);
-double belt_kinetic_energy(const belt_line *b, const double *yb);
-double belt_speed_at(const belt_line *b, const double *yb, double v_head, int node);
+double belt_kinetic_energy(const belt_line *b, const double *yb, int tail_driven);
+double belt_speed_at(const belt_line *b, const double *yb, double v_head, double v_tail,
+                     int node);
 void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int moving,
                          double *t1, double *t2);
 double belt_slip_margin(const belt_line *b, double t1, double t2);

@@ -156,6 +156,21 @@ struct cst_model {
     int max_rows, nrows;
     double out_t0, out_dt, out_end;
 
+    /* several drives on the belt (drives.c, docs/model.md section 14).  A master's
+     * followers, each a model of its own whose states follow the master's in one
+     * vector; a follower's host (its master), the first of its states (base) and
+     * the end of them (n_end; the master's own states are 0 .. n_end - 1, m->n is
+     * the whole vector's length in every model of it); a follower borrows its
+     * master's solver (w) and writes its rows into drive_rows during the
+     * master's run. */
+    struct cst_model *drive[CST_MAX_DRIVES - 1];
+    int n_drives;
+    struct cst_model *host;
+    int base, n_end;
+    struct cst_model *tail; /* the follower on the tail pulley, or NULL */
+    double *drive_rows;
+    int drive_max_rows;
+
     char err[CST_ERR_SIZE];
     char state_name[64]; /* the name cst_state_name gave last (belt_io.c) */
 };
@@ -237,9 +252,28 @@ int model_table_at_edge(const cst_model *m);
 void model_note_time(cst_model *m, double t);
 void model_note_peak(cst_model *m, double t, double T);
 
-/* init.c */
+/* init.c (the stages of model_initialize, which drives.c runs for a master and
+ * its followers) */
 int model_initialize(cst_model *m, double t0);
 void model_derive(cst_model *m);
+int model_prepare(cst_model *m);
+int model_lay_out(cst_model *m, int base);
+int model_allocate(cst_model *m, int n, int n_events);
+void model_initial_state(cst_model *m, double t0, double *y);
+int model_start_state(cst_model *m, double t0, double *y, alg *a);
+void model_start(cst_model *m, double t0, const double *y, const alg *a);
+
+/* drives.c: several drives (docs/model.md section 14) */
+extern const ros_callbacks drives_callbacks;
+double drives_tail_speed(const cst_model *m, const double *y);
+double drives_tail_torque(const cst_model *f, const double *y, double wC);
+double drives_share_error(const cst_model *f, double t, const double *y, const alg *a);
+int drives_initialize(cst_model *m, double t0);
+void drives_run_begin(cst_model *m, double t);
+void drives_run_end(cst_model *m, int rc);
+int model_on_step(void *ctx, const ros_work *w, double t0, double t1);
+void model_events_cb(void *ctx, double t, const double *y, double *g);
+const char *model_event_name(int k);
 
 /* replay.c: Theta_clutch and Theta_load of Eqs. 7.3 and 7.2 (CST_E_PARAM
  * without a valid gearbox) */
@@ -265,5 +299,7 @@ void problem(problems *pr, const char *key, const char *fmt, ...);
 const char *first_problem(char *report);
 /* belt_io.c: the belt's rules between parameters (validate.c's check_relations) */
 void belt_check(const cst_model *m, problems *pr);
+/* drives.c: the rules of several drives (validate.c's check_relations) */
+void drives_check(const cst_model *m, problems *pr);
 
 #endif

@@ -10,6 +10,15 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* model exchange and saved states take one drive: the master's callbacks in
+ * drives.c are not behind these entry points */
+static int several_drives(cst_model *m)
+{
+    return m->n_drives > 0 || m->host
+               ? set_error(m, CST_E_STATE, "several drives on one belt have no model exchange")
+               : 0;
+}
+
 /* ---- continuous state ------------------------------------------------------ */
 
 int cst_state_count(const cst_model *m)
@@ -27,6 +36,8 @@ int cst_get_state(const cst_model *m, double *y)
 
 int cst_eval_derivatives(cst_model *m, double t, const double *y, double *dydt)
 {
+    if (several_drives(m))
+        return CST_E_STATE;
     if (!m->initialized)
         return set_error(m, CST_E_STATE, "cst_eval_derivatives called before cst_initialize");
     const double anchor = m->anchor;
@@ -45,6 +56,8 @@ int cst_event_indicator_count(void)
 
 int cst_get_event_indicators(cst_model *m, double *g)
 {
+    if (several_drives(m))
+        return CST_E_STATE;
     if (!m->initialized)
         return set_error(m, CST_E_STATE, "event indicators asked before cst_initialize");
     alg a;
@@ -63,6 +76,8 @@ int cst_get_event_indicators(cst_model *m, double *g)
 
 int cst_get_derivatives(cst_model *m, double *dydt)
 {
+    if (several_drives(m))
+        return CST_E_STATE;
     if (!m->initialized)
         return set_error(m, CST_E_STATE, "derivatives asked before cst_initialize");
     return model_rhs(m, m->w->t, m->w->y, dydt);
@@ -80,6 +95,8 @@ int cst_set_time(cst_model *m, double t)
 
 int cst_set_state(cst_model *m, const double *y)
 {
+    if (several_drives(m))
+        return CST_E_STATE;
     if (!m->initialized)
         return set_error(m, CST_E_STATE, "cst_set_state called before cst_initialize");
     for (int i = 0; i < m->n; i++)
@@ -97,6 +114,8 @@ double cst_next_time_event(cst_model *m)
 
 int cst_completed_step(cst_model *m)
 {
+    if (several_drives(m))
+        return CST_E_STATE;
     if (!m->initialized)
         return set_error(m, CST_E_STATE, "cst_completed_step called before cst_initialize");
     const double t = m->w->t;
@@ -114,6 +133,8 @@ int cst_completed_step(cst_model *m)
  * pass a time breakpoint that has been reached. */
 int cst_update_discrete(cst_model *m, int *state_changed)
 {
+    if (several_drives(m))
+        return CST_E_STATE;
     if (!m->initialized)
         return set_error(m, CST_E_STATE, "cst_update_discrete called before cst_initialize");
     const double t = m->w->t;

@@ -4,7 +4,9 @@
  *   read_settings     the enumerations: kinematics, clutch control, motor, load, ...
  *   (validate)        every problem of the setup, the first one reported
  *   model_derive      the components' constants from the parameters
- *   lay_out_state     which states exist and where; solver, history and breakpoints
+ *   model_lay_out     which states exist and where (from a base: a follower's
+ *                     follow its master's, drives.c)
+ *   model_allocate    solver, history and breakpoints
  *   initial_state     speeds, pressure, temperature and the discrete modes at t0
  *   seed_htc          the HTC table's cells, the delay's history and the lag at t0
  *   bumpless_start    PI integrators that hold the initial torques
@@ -28,6 +30,8 @@ static void read_settings(cst_model *m)
     m->has_belt = m->kin == CST_KIN_GEARBOX && m->load == CST_LOAD_BELT;
     if (m->has_belt && !(P(m, BELT_ELEMENTS) >= 1.0))
         m->load = CST_LOAD_CONVEYOR;
+    if (m->host) /* a follower turns its master's belt: it has none of its own */
+        m->has_belt = 0;
 }
 
 /* ---- derived constants ------------------------------------------------------- */
@@ -163,6 +167,10 @@ static void derive_control(cst_model *m)
         isnan(P(m, LOCKUP_PRESSURE)) ? P(m, SUPPLY_PRESSURE) : P(m, LOCKUP_PRESSURE);
     if (m->ctrl == CST_CTRL_TORQUE_PI)
         m->ring_pi = (pi_gains){P(m, TORQUE_KP), P(m, TORQUE_KI), 0.0, P(m, MAX_CLUTCH_TORQUE)};
+    else if (m->host) /* a follower's share controller (D5), on the pressure */
+        m->ring_pi = (pi_gains){P(m, DRIVE_SHARE_GAIN),
+                                P(m, DRIVE_SHARE_GAIN) / P(m, DRIVE_SHARE_RESET_TIME), 0.0,
+                                P(m, SUPPLY_PRESSURE)};
     else
         m->ring_pi = (pi_gains){P(m, PRESSURE_KP), P(m, PRESSURE_KI), 0.0, P(m, SUPPLY_PRESSURE)};
     const double limit = P(m, MOTOR_TORQUE_LIMIT);
@@ -207,6 +215,16 @@ static void derive_motor(cst_model *m)
  * carrier; an elastic one puts its head node and the drive pulley on it */
 static void derive_belt(cst_model *m)
 {
+    if (m->host && m->kin == CST_KIN_GEARBOX) {
+        /* a follower's carrier turns the tail pulley: the tail node (with the
+         * pulley's inertia) is on it */
+        const belt_line *b = &m->host->belt;
+        const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA) +
+                                               b->m_tail * b->r * b->r,
+                             m->gear.J[2]};
+        gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
+        return;
+    }
     if (!m->has_belt)
         return;
     belt_line *b = &m->belt;
@@ -280,10 +298,11 @@ int cst_get_derived(const cst_model *m, double *out)
  * quadratures last, as the solver needs them); then the solver's workspace,
  * the delay's history and the breakpoints, all allocated here and nowhere
  * during a run. */
-static int lay_out_state(cst_model *m)
+int model_lay_out(cst_model *m, int base)
 {
     const int gear = m->kin == CST_KIN_GEARBOX;
-    int n = 0;
+    int n = base;
+    m->base = base;
     m->ix_wS = m->ix_wC = m->ix_wR = m->ix_Iring = m->ix_Imot = m->ix_p = m->ix_h = -1;
     m->ix_Win = m->ix_Wload = -1;
     if (gear) {
@@ -300,7 +319,7 @@ static int lay_out_state(cst_model *m)
     m->ix_T = n++;
     if (m->has_lag)
         m->ix_h = n++;
-    const int elastic = m->load == CST_LOAD_BELT;
+    const int elastic = m->load == CST_LOAD_BELT && !m->host;
     m->ix_belt = m->ix_Wres = m->ix_Wdamp = m->ix_Wfric = m->ix_x = -1;
     if (elastic) {
         m->ix_belt = n;
@@ -335,21 +354,39 @@ static int lay_out_state(cst_model *m)
         m->ix_Qcooler = n++;
         m->ix_Qcase = n++;
     }
+    m->n_end = n;
     m->n = n;
+    return n;
+}
 
-    ros_destroy(m->w);
+/* The solver's workspace for n states in all (this model's and its followers')
+ * and n_events event functions, which a follower borrows from its master; the
+ * delay's history and the breakpoints; all allocated here and nowhere during
+ * a run. */
+int model_allocate(cst_model *m, int n, int n_events)
+{
+    const int elastic = m->ix_belt >= 0;
+    m->n = n;
+    if (!m->host)
+        ros_destroy(m->w);
+    m->w = NULL;
     free(m->scratch);
     free(m->belt_T);
     m->belt_T = NULL;
     free(m->dense_y);
-    /* the elastic belt is a band (cst_belt.h), bordered by the drive's states
-     * before it */
-    m->w = elastic ? ros_create_banded(n, N_EV, m->ix_belt, BELT_COUPLING, BELT_BAND_LOWER,
-                                       BELT_BAND_UPPER)
-                   : ros_create(n, N_EV);
-    if (elastic && m->w) /* only the carrier's speed reaches the belt */
-        for (int j = 0; j < m->ix_belt; j++)
-            m->w->reach[j] = j == m->ix_wC;
+    if (m->host) {
+        m->w = m->host->w;
+    } else if (elastic && m->n_drives == 0) {
+        /* the elastic belt is a band (cst_belt.h), bordered by the drive's states
+         * before it; with a tail drive the tail couples too, and the matrix is dense */
+        m->w = ros_create_banded(n, n_events, m->ix_belt, BELT_COUPLING, BELT_BAND_LOWER,
+                                 BELT_BAND_UPPER);
+        if (m->w) /* only the carrier's speed reaches the belt */
+            for (int j = 0; j < m->ix_belt; j++)
+                m->w->reach[j] = j == m->ix_wC;
+    } else {
+        m->w = ros_create(n, n_events);
+    }
     m->scratch = calloc((size_t)n, sizeof(double));
     m->dense_y = calloc((size_t)n, sizeof(double));
     if (elastic)
@@ -366,14 +403,17 @@ static int lay_out_state(cst_model *m)
     if (!m->w || !m->scratch || !m->dense_y || !m->oil_cache || !m->groove_cache ||
         (elastic && !m->belt_T))
         return set_error(m, CST_E_MEMORY, "out of memory");
-    m->w->err = m->err;
-    m->w->err_size = (int)sizeof m->err;
-    m->w->rtol = m->rtol;
-    m->w->fixed_step = m->fixed_step;
-    m->w->max_step = m->max_step;
-    m->w->max_steps = m->step_budget;
-    if (m->has_delay && !(m->max_step > 0.0 && m->max_step <= m->delay)) {
-        /* the method of steps: no step longer than the delay */
+    if (!m->host) {
+        m->w->err = m->err;
+        m->w->err_size = (int)sizeof m->err;
+        m->w->rtol = m->rtol;
+        m->w->fixed_step = m->fixed_step;
+        m->w->max_step = m->max_step;
+        m->w->max_steps = m->step_budget;
+    }
+    if (m->has_delay && !(m->w->max_step > 0.0 && m->w->max_step <= m->delay)) {
+        /* the method of steps: no step longer than the delay (a follower's
+         * delay caps its master's solver) */
         m->w->max_step = m->delay;
         m->w->max_step_is = "HTC delay (thermal.htc_delay), which caps the step,";
     }
@@ -408,7 +448,7 @@ static double initial_slip(const cst_model *m, double t0, const double *y)
  * go with them, and the run's bookkeeping cleared. */
 static void initial_state(cst_model *m, double t0, double *y)
 {
-    memset(y, 0, (size_t)m->n * sizeof(double));
+    memset(y + m->base, 0, (size_t)(m->n_end - m->base) * sizeof(double));
     m->anchor = t0;
     const int gear = m->kin == CST_KIN_GEARBOX;
     if (gear) {
@@ -586,7 +626,7 @@ static int set_error_scales(cst_model *m, double t0, const double *y, alg *a)
             ps = dmax(ps, m->im.T_b * m->im.w_sync);
     }
     double *sc = m->w->scale;
-    for (int i = 0; i < m->n; i++)
+    for (int i = m->base; i < m->n_end; i++)
         sc[i] = 1.0;
     if (gear)
         sc[m->ix_wS] = sc[m->ix_wC] = sc[m->ix_wR] = ws;
@@ -623,7 +663,8 @@ static int set_error_scales(cst_model *m, double t0, const double *y, alg *a)
 
 static void start(cst_model *m, double t0, const double *y)
 {
-    ros_start(m->w, t0, y);
+    if (!m->host)
+        ros_start(m->w, t0, y);
     m->t0 = t0;
     m->T0 = y[m->ix_T];
     m->ke0 = m->kin == CST_KIN_GEARBOX
@@ -639,7 +680,9 @@ static void start(cst_model *m, double t0, const double *y)
     m->initialized = 1;
 }
 
-int model_initialize(cst_model *m, double t0)
+/* cst_initialize's first stages: the settings, every problem of the setup
+ * (the first one reported) and the derived constants. */
+int model_prepare(cst_model *m)
 {
     m->initialized = 0;
     m->err[0] = '\0';
@@ -648,17 +691,47 @@ int model_initialize(cst_model *m, double t0)
     if (cst_validate(m, 0, first, (int)sizeof first) > 0)
         return set_error(m, CST_E_PARAM, "%s", first_problem(first));
     model_derive(m);
-    int rc = lay_out_state(m);
+    return 0;
+}
+
+/* The state at t0 in y (the whole vector's; this model's entries), with the
+ * modes, history and integrators that go with it; *a the model there. */
+int model_start_state(cst_model *m, double t0, double *y, alg *a)
+{
+    int rc;
+    if ((rc = seed_htc(m, t0, y)) || (rc = model_settle_modes(m, t0, y, 0)) ||
+        (rc = bumpless_start(m, t0, y)) || (rc = induction_running_start(m, t0, y)) ||
+        (rc = set_error_scales(m, t0, y, a)))
+        return rc;
+    return 0;
+}
+
+void model_initial_state(cst_model *m, double t0, double *y)
+{
+    initial_state(m, t0, y);
+}
+
+void model_start(cst_model *m, double t0, const double *y, const alg *a)
+{
+    start(m, t0, y);
+    m->peak_current = a->I_m;
+}
+
+int model_initialize(cst_model *m, double t0)
+{
+    if (m->n_drives > 0 || m->host)
+        return drives_initialize(m, t0);
+    int rc = model_prepare(m);
     if (rc)
+        return rc;
+    model_lay_out(m, 0);
+    if ((rc = model_allocate(m, m->n_end, N_EV)))
         return rc;
     double *y = m->w->ys; /* scratch */
     initial_state(m, t0, y);
     alg a;
-    if ((rc = seed_htc(m, t0, y)) || (rc = model_settle_modes(m, t0, y, 0)) ||
-        (rc = bumpless_start(m, t0, y)) || (rc = induction_running_start(m, t0, y)) ||
-        (rc = set_error_scales(m, t0, y, &a)))
+    if ((rc = model_start_state(m, t0, y, &a)))
         return rc;
-    start(m, t0, y);
-    m->peak_current = a.I_m;
+    model_start(m, t0, y, &a);
     return 0;
 }

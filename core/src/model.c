@@ -90,7 +90,7 @@ static void eval_temperatures(const cst_model *m, double t, const double *y, alg
 
 /* Ring-speed reference (a table if given, else the ramp) and the error of the
  * ring-speed controller (thesis Ch. 5). */
-static void eval_ring_reference(const cst_model *m, double t, alg *a)
+static void eval_ring_reference(const cst_model *m, double t, const double *y, alg *a)
 {
     if (model_has_signal(m, CST_SIG_RING_SPEED_REFERENCE))
         a->w_ref = model_signal(m, CST_SIG_RING_SPEED_REFERENCE, t);
@@ -101,6 +101,8 @@ static void eval_ring_reference(const cst_model *m, double t, alg *a)
         a->w_ref = ring_reference_ramp(&r, m->w_ring_free, t, m->anchor);
     }
     a->e_ring = a->wR - a->w_ref;
+    if (m->host) /* a follower's controller tracks its torque share instead */
+        a->e_ring = drives_share_error(m, t, y, a);
 }
 
 /* The clutch's drive: the valve command of the start sequence (or the command
@@ -110,7 +112,8 @@ static void eval_actuation(const cst_model *m, double t, const double *y, int lo
 {
     a->F_app = NAN;
     if (m->ctrl == CST_CTRL_PRESSURE_PI) {
-        const int phase = valve_phase(&m->valve, m->anchor, locked);
+        /* a follower's share controller runs on while its clutch holds (D6) */
+        const int phase = valve_phase(&m->valve, m->anchor, locked && !m->host);
         double pi_out = 0.0;
         if (phase == VALVE_RAMP) { /* the ring-speed PI acts on the pressure */
             a->ring_pi_active = 1;
@@ -164,9 +167,14 @@ static void eval_motor(const cst_model *m, double t, const double *y, alg *a, in
  * pulley, shared by its drives. */
 static void eval_load(const cst_model *m, double t, const double *y, alg *a, int fixed[3])
 {
-    if (m->load == CST_LOAD_BELT) {
+    if (m->host) { /* a follower on the tail pulley of its master's belt */
+        a->tau[1] = drives_tail_torque(m, y, a->wC);
+    } else if (m->load == CST_LOAD_BELT) {
         const belt_line *b = &m->belt;
-        a->tau[1] = b->r * belt_head_force(b, y + m->ix_belt, -b->r * a->wC, &a->belt) / b->drives;
+        a->tau[1] = b->r *
+                    belt_head_force(b, y + m->ix_belt, -b->r * a->wC, drives_tail_speed(m, y),
+                                    &a->belt) /
+                    b->drives;
     } else if (m->load == CST_LOAD_TORQUE)
         a->tau[1] = model_has_signal(m, CST_SIG_LOAD_TORQUE)
                         ? model_signal(m, CST_SIG_LOAD_TORQUE, t)
@@ -358,7 +366,7 @@ int model_eval(cst_model *m, double t, const double *y, alg *a)
     int fixed[3] = {0, 0, 0};
     eval_speeds(m, t, y, a);
     eval_temperatures(m, t, y, a);
-    eval_ring_reference(m, t, a);
+    eval_ring_reference(m, t, y, a);
     eval_actuation(m, t, y, locked, a);
     if (gear) {
         eval_motor(m, t, y, a, fixed);
@@ -406,7 +414,8 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
     if (m->ix_belt >= 0) {
         const belt_line *b = &m->belt;
         belt_forces bf;
-        belt_rhs(b, y + m->ix_belt, -b->r * a.wC, f + m->ix_belt, m->belt_T, m->belt_T + b->n, &bf);
+        belt_rhs(b, y + m->ix_belt, -b->r * a.wC, drives_tail_speed(m, y), f + m->ix_belt,
+                 m->belt_T, m->belt_T + b->n, &bf);
         f[m->ix_Wres] = bf.p_res;
         f[m->ix_Wdamp] = bf.p_damp;
         if (m->ix_x >= 0) {
@@ -464,7 +473,7 @@ void model_events_from(const cst_model *m, const alg *a, double *g)
     }
 }
 
-static void events(void *ctx, double t, const double *y, double *g)
+void model_events_cb(void *ctx, double t, const double *y, double *g)
 {
     cst_model *m = ctx;
     alg a;
@@ -572,7 +581,7 @@ double output_time(const cst_model *m, int row)
 
 /* An accepted piece [t0, t1]: the delay's history samples, the output rows
  * inside it, the peak. */
-static int on_step(void *ctx, const ros_work *w, double t0, double t1)
+int model_on_step(void *ctx, const ros_work *w, double t0, double t1)
 {
     cst_model *m = ctx;
     double *y = m->scratch;
@@ -655,9 +664,8 @@ static const char *state_name(void *ctx, int i)
     return model_state_name(ctx, i);
 }
 
-static const char *event_name(void *ctx, int k)
+const char *model_event_name(int k)
 {
-    (void)ctx;
     static const char *const names[N_EV] = {
         "clutch lockup / breakaway", "belt stick / slip", "ring-speed controller limit",
         "motor controller limit", "piston touch point", "HTC rise / fall",
@@ -665,15 +673,30 @@ static const char *event_name(void *ctx, int k)
     return k >= 0 && k < N_EV ? names[k] : "?";
 }
 
+static const char *event_name(void *ctx, int k)
+{
+    (void)ctx;
+    return model_event_name(k);
+}
+
 int model_advance(cst_model *m, double t_target)
 {
     ros_callbacks cb = {0};
+    if (m->n_drives > 0) { /* the master and its followers in one vector (drives.c) */
+        cb = drives_callbacks;
+        cb.ctx = m;
+        cb.n_events = N_EV * (1 + m->n_drives);
+        const int rc = ros_advance(m->w, &cb, t_target);
+        if (rc && m->err[0] == '\0')
+            set_error(m, rc, "integration failed at t = %.9g s", m->w->t);
+        return rc;
+    }
     cb.ctx = m;
     cb.rhs = model_rhs;
     cb.n_events = N_EV;
-    cb.events = events;
+    cb.events = model_events_cb;
     cb.on_event = model_on_event;
-    cb.on_step = on_step;
+    cb.on_step = model_on_step;
     cb.next_breakpoint = model_next_breakpoint;
     cb.on_breakpoint = model_on_breakpoint;
     cb.set_anchor = set_anchor;

@@ -15,7 +15,7 @@
 #include <string.h>
 
 #define STATE_MAGIC 0x53545343u /* "CSTS" */
-#define STATE_VERSION 5u
+#define STATE_VERSION 6u
 /* the discrete modes and the running summaries, saved and restored field by field */
 #define STATE_MODES(X) \
     X(m_ring) X(m_car) X(m_rpi) X(m_mpi) X(m_eng) X(m_lag) X(m_trend) X(m_cell_f) X(m_cell_n)
@@ -125,6 +125,8 @@ size_t cst_state_size(const cst_model *m)
 
 int cst_state_save(const cst_model *m, void *buf, size_t size)
 {
+    if (m->n_drives > 0 || m->host)
+        return CST_E_STATE;
     writer w = {buf, size, 0};
     write_state(m, &w);
     if (w.used > size)
@@ -413,6 +415,8 @@ static int restore(cst_model *m, const void *buf, size_t size)
  * aside, and a failure after that puts back a copy of the model taken first. */
 int cst_state_restore(cst_model *m, const void *buf, size_t size)
 {
+    if (m->n_drives > 0 || m->host)
+        return set_error(m, CST_E_STATE, "several drives on one belt have no saved states");
     if (!buf)
         return set_error(m, CST_E_PARAM, "no saved state given");
     const size_t n = cst_state_size(m);

@@ -214,6 +214,7 @@ static void check_relations(const cst_model *m, problems *pr)
                 P(m, PRETENSION_SPEED));
     check_cooling(m, pr);
     belt_check(m, pr);
+    drives_check(m, pr);
     check_induction(m, pr);
 }
 
@@ -277,6 +278,13 @@ int cst_param_used(const cst_model *m, int id)
     const int ctrl = (int)P(m, CLUTCH_CONTROL);
     const int table = isnan(P(m, HTC));
     switch (id) {
+    case CST_P_DRIVE_POSITION: /* the elastic belt's drives (drives.c) */
+        return gear && (int)P(m, LOAD_MODEL) == CST_LOAD_BELT && P(m, BELT_ELEMENTS) >= 1.0;
+    case CST_P_DRIVE_SHARE:
+    case CST_P_DRIVE_SHARE_GAIN:
+    case CST_P_DRIVE_SHARE_RESET_TIME:
+    case CST_P_DRIVE_SPEED_LIMIT:
+        return gear && (int)P(m, DRIVE_POSITION) == CST_DRIVE_TAIL;
     case CST_P_INITIAL_CARRIER_SPEED:
     case CST_P_MOTOR_INERTIA:
     case CST_P_LOAD_INERTIA:

@@ -205,11 +205,15 @@ def _row_buffer(n_rows: int, width: int):
 class CoreModel:
     """One instance of the C model."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         ptr = lib.cst_create()
         if ptr == ffi.NULL:
             raise MemoryError("cst_create failed")
         self._m = ffi.gc(ptr, lib.cst_free)
+        # followers on this model's belt (add_drive); a follower's rows of its master's
+        # last run
+        self.drives: list[CoreModel] = []
+        self.drive_rows: np.ndarray | None = None
 
     # -- setup --------------------------------------------------------------
     def error(self) -> str:
@@ -273,19 +277,33 @@ class CoreModel:
         if rc != 0:
             raise _solver_error(self.error(), rc)
 
+    def add_drive(self, follower: CoreModel) -> None:
+        """Attach ``follower`` (set up with its own parameters) as a drive on this model's
+        elastic belt at its ``drive.position`` (cst_add_drive). It is initialised and run
+        with this model; its rows of each run are its :attr:`drive_rows`."""
+        if lib.cst_add_drive(self._m, follower._m) != 0:
+            raise ParameterError(self.error())
+        self.drives.append(follower)  # the core's pointer: kept alive with this model
+
     def run(self, t_end: float, dt_out: float, belt: bool = False):
         """Output rows from now to ``t_end`` every ``dt_out``; with ``belt`` also the
-        belt's rows (:meth:`belt_width` values each), as a pair."""
+        belt's rows (:meth:`belt_width` values each), as a pair. Each follower drive's
+        rows go to its :attr:`drive_rows`."""
         t_now = float(lib.cst_get_time(self._m))
         n_max = int(np.floor((t_end - t_now) / dt_out + 1e-9)) + 2
         rows = np.empty((n_max, len(OUTPUTS)))
         belt_rows = np.full((n_max, self.belt_width()), np.nan) if belt else None
         keep = ffi.from_buffer("double[]", belt_rows) if belt_rows is not None else ffi.NULL
         lib.cst_belt_set_rows(self._m, keep, n_max if belt_rows is not None else 0)
+        for d in self.drives:
+            d.drive_rows = np.full((n_max, len(OUTPUTS)), np.nan)
+            lib.cst_drive_set_rows(d._m, ffi.from_buffer("double[]", d.drive_rows), n_max)
         n = ffi.new("int *")
         rc = lib.cst_run(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max, n)
         if rc != 0:
             raise _solver_error(self.error(), rc)
+        for d in self.drives:
+            d.drive_rows = d.drive_rows[: n[0]] if d.drive_rows is not None else None
         if belt_rows is not None:
             return rows[: n[0]], belt_rows[: n[0]]
         return rows[: n[0]]

@@ -6,6 +6,7 @@ a conveyor engineer needs (slip on the drive pulley, sag, a slack belt)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -114,13 +115,18 @@ def belt_summary(model: CoreModel, derived: dict, drives: int, energy: dict) -> 
     return out
 
 
-def belt_energy(summary_core: dict, end: dict, start: dict, drives: int) -> dict:
+def belt_energy(
+    summary_core: dict, end: dict, start: dict, drives: int, followers: Sequence[dict] = ()
+) -> dict:
     """Input work of all drives = their clutch heat + their drivetrains' kinetic energy +
     the belt's kinetic and strain energy + the take-up's potential energy + the work of
-    the resistances, dampers and take-up friction (docs/model.md section 12)."""
-    w_in = drives * summary_core["input_work"]
-    q = drives * summary_core["clutch_heat"]
-    dke_drive = drives * (summary_core["kinetic_energy_end"] - summary_core["kinetic_energy_start"])
+    the resistances, dampers and take-up friction (docs/model.md section 12): the
+    ``drives`` identical head drives of ``summary_core`` and each follower drive's core
+    summary in ``followers``."""
+    parts = [(drives, summary_core)] + [(1, f) for f in followers]
+    w_in = sum(k * s["input_work"] for k, s in parts)
+    q = sum(k * s["clutch_heat"] for k, s in parts)
+    dke_drive = sum(k * (s["kinetic_energy_end"] - s["kinetic_energy_start"]) for k, s in parts)
     terms = {
         "input_work": w_in,
         "clutch_heat": q,

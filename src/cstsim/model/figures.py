@@ -10,6 +10,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")  # figures are written to files; set once here, for every module
 import matplotlib.pyplot as plt  # noqa: E402
@@ -333,4 +334,51 @@ def belt_heatmap(result):
     axv.set_ylabel("belt speed [m/s]")
     lines = ax2.get_lines() + axv.get_lines()
     ax2.legend(lines, [line.get_label() for line in lines], fontsize=SMALL, loc="upper left")
+    return fig
+
+
+def drives_figure(result):
+    """Several drives on the belt: each drive's carrier torque, its share of the master's
+    against the set ratio, and each drive's separator temperature and clutch heat."""
+    t = result.outputs["time"]
+    rows = result.summary.get("drives", [])
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True, layout="constrained")
+    fig.suptitle(
+        f"{provenance(result.scenario.name, result.params, result.summary.get('overrides'))}\n"
+        + ", ".join(
+            f"{r['name']}: {r['clutch_heat'] / 1e6:.3g} MJ, {r['peak_disc_temperature']:.1f} °C"
+            for r in rows
+        ),
+        fontsize=TITLE_SIZE,
+    )
+    master = result.outputs["tau_load"]
+    runs = [("head", result.outputs, None)] + [
+        (d.spec.name, d.outputs, d.spec.share) for d in result.drives
+    ]
+    for k, (name, out, share) in enumerate(runs):
+        color = f"C{k}"
+        axes[0].plot(t, out["tau_load"] / 1e3, color=color, lw=1.0, label=name)
+        axes[2].plot(t, out["disc_temperature"], color=color, lw=1.0, label=name)
+        if share is not None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(
+                    np.abs(master) > 1e-3 * np.max(np.abs(master)), out["tau_load"] / master, np.nan
+                )
+            axes[1].plot(t, ratio, color=color, lw=0.8, label=f"{name}: carrier torque / head's")
+            axes[1].axhline(
+                share, color=color, ls="--", lw=0.8, label=f"{name}: set share {share:g}"
+            )
+            window = next((r["window"] for r in rows if r["name"] == name), None)
+            if window:
+                axes[1].axvspan(*window, color=color, alpha=0.08)
+    axes[0].set_ylabel("carrier torque [kN m]")
+    axes[1].set_ylabel("share of a head drive's torque [-]")
+    lo = min(d.spec.share for d in result.drives)
+    hi = max(d.spec.share for d in result.drives)
+    axes[1].set_ylim(min(0.0, lo - 0.5), hi + 0.5)
+    axes[2].set_ylabel("separator temperature [°C]")
+    axes[2].set_xlabel("time [s]")
+    for a in axes:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=SMALL, loc="best")
     return fig

@@ -86,6 +86,7 @@ class Result:
     summary: dict
     events: list = field(default_factory=list)
     belt: BeltOutputs | None = None  # load.model = belt: the belt's rows
+    drives: list = field(default_factory=list)  # follower drives (model.drives.DriveRun)
     _frame: pd.DataFrame | None = field(default=None, repr=False, compare=False)
 
     @property
@@ -137,6 +138,16 @@ class Result:
                 self.plot(run.path("overview.png"), metadata={"Description": run.run_id})
             if self.belt is not None:
                 self._save_belt(run, output, plot)
+            for d in self.drives:  # each follower drive's time series beside the master's
+                t = d.outputs.table(output.units, output.forward_positive)
+                name = f"drive-{d.spec.name}.{output.format}"  # a file name (read_drives)
+                write_table(run.path(name), t, output.format, output.decimal_comma, run.run_id)
+            if plot and self.drives:
+                from .figures import drives_figure, plt
+
+                fig = drives_figure(self)
+                fig.savefig(run.path("drives.png"), dpi=110, metadata={"Description": run.run_id})
+                plt.close(fig)
             summary = dict(self.summary)
             summary["units"] = table.attrs["units"]
             summary["output"] = output.describe()

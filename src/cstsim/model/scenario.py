@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -66,6 +67,71 @@ class DutySpec:
 DUTY_KEYS = {"starts", "interval", "separator_limit", "sump_limit"}
 
 
+@dataclass
+class DriveSpec:
+    """A ``[[drives]]`` entry: a follower drive on the elastic belt (docs/model.md section
+    14). It runs on the scenario's parameter set with ``overrides`` (same sections as a
+    parameter file) and ``drive.position`` and ``drive.share`` set."""
+
+    name: str
+    position: str = "tail"
+    share: float = 1.0
+    overrides: dict[str, object] = field(default_factory=dict)
+
+    def settings(self) -> dict[str, object]:
+        """Its parameter overrides, the position and share among them."""
+        return {**self.overrides, "drive.position": self.position, "drive.share": self.share}
+
+
+DRIVE_KEYS = {"name", "position", "share", "overrides"}
+
+
+def read_drives(entries: object, label: str, problems: list[str]) -> list[DriveSpec]:
+    """The ``[[drives]]`` array of a scenario file; its problems are added to ``problems``."""
+    if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
+        problems.append(f"{label}: drives: must be an array of tables [[drives]]")
+        return []
+    drives: list[DriveSpec] = []
+    for i, entry in enumerate(entries):
+        where = f"{label}: drives[{i}]"
+        spec = DriveSpec(name=str(entry.get("name", f"drive{i + 2}")))
+        if not re.fullmatch(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,39}", spec.name):
+            problems.append(
+                f"{where}.name: must be 1 to 40 letters, digits, '.', '_', '+' or '-', not "
+                f"starting with '.' (it names the file drive-NAME.csv; got {spec.name[:40]!r})"
+            )
+        for key, value in entry.items():
+            if key not in DRIVE_KEYS:
+                problems.append(f"{where}.{key}: unknown drive setting{suggest(key, DRIVE_KEYS)}")
+            elif key == "position":
+                choices = ENUMS["drive.position"]
+                if value not in choices or value == "head":
+                    problems.append(
+                        f'{where}.position: a follower sits on the tail pulley: give "tail" '
+                        f"(got {value!r}; the scenario's own drive is the master at the head)"
+                    )
+                spec.position = str(value)
+            elif key == "share":
+                try:
+                    number = to_unit(value, "")
+                except UnitError as exc:
+                    problems.append(f"{where}.share: {exc}")
+                    continue
+                if not (math.isfinite(number) and number > 0):
+                    problems.append(f"{where}.share: must be a ratio > 0 (got {value!r})")
+                spec.share = number
+            elif key == "overrides":
+                if not isinstance(value, Mapping):
+                    problems.append(f"{where}.overrides: must be a table of parameter sections")
+                else:
+                    spec.overrides = flatten(value)
+        drives.append(spec)
+    names = [d.name for d in drives]
+    for name in sorted({n for n in names if names.count(n) > 1}):
+        problems.append(f"{label}: drives: the name {name!r} is given twice")
+    return drives
+
+
 def read_duty(table: Mapping, label: str, problems: list[str]) -> DutySpec:
     """The ``[duty]`` table of a scenario file; its problems are added to ``problems``."""
     duty = DutySpec()
@@ -108,6 +174,7 @@ class Scenario:
     path: str = ""
     output: OutputOptions | None = None  # how its runs are written, if the file says
     duty: DutySpec | None = None  # repeated starts, if the file has a [duty] table
+    drives: list[DriveSpec] = field(default_factory=list)  # follower drives on the belt
 
     @property
     def pressure_driven(self) -> bool:
@@ -278,7 +345,10 @@ def _read_scenario(path: Path, label: str) -> Scenario:
             problems.append(f"{label}: duty: must be a table [duty]")
         else:
             scn.duty = read_duty(duty, label, problems)
-    tables = ["scenario", "inputs", "overrides", "output", "duty"]
+    drives = data.pop("drives", None)
+    if drives is not None:
+        scn.drives = read_drives(drives, label, problems)
+    tables = ["scenario", "inputs", "overrides", "output", "duty", "drives"]
     for extra in data:
         problems.append(f"{label}: {extra}: unknown table{suggest(extra, tables)}")
     if not scn.params:

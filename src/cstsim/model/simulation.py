@@ -14,6 +14,7 @@ from ..core import CoreModel
 from ..errors import ParameterError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
+from .drives import DriveRun, build_followers, drives_summary, drives_warnings
 from .params import ParameterSet, implausible, load_parameter_set, other_origins
 from .result import (
     OUTPUT_INDEX,
@@ -96,6 +97,11 @@ def simulate(
     dt = float(output_interval if output_interval is not None else scn.output_interval)
     check_grid(t_end, dt)
     model = build_model(scn, pset, rtol, max_step, fixed_step)
+    followers = build_followers(
+        scn, pset, lambda s, p: build_model(s, p, rtol, max_step, fixed_step)
+    )
+    for _, _, follower in followers:
+        model.add_drive(follower)
     model.initialize(0.0)
     with_belt = has_belt(scn, pset)
     if with_belt:
@@ -118,6 +124,13 @@ def simulate(
     }
     summary["parameters"] = pset.nested()
     summary["version"] = __version__
+    runs = []
+    for spec, sub, follower in followers:
+        assert follower.drive_rows is not None
+        check_finite_rows(follower.drive_rows)
+        runs.append(
+            DriveRun(spec, sub, Outputs(follower.drive_rows), follower.summary(), follower.events())
+        )
     belt = None
     if with_belt:
         values = pset.resolved()
@@ -126,10 +139,16 @@ def simulate(
         k = len(BELT_INDEX)
         start = dict(zip(BELT_INDEX, belt_rows[0, :k], strict=True))
         end = dict(zip(BELT_INDEX, belt_rows[-1, :k], strict=True))
-        energy = belt_energy(model.summary(), end, start, drives)
+        energy = belt_energy(model.summary(), end, start, drives, [r.core_summary for r in runs])
         summary["belt"] = belt_summary(model, summary["derived"], drives, energy)
         summary["warnings"] += belt_warnings(summary["belt"])
-    return Result(scn, pset, out, summary, events, belt=belt)
+    if runs:
+        values = pset.resolved()
+        summary["drives"] = drives_summary(
+            out, model.summary(), int(values["belt.drives"]), runs, values
+        )
+        summary["warnings"] += drives_warnings(summary["drives"])
+    return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
 
 
 MAX_ROWS = 5_000_000

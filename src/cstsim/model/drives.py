@@ -1,0 +1,123 @@
+"""Several drives on one elastic belt (docs/model.md section 14): the follower drives of a
+scenario's ``[[drives]]`` built as models of their own and attached to the master, their
+rows and what a conveyor engineer reads from them: each drive's torque, its share of the
+master's, its clutch heat and peak separator temperature."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import CoreModel
+from ..errors import ParameterError
+from ..files import json_number
+from .params import ParameterSet
+from .result import Outputs
+from .scenario import DriveSpec, Scenario
+
+# the share after the ramp is the ratio of the mean carrier torques over the second half of
+# the time between the ramp's end and the run's end: the first half leaves the belt's
+# waves after lockup and a follower's share controller time to settle
+SETTLE_FRACTION = 0.5
+
+
+@dataclass
+class DriveRun:
+    """One follower's part of a run: its set, rows, core summary and events."""
+
+    spec: DriveSpec
+    params: ParameterSet
+    outputs: Outputs
+    core_summary: dict
+    events: list = field(default_factory=list)
+
+
+def build_followers(
+    scn: Scenario, pset: ParameterSet, build
+) -> list[tuple[DriveSpec, ParameterSet, CoreModel]]:
+    """A model per ``[[drives]]`` entry of ``scn``, on ``pset`` with the entry's
+    overrides, set up by ``build(scn, pset)``; every problem at once."""
+    out, problems = [], []
+    label = scn.path or scn.name
+    for i, spec in enumerate(scn.drives):
+        origin = f"{label}: drives[{i}] ({spec.name})"
+        try:
+            sub = pset.with_overrides(spec.settings(), origin)
+            out.append((spec, sub, build(scn, sub)))
+        except ParameterError as exc:
+            problems += [f"drive {spec.name}: {p}" for p in exc.problems]
+    if problems:
+        raise ParameterError(problems)
+    return out
+
+
+def ramp_end(values: dict) -> float:
+    """When the master's ring-speed reference reaches zero [s]."""
+    return (
+        values["controller.ramp_start"]
+        + values.get("controller.pretension_time", 0.0)
+        + values["controller.ramp_time"]
+    )
+
+
+def drives_summary(
+    master: Outputs, master_core: dict, heads: int, followers: list[DriveRun], values: dict
+) -> list[dict]:
+    """Per drive: position, set and measured share, mean carrier torque after the ramp,
+    clutch heat, peak separator temperature and its time, lockup; the master first (one of
+    its ``heads`` identical drives on the head pulley)."""
+    t = master["time"]
+    t0 = ramp_end(values)
+    t_from = t0 + SETTLE_FRACTION * (t[-1] - t0)
+    window = t >= t_from
+    if t0 >= t[-1] or window.sum() < 2:
+        window = np.zeros_like(t, dtype=bool)
+    tau_master = float(np.mean(master["tau_load"][window])) if window.any() else float("nan")
+
+    def entry(name, position, count, share_set, out, core):
+        tau = float(np.mean(out["tau_load"][window])) if window.any() else float("nan")
+        return {
+            "name": name,
+            "position": position,
+            "drives": count,
+            "share_set": share_set,
+            "share_after_ramp": json_number(tau / tau_master) if window.any() else None,
+            "mean_torque_after_ramp": json_number(tau),
+            "peak_torque": float(np.max(np.abs(out["tau_load"]))),
+            "clutch_heat": core["clutch_heat"],
+            "peak_disc_temperature": core["peak_disc_temperature"],
+            "time_of_peak": core["time_of_peak"],
+            "lockup_time": json_number(core["lockup_time"]),
+            "peak_motor_current": json_number(core["peak_motor_current"]),
+        }
+
+    rows = [entry("head", "head", heads, 1.0, master, master_core)]
+    for d in followers:
+        rows.append(entry(d.spec.name, d.spec.position, 1, d.spec.share, d.outputs, d.core_summary))
+    for r in rows:
+        r["window"] = [json_number(t_from), float(t[-1])] if window.any() else None
+    return rows
+
+
+def drives_warnings(rows: list[dict]) -> list[str]:
+    """A follower whose share after the ramp is more than 5 % from the set ratio."""
+    w = []
+    for r in rows[1:]:
+        got, want = r["share_after_ramp"], r["share_set"]
+        if got is None:
+            w.append(
+                f"drive {r['name']}: the run ends before the ramp does, so no share after the "
+                "ramp is measured (lengthen scenario.duration)"
+            )
+        elif abs(got - want) > 0.05 * want:
+            w.append(
+                f"drive {r['name']}: it carries {got:.3f} of the master's torque after the ramp "
+                f"against the set {want:.3f}; with speed-source motors a held clutch keeps "
+                "the share it locked with (give the motors' curves, motor.model = induction, "
+                "or tune drive.share_gain and drive.share_reset_time)"
+            )
+    return w
+
+
+__all__ = ["DriveRun", "build_followers", "drives_summary", "drives_warnings"]

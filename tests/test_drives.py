@@ -1,0 +1,143 @@
+"""Several drives on one elastic belt (docs/model.md section 14): two head drives and a
+tail drive sharing the load of belt-3km, checked against the set ratio, the energy
+balance of all drives and the belt, and the tail pulley's torque re-derived from the belt's
+own tensions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cstsim
+from cstsim.core import CoreModel
+from cstsim.errors import CstError, ParameterError, SolverError
+from cstsim.model.scenario import load_scenario
+from cstsim.model.simulation import build_model, prepare
+
+
+@pytest.fixture(scope="module")
+def head_tail():
+    return cstsim.simulate("belt-3km-head-tail")
+
+
+def test_tail_drive_shares_the_set_ratio_after_the_ramp(head_tail):
+    rows = head_tail.summary["drives"]
+    assert [r["name"] for r in rows] == ["head", "tail"]
+    assert rows[0]["drives"] == 2
+    tail = rows[1]
+    # the issue's criterion: the set ratio to within 2 % after the ramp (the mean carrier
+    # torques over the window drives.py names; the clutch's stick-slip at the share
+    # leaves ripples of a few per cent that the mean removes)
+    assert tail["share_after_ramp"] == pytest.approx(0.5, rel=0.02)
+    # and the share is the model's, not the window's: the carrier torques themselves
+    t = head_tail.outputs["time"]
+    lo, hi = tail["window"]
+    w = (t >= lo) & (t <= hi)
+    ratio = np.mean(head_tail.drives[0].outputs["tau_load"][w]) / np.mean(
+        head_tail.outputs["tau_load"][w]
+    )
+    assert ratio == pytest.approx(tail["share_after_ramp"], rel=1e-12)
+    # every drive's heat and peak temperature is reported, and the tail drive, at half the
+    # torque, heats less
+    assert tail["clutch_heat"] > 0 and rows[0]["clutch_heat"] > tail["clutch_heat"]
+    assert rows[0]["peak_disc_temperature"] > tail["peak_disc_temperature"] > 40.0
+    assert not any("carries" in w for w in head_tail.summary["warnings"])
+
+
+def test_the_belt_and_all_drives_balance_their_energy(head_tail):
+    e = head_tail.summary["belt"]["energy"]
+    # the issue's criterion: input work = resistances + kinetic + strain + take-up + heat
+    # to 1e-6 of the largest term (the quadratures ride with the states at rtol 1e-6)
+    assert abs(e["relative_residual"]) <= 1e-6
+    tail = head_tail.drives[0].outputs
+    # the tail drive's work and heat are in it: without them the balance is far off
+    w_tail = tail["input_work"][-1]
+    assert w_tail > 0.1 * e["input_work"]
+    assert abs(e["residual"] + w_tail) > 1e3 * abs(e["residual"])
+
+
+def test_tail_torque_is_the_belt_tensions_at_the_tail_pulley(head_tail):
+    """tau_tail = r (T(r_N-1) - T(c_N-1) + R_tail): the return strand arriving, less the
+    carry strand leaving, plus the tail node's running and lift resistance, which at speed
+    is (F_run + F_lift) / (2N) of the whole belt's (DIN 22101, the node's half element)."""
+    belt = head_tail.belt
+    n = belt.n // 2
+    d = head_tail.summary["derived"]
+    r = head_tail.params.resolved()["belt.pulley_radius"]
+    t = head_tail.outputs["time"]
+    moving = t > 100.0  # at speed: tanh(v / v_creep) = 1 and the static excess gone
+    pull = belt.tension[:, n - 1] - belt.tension[:, n]  # r_{N-1} arrives, c_{N-1} leaves
+    r_tail = (d["belt.running_resistance"] + d["belt.lift_resistance"]) / (2 * n)
+    tau = head_tail.drives[0].outputs["tau_load"]
+    expected = r * (pull + r_tail)
+    # the same elements' tensions, summed in another order: rounding of ~1e-9 of T
+    scale = np.max(np.abs(belt.tension))
+    assert np.max(np.abs(tau[moving] - expected[moving])) <= 1e-9 * r * scale
+
+
+def test_a_tail_drive_turns_the_tail_pulley(head_tail):
+    belt = head_tail.belt
+    v_tail = belt["tail_speed"]
+    v_drive = (
+        -head_tail.params.resolved()["belt.pulley_radius"]
+        * head_tail.drives[0].outputs["omega_carrier"]
+    )
+    assert np.max(np.abs(v_tail - v_drive)) <= 1e-12 * np.max(np.abs(v_drive))
+
+
+def test_drive_results_are_written(head_tail, tmp_path):
+    written = {p.name for p in head_tail.save(tmp_path / "run")}
+    assert {"drive-tail.csv", "drives.png", "summary.json"} <= written
+
+
+def _with_follower(overrides=None, follower=None):
+    scn, pset = prepare("belt-3km-head-tail", None, overrides, "test", False)
+    master = build_model(scn, pset, 1e-6)
+    sub = pset.with_overrides({"drive.position": "tail", **(follower or {})}, "test")
+    f = build_model(scn, sub, 1e-6)
+    master.add_drive(f)
+    return master, f
+
+
+def test_several_drives_need_the_elastic_belt():
+    master, _ = _with_follower({"belt.elements": 0})
+    with pytest.raises(SolverError, match="belt.elements"):
+        master.initialize(0.0)
+
+
+def test_a_follower_sits_at_the_tail_and_reads_its_pressure():
+    master, _ = _with_follower(follower={"drive.position": "head"})
+    with pytest.raises(SolverError, match="drive 2: drive.position"):
+        master.initialize(0.0)
+    master, _ = _with_follower(follower={"actuator.time_constant": 0.0})
+    with pytest.raises(SolverError, match="actuator.time_constant"):
+        master.initialize(0.0)
+
+
+def test_one_drive_per_pulley_and_no_saved_states():
+    master, f = _with_follower()
+    with pytest.raises(ParameterError, match="one drive per pulley"):
+        master.add_drive(_second_tail())
+    master.initialize(0.0)
+    with pytest.raises(SolverError):
+        master.save_state()
+    with pytest.raises(SolverError, match="model exchange"):
+        master.derivatives(0.0, master.state())
+
+
+def _second_tail() -> CoreModel:
+    scn, pset = prepare("belt-3km-head-tail", None, {"drive.position": "tail"}, "test", False)
+    return build_model(scn, pset, 1e-6)
+
+
+def test_bad_drives_tables_are_named(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(
+        '[scenario]\nparams = "belt-3km"\n'
+        '[[drives]]\nname = "../x"\nposition = "head"\nshare = -1\ncolour = 2\n'
+    )
+    with pytest.raises(CstError) as err:
+        load_scenario(path)
+    text = str(err.value)
+    for word in ("drives[0].name", "drives[0].position", "drives[0].share", "drives[0].colour"):
+        assert word in text
