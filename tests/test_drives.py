@@ -91,7 +91,7 @@ def test_drive_results_are_written(head_tail, tmp_path):
 
 
 def _with_follower(overrides=None, follower=None):
-    scn, pset = prepare("belt-3km-head-tail", None, overrides, "test", False)
+    scn, pset = prepare("belt-3km-head-tail", None, overrides, "test", False, several_drives=True)
     master = build_model(scn, pset, 1e-6)
     sub = pset.with_overrides({"drive.position": "tail", **(follower or {})}, "test")
     f = build_model(scn, sub, 1e-6)
@@ -126,7 +126,9 @@ def test_one_drive_per_pulley_and_no_saved_states():
 
 
 def _second_tail() -> CoreModel:
-    scn, pset = prepare("belt-3km-head-tail", None, {"drive.position": "tail"}, "test", False)
+    scn, pset = prepare(
+        "belt-3km-head-tail", None, {"drive.position": "tail"}, "test", False, several_drives=True
+    )
     return build_model(scn, pset, 1e-6)
 
 
@@ -141,3 +143,14 @@ def test_bad_drives_tables_are_named(tmp_path):
     text = str(err.value)
     for word in ("drives[0].name", "drives[0].position", "drives[0].share", "drives[0].colour"):
         assert word in text
+
+
+def test_one_drive_tools_refuse_several_drives(tmp_path):
+    with pytest.raises(ParameterError, match="several drives on one belt run with"):
+        prepare("belt-3km-head-tail", None, None)
+    from cstsim.cli import main
+
+    rc = main(
+        ["fmu", "export", "--scenario", "belt-3km-head-tail", "--out", str(tmp_path / "x.fmu")]
+    )
+    assert rc == 2 and not (tmp_path / "x.fmu").exists()

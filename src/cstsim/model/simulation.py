@@ -92,7 +92,9 @@ def simulate(
     allow_implausible : run even with plain numbers no CST could have (a motor speed of
         1490 rad/s), which are otherwise refused, naming the unit likely meant.
     """
-    scn, pset = prepare(scenario, params, overrides, overrides_origin, allow_implausible)
+    scn, pset = prepare(
+        scenario, params, overrides, overrides_origin, allow_implausible, several_drives=True
+    )
     t_end = float(duration if duration is not None else scn.duration)
     dt = float(output_interval if output_interval is not None else scn.output_interval)
     check_grid(t_end, dt)
@@ -221,12 +223,27 @@ def check_grid(t_end: float, dt: float) -> None:
         raise ParameterError(problems)
 
 
-def prepare(scenario, params, overrides, origin: str = "override", allow_implausible: bool = False):
+def prepare(
+    scenario,
+    params,
+    overrides,
+    origin: str = "override",
+    allow_implausible: bool = False,
+    several_drives: bool = False,
+):
     """Scenario and parameter set with every override applied; all problems at once.
 
     A plain number no CST could have (a motor speed of 1490 rad/s) is an error naming
-    the unit likely meant, unless ``allow_implausible``."""
+    the unit likely meant, unless ``allow_implausible``. A scenario with ``[[drives]]``
+    is refused unless ``several_drives`` (a run of :func:`simulate`): studies, duty
+    cycles, replay, the FMU and the observer model one drive."""
     scn = load_scenario(scenario)
+    if scn.drives and not several_drives:
+        raise ParameterError(
+            f"{scn.path or scn.name}: drives: several drives on one belt run with `cstsim "
+            "run` (cstsim.simulate) only; studies, sweeps, duty cycles, the optimiser, the "
+            "FMU, replay and the observer model one drive (remove the [[drives]] tables)"
+        )
     overrides = dict(overrides or {})
     scn_keys = {k: v for k, v in overrides.items() if k.startswith("scenario.")}
     problems: list[str] = []
