@@ -154,3 +154,34 @@ def test_one_drive_tools_refuse_several_drives(tmp_path):
         ["fmu", "export", "--scenario", "belt-3km-head-tail", "--out", str(tmp_path / "x.fmu")]
     )
     assert rc == 2 and not (tmp_path / "x.fmu").exists()
+
+
+def test_staggered_motor_starts(tmp_path):
+    """Each drive carries its own motor.start_time: the head motors on the line at 0 s,
+    the tail motor at 3 s, both direct-on-line from rest with the clutch open."""
+    from cstsim.files import builtin_path
+
+    text = builtin_path("scenarios", "belt-3km-head-tail").read_text()
+    text = text.replace(
+        "breakdown_torque_ratio = 2.6\n",
+        "breakdown_torque_ratio = 2.6\nlocked_rotor_torque_ratio = 1.0\n"
+        'rated_current = "790 A"\nstart_time = "0 s"\n',
+        1,
+    )
+    text += '[drives.overrides.motor]\nstart_time = "3 s"\n'
+    path = tmp_path / "staggered.toml"
+    path.write_text(text)
+    res = cstsim.simulate(path, duration=20.0)
+    t = res.outputs["time"]
+    head, tail = res.outputs, res.drives[0].outputs
+    before = t < 3.0 - 1e-9
+    # off the line the motor has no torque: the sun stands still but for the rounding
+    # of the gearbox's coupled accelerations (~1e-18 rad/s), and it draws no current
+    assert np.max(np.abs(tail["omega_motor"][before])) < 1e-12
+    assert np.all(tail["motor_current"][before] == 0.0)
+    assert np.max(head["omega_motor"][before]) > 0.95 * 1500 * np.pi / 30
+    # on the line the tail motor draws its locked-rotor current, 6.5 I_n, as the head did
+    at = np.flatnonzero(t >= 3.0)[0]
+    assert tail["motor_current"][at] == pytest.approx(6.5 * 790.0, rel=1e-9)
+    rows = res.summary["drives"]
+    assert rows[0]["peak_motor_current"] == pytest.approx(rows[1]["peak_motor_current"], rel=1e-12)

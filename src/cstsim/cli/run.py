@@ -80,6 +80,18 @@ def print_summary(result, files) -> None:
         if s["peak_motor_current"] is not None:
             print(f"  peak motor current     {s['peak_motor_current']:.0f} A")
         print(f"  energy balance         relative residual {e['relative_residual']:.1e}")
+    for d in s.get("drives", [])[1:]:  # the followers; the lines above are the head drive's
+        share = d["share_after_ramp"]
+        got = "no share after the ramp" if share is None else f"share {share:.4f}"
+        print(
+            f"  drive {d['name']} ({d['position']}) {got} (set {d['share_set']:g}), "
+            f"{d['clutch_heat'] / 1e6:.4g} MJ, peak {d['peak_disc_temperature']:.2f} degC"
+        )
+    if "belt" in s and "relative_residual" in s["belt"].get("energy", {}):
+        print(
+            "  belt energy balance    relative residual "
+            f"{s['belt']['energy']['relative_residual']:.1e} (the belt and all its drives)"
+        )
     print(
         f"  heat balance           relative residual "
         f"{s['thermal_balance']['relative_residual']:.1e}"
