@@ -185,3 +185,13 @@ def test_staggered_motor_starts(tmp_path):
     assert tail["motor_current"][at] == pytest.approx(6.5 * 790.0, rel=1e-9)
     rows = res.summary["drives"]
     assert rows[0]["peak_motor_current"] == pytest.approx(rows[1]["peak_motor_current"], rel=1e-12)
+
+
+def test_the_command_line_wins_over_the_drive_entry():
+    res = cstsim.simulate(
+        "belt-3km-head-tail", overrides={"drive.share": 0.3}, duration=10.0, output_interval=1.0
+    )
+    assert res.drives[0].params.resolved()["drive.share"] == 0.3
+    assert res.summary["drives"][1]["share_set"] == 0.3
+    with pytest.raises(SolverError, match="drive tail: actuator.time_constant"):
+        cstsim.simulate("belt-3km-head-tail", overrides={"actuator.time_constant": 0.0})

@@ -32,18 +32,28 @@ class DriveRun:
     core_summary: dict
     events: list = field(default_factory=list)
 
+    @property
+    def share(self) -> float:
+        """The set share it ran with (the entry's, or an override's)."""
+        return self.params.resolved()["drive.share"]
+
 
 def build_followers(
-    scn: Scenario, pset: ParameterSet, build
+    scn: Scenario, pset: ParameterSet, build, caller: dict | None = None
 ) -> list[tuple[DriveSpec, ParameterSet, CoreModel]]:
     """A model per ``[[drives]]`` entry of ``scn``, on ``pset`` with the entry's
-    overrides, set up by ``build(scn, pset)``; every problem at once."""
+    overrides, set up by ``build(scn, pset)``; every problem at once. The ``caller``'s
+    overrides (``--set``), already in ``pset``, win over the entry's, as they win over
+    the scenario's, except the drive's position."""
     out, problems = [], []
     label = scn.path or scn.name
+    again = {k: v for k, v in (caller or {}).items() if k != "drive.position"}
     for i, spec in enumerate(scn.drives):
         origin = f"{label}: drives[{i}] ({spec.name})"
         try:
             sub = pset.with_overrides(spec.settings(), origin)
+            if again:
+                sub = sub.with_overrides(again, "override")
             out.append((spec, sub, build(scn, sub)))
         except ParameterError as exc:
             problems += [f"drive {spec.name}: {p}" for p in exc.problems]
@@ -94,7 +104,7 @@ def drives_summary(
 
     rows = [entry("head", "head", heads, 1.0, master, master_core)]
     for d in followers:
-        rows.append(entry(d.spec.name, d.spec.position, 1, d.spec.share, d.outputs, d.core_summary))
+        rows.append(entry(d.spec.name, d.spec.position, 1, d.share, d.outputs, d.core_summary))
     for r in rows:
         r["window"] = [json_number(t_from), float(t[-1])] if window.any() else None
     return rows

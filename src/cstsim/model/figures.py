@@ -353,7 +353,7 @@ def drives_figure(result):
     )
     master = result.outputs["tau_load"]
     runs = [("head", result.outputs, None)] + [
-        (d.spec.name, d.outputs, d.spec.share) for d in result.drives
+        (d.spec.name, d.outputs, d.share) for d in result.drives
     ]
     for k, (name, out, share) in enumerate(runs):
         color = f"C{k}"
@@ -373,8 +373,8 @@ def drives_figure(result):
                 axes[1].axvspan(*window, color=color, alpha=0.08)
     axes[0].set_ylabel("carrier torque [kN m]")
     axes[1].set_ylabel("share of a head drive's torque [-]")
-    lo = min(d.spec.share for d in result.drives)
-    hi = max(d.spec.share for d in result.drives)
+    lo = min(d.share for d in result.drives)
+    hi = max(d.share for d in result.drives)
     axes[1].set_ylim(min(0.0, lo - 0.5), hi + 0.5)
     axes[2].set_ylabel("separator temperature [°C]")
     axes[2].set_xlabel("time [s]")

@@ -11,7 +11,7 @@ import numpy as np
 
 from .. import __version__
 from ..core import CoreModel
-from ..errors import ParameterError
+from ..errors import ParameterError, SolverError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
 from .drives import DriveRun, build_followers, drives_summary, drives_warnings
@@ -99,12 +99,19 @@ def simulate(
     dt = float(output_interval if output_interval is not None else scn.output_interval)
     check_grid(t_end, dt)
     model = build_model(scn, pset, rtol, max_step, fixed_step)
+    caller = {k: v for k, v in (overrides or {}).items() if not k.startswith("scenario.")}
     followers = build_followers(
-        scn, pset, lambda s, p: build_model(s, p, rtol, max_step, fixed_step)
+        scn, pset, lambda s, p: build_model(s, p, rtol, max_step, fixed_step), caller
     )
     for _, _, follower in followers:
         model.add_drive(follower)
-    model.initialize(0.0)
+    try:
+        model.initialize(0.0)
+    except SolverError as exc:  # the core numbers the followers from 2: name them
+        text = str(exc)
+        for k, (spec, _, _) in enumerate(followers):
+            text = text.replace(f"drive {k + 2}:", f"drive {spec.name}:")
+        raise SolverError(text) from None
     with_belt = has_belt(scn, pset)
     if with_belt:
         rows, belt_rows = model.run(t_end, dt, belt=True)
