@@ -78,6 +78,8 @@ void test_enum_words(void)
         {"load.model", CST_LOAD_BELT, "belt"},
         {"belt.takeup", CST_TAKEUP_GRAVITY, "gravity"},
         {"belt.takeup", CST_TAKEUP_FIXED, "fixed"},
+        {"drive.position", CST_DRIVE_HEAD, "head"},
+        {"drive.position", CST_DRIVE_TAIL, "tail"},
         {"scenario.kinematics", CST_KIN_GEARBOX, "gearbox"},
         {"scenario.kinematics", CST_KIN_PRESCRIBED_SLIP, "prescribed-slip"},
         {"scenario.clutch_control", CST_CTRL_PRESCRIBED_TORQUE, "prescribed-torque"},

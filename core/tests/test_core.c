@@ -677,6 +677,91 @@ static void test_belt(void)
     cst_free(m);
 }
 
+/* A tail drive on the belt: a second model attached as a follower, run with its
+ * master; its rows, its summary, the energy balance of the belt and all three drives,
+ * a re-run of the same pair bit for bit, and the refusals. */
+static void test_drives(void)
+{
+    const int cap = 802;
+    cst_model *m = make_belt(10), *f = make_belt(10);
+    set(f, "drive.position", CST_DRIVE_TAIL);
+    set(f, "drive.share", 0.5);
+    check(cst_add_drive(m, f) == 0, "drives: a follower attaches (%s)", cst_last_error(m));
+    check(cst_add_drive(m, m) != 0 && cst_add_drive(f, m) != 0,
+          "drives: a model is not its own follower, and a follower has none");
+    int rc = cst_initialize(m, 0.0);
+    check(rc == 0, "drives: master and follower initialise together (%s)",
+          rc ? cst_last_error(m) : "");
+    check(cst_initialize(f, 0.0) != 0, "drives: a follower alone does not initialise (%s)",
+          cst_last_error(f));
+    double *rows = malloc((size_t)cap * CST_NUM_OUTPUTS * sizeof(double));
+    double *frows = malloc((size_t)cap * CST_NUM_OUTPUTS * sizeof(double));
+    double *frows2 = malloc((size_t)cap * CST_NUM_OUTPUTS * sizeof(double));
+    double *belt = malloc((size_t)cap * (size_t)(CST_NUM_BELT_OUTPUTS + 40) * sizeof(double));
+    if (!rows || !frows || !frows2 || !belt)
+        die("out of memory");
+    int n = 0;
+    rc = rc ? rc : cst_initialize(m, 0.0);
+    cst_belt_set_rows(m, belt, cap);
+    cst_drive_set_rows(f, frows, cap);
+    rc = rc ? rc : cst_run(m, 80.0, 0.1, rows, cap, &n);
+    check(rc == 0 && n == 801, "drives: an 80 s run of both (%d rows; %s)", n,
+          rc ? cst_last_error(m) : "");
+    int finite = 1;
+    for (int i = 0; i < n * CST_NUM_OUTPUTS && rc == 0; i++)
+        finite &= isfinite(frows[i]) || isnan(rows[i % CST_NUM_OUTPUTS]);
+    check(rc == 0 && finite && frows[(size_t)(n - 1) * CST_NUM_OUTPUTS] == 80.0,
+          "drives: the follower wrote its rows, to the run's end");
+    cst_summary sm, sf;
+    cst_get_summary(m, &sm);
+    cst_get_summary(f, &sf);
+    const double *first = belt, *last = belt + (size_t)(n - 1) * (CST_NUM_BELT_OUTPUTS + 40);
+    double absorbed = 2.0 * (sm.clutch_heat + sm.kinetic_energy_end - sm.kinetic_energy_start) +
+                      sf.clutch_heat + sf.kinetic_energy_end - sf.kinetic_energy_start;
+    const int terms[] = {CST_BELT_BELT_KINETIC_ENERGY, CST_BELT_STRAIN_ENERGY,
+                         CST_BELT_TAKEUP_ENERGY,       CST_BELT_RESISTANCE_WORK,
+                         CST_BELT_DAMPING_WORK,        CST_BELT_TAKEUP_FRICTION_WORK};
+    for (size_t k = 0; k < sizeof terms / sizeof terms[0]; k++)
+        absorbed += last[terms[k]] - first[terms[k]];
+    const double w_in = 2.0 * sm.input_work + sf.input_work;
+    check(rc == 0 && sf.clutch_heat > 0.0 && fabs((w_in - absorbed) / w_in) < 1e-6,
+          "drives: energy balance of the belt and the three drives (%.2g; tail heat %.4g J)",
+          (w_in - absorbed) / w_in, sf.clutch_heat);
+    /* the same pair again: the same rows bit for bit */
+    int n2 = 0;
+    cst_initialize(m, 0.0);
+    cst_drive_set_rows(f, frows2, cap);
+    cst_run(m, 80.0, 0.1, rows, cap, &n2);
+    check(n2 == n && memcmp(frows, frows2, (size_t)n * CST_NUM_OUTPUTS * sizeof(double)) == 0,
+          "drives: a second run of the pair gives the follower's rows bit for bit");
+    size_t size = cst_state_size(m);
+    void *buf = malloc(size + 1);
+    check(buf && cst_state_save(m, buf, size) != 0 && cst_state_restore(m, buf, size) != 0,
+          "drives: no saved states of several drives");
+    free(buf);
+    double g[4 * 9];
+    check(cst_get_event_indicators(m, g) != 0, "drives: no model exchange of several drives");
+    cst_run_end(m);
+    check(cst_run_begin(m, 100.0, 0.1, rows, cap) != 0, "drives: no run in pieces (%s)",
+          cst_last_error(m));
+    free(rows);
+    free(frows);
+    free(frows2);
+    free(belt);
+    cst_free(m);
+    cst_free(f);
+    /* a rigid belt is refused by name */
+    m = make_belt(0);
+    f = make_belt(0);
+    set(f, "drive.position", CST_DRIVE_TAIL);
+    cst_add_drive(m, f);
+    rc = cst_initialize(m, 0.0);
+    check(rc != 0 && strstr(cst_last_error(m), "belt.elements"),
+          "drives: several drives need the elastic belt (%s)", cst_last_error(m));
+    cst_free(m);
+    cst_free(f);
+}
+
 int main(void)
 {
     result solo[N_SCENARIOS];
@@ -713,6 +798,7 @@ int main(void)
     test_signals(&solo[THERMAL_STEP]);
     test_nonfinite();
     test_belt();
+    test_drives();
 
     for (int w = 0; w < N_SCENARIOS; w++)
         free(solo[w].rows);
