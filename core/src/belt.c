@@ -251,6 +251,135 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail,
     return 0;
 }
 
+/* dR/dv of belt_node_resistance, the derivative of the function as written
+ * (its tanh and its static excess cut off at the same speeds) [N s/m] */
+static double node_resistance_slope(const belt_line *b, double R_run, double kv, double v)
+{
+    const double a = fabs(v);
+    double th = v > 0.0 ? 1.0 : -1.0, dth = 0.0;
+    if (!(a > 20.0 * b->v_creep)) {
+        th = tanh(v / b->v_creep);
+        dth = (1.0 - th * th) / b->v_creep;
+    }
+    double st = 1.0, dst = 0.0;
+    if (!(a > 40.0 * b->v_stribeck)) {
+        const double e = (b->kb - 1.0) * exp(-a / b->v_stribeck);
+        st = 1.0 + e;
+        dst = -e / b->v_stribeck * (v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0));
+    }
+    return R_run * (dst * th + st * dth) + kv;
+}
+
+/* A speed difference or tension as a linear form of the belt's states: up to
+ * four (state, coefficient) pairs, state -1 being the head node's speed. */
+typedef struct lin {
+    int n, ix[4];
+    double c[4];
+} lin;
+
+enum { HEAD = -1, NONE = -2 };
+
+static void lin_add(lin *f, int ix, double c)
+{
+    if (ix == NONE)
+        return;
+    f->ix[f->n] = ix;
+    f->c[f->n++] = c;
+}
+
+/* the state of return (carry) node k's speed: the head, a free node, the tail */
+static int node_state(const belt_line *b, int k, int carry)
+{
+    if (k == 0)
+        return HEAD;
+    if (k == b->n)
+        return ix_tail(b);
+    return carry ? ix_vc(k) : ix_vr(k);
+}
+
+/* element k's tension, return or carry strand: k e + c (speed difference) */
+static lin element_tension(const belt_line *b, int k, int carry)
+{
+    lin t = {0, {0}, {0}};
+    lin_add(&t, carry ? ix_ec(k) : ix_er(k), b->k);
+    const double s = carry ? -1.0 : 1.0; /* return: v(k+1) - v(k); carry: v(k) - v(k+1) */
+    lin_add(&t, node_state(b, k + 1, carry), s * b->c);
+    lin_add(&t, node_state(b, k, carry), -s * b->c);
+    if (k == b->n - 1 && b->gravity)
+        lin_add(&t, ix_xdot(b), b->c);
+    return t;
+}
+
+/* row i of the band gets scale * form; the head's coefficients go to head[i]
+ * (only rows 0 .. 3 reach the head node: cst_belt.h's BELT_COUPLING) */
+static void add_row(double *bj, int ml, int mu, int i, const lin *f, double scale, double *head)
+{
+    const int wd = ml + mu + 1;
+    for (int q = 0; q < f->n; q++) {
+        if (f->ix[q] == HEAD) {
+            if (i < BELT_COUPLING)
+                head[i] += scale * f->c[q];
+        } else
+            bj[(size_t)i * (size_t)wd + (size_t)(f->ix[q] - i + ml)] += scale * f->c[q];
+    }
+}
+
+/* The Jacobian of belt_rhs (a free tail node) with respect to the belt's states,
+ * added into the band bj of bandwidths ml, mu (row i's entry (i, j) at
+ * bj[i (ml + mu + 1) + j - i + ml], ml and mu at least BELT_BAND_LOWER and
+ * BELT_BAND_UPPER), and with respect to the head node's speed into head[0 ..
+ * 3] (only the first four rows depend on it; head zeroed here). */
+void belt_band_jacobian(const belt_line *b, const double *yb, double *bj, int ml, int mu,
+                        double *head)
+{
+    const int n = b->n, wd = ml + mu + 1;
+    const double l = b->l, kvl = b->kv * l;
+    for (int i = 0; i < BELT_COUPLING; i++)
+        head[i] = 0.0;
+    for (int k = 0; k < n; k++) {
+        /* de/dt of both elements: their speed differences (the tension's c part / c) */
+        for (int carry = 0; carry < 2; carry++) {
+            lin t = element_tension(b, k, carry);
+            const int row = carry ? ix_ec(k) : ix_er(k);
+            for (int q = 0; q < t.n; q++) /* drop the k e term: de/dt = speed difference */
+                if (t.ix[q] == row)
+                    t.c[q] = 0.0;
+            add_row(bj, ml, mu, row, &t, 1.0 / b->c, head);
+        }
+    }
+    for (int k = 1; k < n; k++) {
+        const lin tr1 = element_tension(b, k, 0), tr0 = element_tension(b, k - 1, 0);
+        const lin tc0 = element_tension(b, k - 1, 1), tc1 = element_tension(b, k, 1);
+        const int rr = ix_vr(k), rc = ix_vc(k);
+        const double mr = 1.0 / (b->m_return * l), mc = 1.0 / (b->m_carry * l);
+        add_row(bj, ml, mu, rr, &tr1, mr, head);
+        add_row(bj, ml, mu, rr, &tr0, -mr, head);
+        add_row(bj, ml, mu, rc, &tc0, mc, head);
+        add_row(bj, ml, mu, rc, &tc1, -mc, head);
+        bj[(size_t)rr * (size_t)wd + (size_t)ml] -=
+            node_resistance_slope(b, b->R_return * l, kvl, yb[rr]) * mr;
+        bj[(size_t)rc * (size_t)wd + (size_t)ml] -=
+            node_resistance_slope(b, b->R_carry * l, kvl, yb[rc]) * mc;
+    }
+    const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
+    const int it = ix_tail(b);
+    const lin tcn = element_tension(b, n - 1, 1), trn = element_tension(b, n - 1, 0);
+    add_row(bj, ml, mu, it, &tcn, 1.0 / b->m_tail, head);
+    add_row(bj, ml, mu, it, &trn, -1.0 / b->m_tail, head);
+    bj[(size_t)it * (size_t)wd + (size_t)ml] -=
+        node_resistance_slope(b, R_end, kvl, yb[it]) / b->m_tail;
+    if (b->gravity) {
+        const int ix = ix_xdot(b);
+        add_row(bj, ml, mu, ix, &tcn, -1.0 / b->m_c, head);
+        add_row(bj, ml, mu, ix, &trn, -1.0 / b->m_c, head);
+        if (b->F_f > 0.0) {
+            const double th = tanh(yb[ix] / b->v_creep);
+            bj[(size_t)ix * (size_t)wd + (size_t)ml] -=
+                b->F_f * (1.0 - th * th) / b->v_creep / b->m_c;
+        }
+    }
+}
+
 /* sum of k e^2 / 2 over the elements [J] */
 double belt_strain_energy(const belt_line *b, const double *yb)
 {

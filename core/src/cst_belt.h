@@ -82,6 +82,10 @@ double belt_head_force(const belt_line *b, const double *yb, double v_head, doub
 double belt_tail_force(const belt_line *b, const double *yb, double v_head, double v_tail);
 int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail, double *fb,
              double *T_ret, double *T_car, belt_forces *out);
+/* J of belt_rhs (free tail) in the band bj (row i's (i, j) at
+ * bj[i (ml + mu + 1) + j - i + ml], added into) and d/dv_head of rows 0 .. 3 */
+void belt_band_jacobian(const belt_line *b, const double *yb, double *bj, int ml, int mu,
+                        double *head);
 double belt_strain_energy(const belt_line *b, const double *yb);
 double belt_kinetic_energy(const belt_line *b, const double *yb, int tail_driven);
 double belt_speed_at(const belt_line *b, const double *yb, double v_head, double v_tail,

@@ -33,6 +33,14 @@ typedef struct ros_callbacks {
     /* names of state i and event k, for error messages */
     const char *(*state_name)(void *ctx, int i);
     const char *(*event_name)(void *ctx, int k);
+    /* Optional, for a bordered band (both or neither): the rates of the border's
+     * nb states alone, bit for bit rhs's; and the band block of J analytically,
+     * into bj (row i's entry (i, j) at bj[i (ml + mu + 1) + j - i + ml], zeroed on
+     * entry) with the band's first kc rows' derivatives by the border's states
+     * into F (kc x nb, zeroed on entry).  The border's rows are then differenced
+     * with rhs_border alone. */
+    int (*rhs_border)(void *ctx, double t, const double *y, double *f);
+    int (*band_jacobian)(void *ctx, double t, const double *y, double *bj, double *F);
 } ros_callbacks;
 
 struct ros_work {

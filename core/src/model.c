@@ -384,6 +384,58 @@ int model_eval(cst_model *m, double t, const double *y, alg *a)
 
 /* ---- right-hand side ------------------------------------------------------ */
 
+/* The drive's rates: every state but the belt's and the cooling's. */
+static void drive_rates(const cst_model *m, const alg *a, double *f)
+{
+    if (m->kin == CST_KIN_GEARBOX) {
+        f[m->ix_wS] = a->a[0];
+        f[m->ix_wC] = a->a[1];
+        f[m->ix_wR] = a->a[2];
+        f[m->ix_Win] = -a->tau[0] * a->wS;
+        f[m->ix_Wload] = -a->tau[1] * a->wC;
+    }
+    if (m->ix_Iring >= 0)
+        f[m->ix_Iring] = a->ring_pi_active ? pi_rate(&m->ring_pi, a->e_ring, a->u_ring, m->m_rpi)
+                                          : 0.0;
+    if (m->ix_Imot >= 0)
+        f[m->ix_Imot] = pi_rate(&m->motor_pi, a->e_mot, a->u_mot, m->m_mpi);
+    if (m->ix_p >= 0)
+        f[m->ix_p] = actuator_pressure_rate(a->p_cmd, a->p, P(m, ACTUATOR_TIME_CONSTANT));
+    f[m->ix_T] = a->dT;
+    if (m->ix_h >= 0)
+        f[m->ix_h] = thermal_htc_lag_rate(a->h_in, a->h, m->m_lag, P(m, HTC_RISE_TIME),
+                                          P(m, HTC_FALL_TIME));
+    f[m->ix_Q] = a->power;
+    f[m->ix_Qcool] = a->q_pack;
+}
+
+/* The rates of the states before the belt (the solver's border) alone: the
+ * drive's, the belt's pull on it through one evaluation of the head node. */
+static int rhs_border(void *ctx, double t, const double *y, double *f)
+{
+    cst_model *m = ctx;
+    alg a;
+    const int rc = model_eval(m, t, y, &a);
+    if (rc)
+        return rc;
+    drive_rates(m, &a, f);
+    return 0;
+}
+
+/* The belt's block of the Jacobian (belt.c) and its coupling to the carrier's
+ * speed, the head node's speed being -r omega_C. */
+static int band_jacobian(void *ctx, double t, const double *y, double *bj, double *F)
+{
+    (void)t;
+    const cst_model *m = ctx;
+    const belt_line *b = &m->belt;
+    double head[BELT_COUPLING];
+    belt_band_jacobian(b, y + m->ix_belt, bj, m->w->ml, m->w->mu, head);
+    for (int i = 0; i < BELT_COUPLING; i++)
+        F[i * m->w->nb + m->ix_wC] = -b->r * head[i];
+    return 0;
+}
+
 int model_rhs(void *ctx, double t, const double *y, double *f)
 {
     cst_model *m = ctx;
@@ -391,26 +443,7 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
     int rc = model_eval(m, t, y, &a);
     if (rc)
         return rc;
-    if (m->kin == CST_KIN_GEARBOX) {
-        f[m->ix_wS] = a.a[0];
-        f[m->ix_wC] = a.a[1];
-        f[m->ix_wR] = a.a[2];
-        f[m->ix_Win] = -a.tau[0] * a.wS;
-        f[m->ix_Wload] = -a.tau[1] * a.wC;
-    }
-    if (m->ix_Iring >= 0)
-        f[m->ix_Iring] = a.ring_pi_active ? pi_rate(&m->ring_pi, a.e_ring, a.u_ring, m->m_rpi)
-                                          : 0.0;
-    if (m->ix_Imot >= 0)
-        f[m->ix_Imot] = pi_rate(&m->motor_pi, a.e_mot, a.u_mot, m->m_mpi);
-    if (m->ix_p >= 0)
-        f[m->ix_p] = actuator_pressure_rate(a.p_cmd, a.p, P(m, ACTUATOR_TIME_CONSTANT));
-    f[m->ix_T] = a.dT;
-    if (m->ix_h >= 0)
-        f[m->ix_h] = thermal_htc_lag_rate(a.h_in, a.h, m->m_lag, P(m, HTC_RISE_TIME),
-                                          P(m, HTC_FALL_TIME));
-    f[m->ix_Q] = a.power;
-    f[m->ix_Qcool] = a.q_pack;
+    drive_rates(m, &a, f);
     if (m->ix_belt >= 0) {
         const belt_line *b = &m->belt;
         belt_forces bf;
@@ -702,6 +735,11 @@ int model_advance(cst_model *m, double t_target)
     cb.set_anchor = set_anchor;
     cb.state_name = state_name;
     cb.event_name = event_name;
+    if (m->ix_belt >= 0 && m->w->ml >= 0 && m->ix_Td < 0 && m->ix_Tpo < 0 && m->ix_Ts < 0) {
+        /* the band is the belt's alone: its Jacobian from belt.c */
+        cb.rhs_border = rhs_border;
+        cb.band_jacobian = band_jacobian;
+    }
     const int rc = ros_advance(m->w, &cb, t_target);
     if (rc && m->err[0] == '\0')
         set_error(m, rc, "integration failed at t = %.9g s", m->w->t);

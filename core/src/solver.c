@@ -160,15 +160,10 @@ void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, con
 {
     const int wd = 2 * ml + mu + 1;
     for (int k = 0; k < n; k++) {
-        const int p = piv[k];
-        if (p != k) {
-            const double tmp = b[k];
-            b[k] = b[p];
-            b[p] = tmp;
-        }
-        const double bk = b[k];
-        if (bk == 0.0)
-            continue;
+        const int p = piv[k]; /* the interchange, done even when p = k (no branch) */
+        const double bk = b[p];
+        b[p] = b[k];
+        b[k] = bk;
         const int imax = k + ml < n - 1 ? k + ml : n - 1;
         /* the multipliers of column k, (i, k) at row i's offset k - i + ml, or
          * side by side in lm[k ml + i - k - 1] */
@@ -186,16 +181,19 @@ void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, con
         const int len = i + ml + mu < n - 1 ? ml + mu : n - 1 - i;
         const double *u = a + (size_t)i * (size_t)wd + (size_t)ml; /* (i, i + q) at u[q] */
         const double *x = b + i;
-        /* two partial sums: the dependency chain of one sum is the loop's limit */
+        /* the terms of x[i + 2 ..] first, in two partial sums, and that of x[i + 1],
+         * solved just before, last: from one row to the next the chain is one
+         * multiply-add and the division (30 -> 18 us for n = 800, ml = mu = 5) */
         double s0 = 0.0, s1 = 0.0;
-        int q = 1;
+        int q = 2;
         for (; q + 1 <= len; q += 2) {
             s0 += u[q] * x[q];
             s1 += u[q + 1] * x[q + 1];
         }
         if (q <= len)
             s0 += u[q] * x[q];
-        b[i] = (b[i] - (s0 + s1)) / u[0];
+        const double rest = b[i] - (s0 + s1);
+        b[i] = (len >= 1 ? rest - u[1] * x[1] : rest) / u[0];
     }
 #undef AB
 }
@@ -432,6 +430,40 @@ static int banded_jacobian(ros_work *w, const ros_callbacks *cb)
     return 0;
 }
 
+/* The same with the band and its coupling from the model (band_jacobian), and
+ * the border's rows differenced with the border's rates alone (rhs_border): a
+ * column of the border, and each of the first kc band columns, costs the
+ * drive's evaluation, not the whole belt's. */
+static int analytic_banded_jacobian(ros_work *w, const ros_callbacks *cb)
+{
+    const int nb = w->nb, kc = w->kc, wd = w->ml + w->mu + 1, m = w->n_dyn - nb;
+    memset(w->bj, 0, (size_t)m * (size_t)wd * sizeof(double));
+    memset(w->F, 0, (size_t)kc * (size_t)nb * sizeof(double));
+    int rc = cb->band_jacobian(cb->ctx, w->t, w->y, w->bj, w->F);
+    if (rc)
+        return rc;
+    double *f0 = w->fq, *fs = w->fs; /* the border's rates at y, and perturbed */
+    if ((rc = cb->rhs_border(cb->ctx, w->t, w->y, f0)))
+        return rc;
+    for (int c = 0; c < nb + (kc < m ? kc : m); c++) {
+        const double yj = w->y[c];
+        w->y[c] = yj + increment(w, c);
+        const double inv = 1.0 / (w->y[c] - yj);
+        rc = cb->rhs_border(cb->ctx, w->t, w->y, fs);
+        w->y[c] = yj;
+        if (rc)
+            return rc;
+        for (int i = 0; i < nb; i++) {
+            const double d = (fs[i] - f0[i]) * inv;
+            if (c < nb)
+                w->G[i * nb + c] = d;
+            else
+                w->E[i * kc + (c - nb)] = d;
+        }
+    }
+    return 0;
+}
+
 /* f0 = f(t, y), J and df/dt at the start of a step */
 static int linearize(ros_work *w, const ros_callbacks *cb)
 {
@@ -440,7 +472,11 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
     int rc = eval(w, cb, w->t, w->y, w->f0);
     if (rc)
         return rc;
-    if (w->ml >= 0 && (rc = banded_jacobian(w, cb)))
+    if (w->ml >= 0 && cb->band_jacobian && cb->rhs_border)
+        rc = analytic_banded_jacobian(w, cb);
+    else if (w->ml >= 0)
+        rc = banded_jacobian(w, cb);
+    if (rc)
         return rc;
     for (int j = 0; j < n && w->ml < 0; j++) {
         if (w->jac_skip[j]) {

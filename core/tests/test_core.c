@@ -16,6 +16,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include "test_support.h"
+#include "internal.h" /* the belt: its Jacobian against its rates */
 
 #include <pthread.h>
 #include <stdio.h>
@@ -677,6 +678,84 @@ static void test_belt(void)
     cst_free(m);
 }
 
+/* The belt's analytic Jacobian (belt_band_jacobian) against central differences
+ * of belt_rhs, at a state with node speeds in every regime of the resistance
+ * (at rest, within the creep speed, within the static excess, running, backwards),
+ * for 1, 2 and 7 elements, with and without the gravity take-up. */
+static void test_belt_jacobian(void)
+{
+    const int ml = BELT_BAND_LOWER, mu = BELT_BAND_UPPER, wd = ml + mu + 1;
+    const double speeds[] = {0.0, 5e-5, -3e-4, 2e-3, 0.05, 1.3, -0.4, 4.9};
+    double worst = 0.0;
+    int cases = 0, head_ok = 1;
+    for (int el = 1; el <= 7; el += el == 1 ? 1 : 5) {
+        for (int grav = 0; grav < 2; grav++) {
+            cst_model *m = make_belt(el);
+            set(m, "belt.takeup", grav ? CST_TAKEUP_GRAVITY : CST_TAKEUP_FIXED);
+            set(m, "belt.takeup_friction", 3e3);
+            set(m, "belt.speed_resistance", 2e3);
+            if (cst_initialize(m, 0.0) != 0)
+                die(cst_last_error(m));
+            const belt_line *b = &m->belt;
+            const int nb = belt_state_count(b);
+            double *y = calloc((size_t)nb, sizeof(double));
+            double *f1 = calloc((size_t)nb, sizeof(double));
+            double *f2 = calloc((size_t)nb, sizeof(double));
+            double *bj = calloc((size_t)nb * (size_t)wd, sizeof(double));
+            double *T = calloc((size_t)(2 * el), sizeof(double));
+            if (!y || !f1 || !f2 || !bj || !T)
+                die("out of memory");
+            for (int i = 0; i < nb; i++) /* elongations near the working tension, speeds mixed */
+                y[i] = (i % 4) < 2 && i < 4 * el - 2 ? (1.0 + 0.1 * i) * 1e5 / b->k
+                                                    : speeds[i % 8];
+            const double v_head = 0.7;
+            double head[BELT_COUPLING];
+            belt_band_jacobian(b, y, bj, ml, mu, head);
+            belt_forces bf;
+            double err = 0.0;
+            for (int j = -1; j < nb; j++) { /* j = -1: the head node's speed */
+                const int elong = j >= 0 && (j % 4) < 2 && j < 4 * el - 2;
+                const double x = j < 0 ? v_head : y[j];
+                const double d = elong ? 1e-6 * fabs(x) + 1e-12 : 1e-9;
+                if (j >= 0)
+                    y[j] = x + d;
+                belt_rhs(b, y, j < 0 ? v_head + d : v_head, NAN, f1, T, T + el, &bf);
+                if (j >= 0)
+                    y[j] = x - d;
+                belt_rhs(b, y, j < 0 ? v_head - d : v_head, NAN, f2, T, T + el, &bf);
+                if (j >= 0)
+                    y[j] = x;
+                for (int i = 0; i < nb; i++) {
+                    const double fd = (f1[i] - f2[i]) / (2.0 * d);
+                    double an = 0.0;
+                    if (j < 0)
+                        an = i < BELT_COUPLING ? head[i] : 0.0;
+                    else if (j - i >= -ml && j - i <= mu)
+                        an = bj[i * wd + j - i + ml];
+                    err = fmax(err, fabs(fd - an) / (1.0 + fabs(fd)));
+                    if (j < 0 && i >= BELT_COUPLING && fd != 0.0)
+                        head_ok = 0;
+                }
+            }
+            worst = fmax(worst, err);
+            cases++;
+            free(y);
+            free(f1);
+            free(f2);
+            free(bj);
+            free(T);
+            cst_free(m);
+        }
+    }
+    /* central differences: truncation ~ d^2 f''' / 6, rounding ~ eps f / d; with the
+     * speeds' d = 1e-9 m/s against the tanh's creep speed of 1e-4 m/s and the
+     * elongations' 1e-6 relative, both far below 1e-5 of (1 + |entry|) */
+    check(worst < 1e-5 && head_ok,
+          "belt: the analytic Jacobian matches central differences of the rates (%d belts, "
+          "worst %.1e)",
+          cases, worst);
+}
+
 /* A tail drive on the belt: a second model attached as a follower, run with its
  * master; its rows, its summary, the energy balance of the belt and all three drives,
  * a re-run of the same pair bit for bit, and the refusals. */
@@ -798,6 +877,7 @@ int main(void)
     test_signals(&solo[THERMAL_STEP]);
     test_nonfinite();
     test_belt();
+    test_belt_jacobian();
     test_drives();
 
     for (int w = 0; w < N_SCENARIOS; w++)
