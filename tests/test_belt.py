@@ -372,3 +372,28 @@ def test_an_implausible_pulley_is_refused_not_run():
 
     with pytest.raises(ParameterError, match="pulley_radius: must be at most 5 m"):
         cstsim.simulate("belt-3km-start", overrides={"belt.pulley_radius": 1e9}, duration=5.0)
+
+
+def test_a_saved_state_carries_the_belt_summary():
+    """An FMU's saved state (cst_state_save) restored into another model continues the
+    belt's extremes from where they were: the peak tension of the start (at ~14 s) is
+    still the restored run's after a save at 30 s, as in the run that never stopped."""
+    from cstsim.core import CoreModel
+
+    scn, pset = prepare("belt-3km-start", None, {"belt.elements": 6})
+    whole = build_model(scn, pset, 1e-6)
+    whole.initialize(0.0)
+    whole.advance(30.0)
+    saved = whole.save_state()
+    whole.advance(80.0)
+    again = CoreModel()
+    again.restore_state(saved)
+    again.advance(80.0)
+    a, b = whole.belt_summary(), again.belt_summary()
+    assert a["peak_tension_time"] < 30.0  # the peak was before the save
+    for key, value in a.items():
+        if math.isnan(value):
+            assert math.isnan(b[key]), key
+        else:
+            # the restored model takes the same steps from the same state: bit for bit
+            assert b[key] == value, key

@@ -100,7 +100,6 @@ struct cst_model {
     double *belt_rows; /* cst_belt_set_rows's buffer for the next run, or NULL */
     int belt_max_rows;
     double belt_sum[CST_NUM_BELT_SUMMARY];
-    double belt_U0, belt_ke0; /* strain and belt kinetic energy at the start */
     /* cooling (docs/model.md, Cooling): friction-disc cores, pack oil, sump; the
      * reservoir's, cooler's and case's heat (quadratures) */
     int ix_Td, ix_Tpo, ix_Ts, ix_Qres, ix_Qcooler, ix_Qcase;

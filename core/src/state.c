@@ -15,7 +15,7 @@
 #include <string.h>
 
 #define STATE_MAGIC 0x53545343u /* "CSTS" */
-#define STATE_VERSION 6u
+#define STATE_VERSION 7u
 /* the discrete modes and the running summaries, saved and restored field by field */
 #define STATE_MODES(X) \
     X(m_ring) X(m_car) X(m_rpi) X(m_mpi) X(m_eng) X(m_lag) X(m_trend) X(m_cell_f) X(m_cell_n)
@@ -111,6 +111,7 @@ static void write_state(const cst_model *m, writer *w)
     put_history(w, &m->hist_f); /* groove flow's delayed force (C8); empty otherwise */
     STATE_BOOK(PUT)
 #undef PUT
+    put(w, m->belt_sum, sizeof m->belt_sum); /* the belt's extremes so far (NaN: no belt) */
     put(w, &m->nev, sizeof(int));
     put(w, m->ev_t, (size_t)m->nev * sizeof(double));
     put(w, m->ev_k, (size_t)m->nev * sizeof(int));
@@ -363,6 +364,10 @@ static int read_run_state(cst_model *m, reader *r)
         !time_or_nan(m->edge_t) || !time_or_nan(m->acct_t) || !isfinite(m->slip_dur) ||
         !isfinite(m->edge_dur) || (m->peak_at_edge != 0 && m->peak_at_edge != 1))
         return set_error(m, CST_E_PARAM, "saved state is damaged (bookkeeping)");
+    get(r, m->belt_sum, sizeof m->belt_sum);
+    for (int i = 0; i < CST_NUM_BELT_SUMMARY; i++) /* NaN "not yet", +-inf before a row */
+        if (isfinite(m->belt_sum[i]) && fabs(m->belt_sum[i]) > CST_PLAUSIBLE_MAX)
+            return set_error(m, CST_E_PARAM, "saved state is damaged (belt summary)");
     int nev;
     get(r, &nev, sizeof nev);
     if (nev < 0 || nev > CST_EVENT_LOG_CAP)
