@@ -70,21 +70,24 @@ ffibuilder = FFI()
 STOP_ON_SIGNAL = r"""
 #include <signal.h>
 #include <string.h>
-static struct sigaction cstpy_previous;
+/* the handler each signal had before, by signal number */
+#define CSTPY_SIGNALS 65
+static struct sigaction cstpy_previous[CSTPY_SIGNALS];
 static void cstpy_on_signal(int sig)
 {
     cst_request_stop();
-    if (cstpy_previous.sa_flags & SA_SIGINFO) {
-        if (cstpy_previous.sa_sigaction)
-            cstpy_previous.sa_sigaction(sig, NULL, NULL);
-    } else if (cstpy_previous.sa_handler != SIG_DFL && cstpy_previous.sa_handler != SIG_IGN) {
-        cstpy_previous.sa_handler(sig);
+    const struct sigaction *prev = &cstpy_previous[sig];
+    if (prev->sa_flags & SA_SIGINFO) {
+        if (prev->sa_sigaction)
+            prev->sa_sigaction(sig, NULL, NULL);
+    } else if (prev->sa_handler != SIG_DFL && prev->sa_handler != SIG_IGN) {
+        prev->sa_handler(sig);
     }
 }
 static int cstpy_stop_on_signal(int sig)
 {
     struct sigaction now, act;
-    if (sigaction(sig, NULL, &now) != 0)
+    if (sig <= 0 || sig >= CSTPY_SIGNALS || sigaction(sig, NULL, &now) != 0)
         return -1;
     if (!(now.sa_flags & SA_SIGINFO) && now.sa_handler == cstpy_on_signal)
         return 0; /* installed already */
@@ -92,7 +95,7 @@ static int cstpy_stop_on_signal(int sig)
     act.sa_handler = cstpy_on_signal;
     act.sa_flags = now.sa_flags & SA_ONSTACK;
     sigemptyset(&act.sa_mask);
-    cstpy_previous = now;
+    cstpy_previous[sig] = now;
     return sigaction(sig, &act, NULL);
 }
 """

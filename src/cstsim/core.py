@@ -170,6 +170,29 @@ def stop_on_interrupt() -> None:
         lib.cstpy_stop_on_signal(signal.SIGINT)
 
 
+TERMINATED = [False]  # a SIGTERM arrived (stop_on_terminate)
+
+
+def stop_on_terminate() -> None:
+    """Let SIGTERM stop a run as Ctrl-C does (the command line's): the core stops at its
+    next step and KeyboardInterrupt unwinds the Python stack, so that an output folder
+    being written is discarded (:class:`~cstsim.files.RunOutput`) instead of left
+    behind; :data:`TERMINATED` records that it was SIGTERM."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def on_term(signum, frame):
+        TERMINATED[0] = True
+        raise KeyboardInterrupt
+
+    TERMINATED[0] = False
+    signal.signal(signal.SIGTERM, on_term)
+    lib.cstpy_stop_on_signal(signal.SIGTERM)
+
+
 def clear_stop() -> None:
     """Forget a stop request (once the KeyboardInterrupt it came with is handled)."""
     lib.cst_clear_stop()

@@ -461,3 +461,6 @@ def test_sigterm_while_a_study_fit_or_log_is_written_leaves_the_earlier_outputs_
         state = "the new run's, complete"  # it finished before the signal
     harness.note(f"SIGTERM while {command} writes: exit {proc.returncode}, out/ holds {state}")
     assert state != "a mixture", f"after SIGTERM out/ holds {sorted(p.name for p in out.iterdir())}"
+    # and the hidden folder of the stopped run is gone with it
+    assert not list(tmp_path.glob(".out.*.part")), "SIGTERM left the run's hidden folder"
+    assert proc.returncode in (0, 143), proc.returncode

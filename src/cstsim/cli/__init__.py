@@ -53,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
 
     files.HELD_NOTES = []
     core.stop_on_interrupt()
+    core.stop_on_terminate()
     try:
         rc = args.func(args)
         for note in files.HELD_NOTES:
@@ -71,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
         core.clear_stop()
         if args.debug:
             raise
+        if core.TERMINATED[0]:
+            print("terminated", file=sys.stderr)
+            return 143  # 128 + SIGTERM, as a shell reports a process it killed
         print("interrupted", file=sys.stderr)
         return 130
     except OSError as exc:  # a file or folder that cannot be read or written
