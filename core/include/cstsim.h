@@ -53,6 +53,7 @@ extern "C" {
 #define CST_NEED_FEED 0x10000      /* HTC delay from the feed volume (C7) */
 #define CST_NEED_BELT 0x20000      /* belt data (load.model = belt) */
 #define CST_NEED_INDUCTION 0x40000 /* induction motor data (motor.model = induction) */
+#define CST_NEED_KLOSS 0x80000     /* the Kloss curve's data (induction, motor.curve = kloss) */
 
 /* Rules for parameter values (the check column of the table). */
 enum {
@@ -129,6 +130,7 @@ enum {
     CST_CTRL_PRESSURE_COMMAND = 4
 };
 enum { CST_MOTOR_SPEED_SOURCE = 0, CST_MOTOR_PI = 1, CST_MOTOR_TORQUE = 2, CST_MOTOR_INDUCTION = 3 };
+enum { CST_MOTOR_CURVE_KLOSS = 0, CST_MOTOR_CURVE_TABLE = 1 };
 enum { CST_LOAD_TORQUE = 0, CST_LOAD_CONVEYOR = 1, CST_LOAD_BELT = 2 };
 enum { CST_TAKEUP_GRAVITY = 0, CST_TAKEUP_FIXED = 1 };
 enum { CST_DRIVE_HEAD = 0, CST_DRIVE_TAIL = 1 };
@@ -271,6 +273,19 @@ double cst_get_param(const cst_model *m, int id);
  * refused table (and a refused signal below) leaves the previous one. */
 int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_speed,
                       const double *speed, const double *values);
+/* The induction motor's torque-speed curve as n points (used with motor.curve =
+ * table): slips s = 1 - omega / omega_sync strictly increasing from 0 (synchronous
+ * speed; a curve beginning above it gets the point (0, 0)) to at least 1
+ * (standstill) and at most 2, torques [N m] 0 at s = 0 and > 0 beyond it, rising
+ * to their largest (the breakdown torque) and free after it, and optionally line
+ * currents [A] > 0 (NULL: none; with currents the first point is s = 0).  The
+ * core interpolates them with monotone piecewise cubics, holds the last point's
+ * values beyond it and takes the torque as odd, the current as even in s
+ * (docs/model.md section 13).  n = 0 removes the curve; a refused one leaves the
+ * previous one, and the message names the point ("motor.curve: point k, torque:
+ * ...", k counting from 1). */
+int cst_set_motor_curve(cst_model *m, int n, const double *slip, const double *torque,
+                        const double *current);
 /* Time table of a signal: non-decreasing t (a repeated time is a jump).
  * n = 0 removes the signal. */
 int cst_set_signal(cst_model *m, int signal, int n, const double *t, const double *v,

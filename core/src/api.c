@@ -36,6 +36,7 @@ static void free_htc(htc_table *h)
 void model_free_setup(cst_model *m)
 {
     free_htc(&m->htc);
+    motor_curve_free(&m->curve);
     for (int s = 0; s < CST_NUM_SIGNALS; s++) {
         free(m->sig[s].t);
         free(m->sig[s].v);
@@ -86,6 +87,11 @@ cst_model *cst_clone_setup(const cst_model *src)
     if (src->htc.nf > 0 &&
         cst_set_htc_table(m, src->htc.nf, src->htc.force, src->htc.nn, src->htc.speed,
                           src->htc.values) != 0) {
+        cst_free(m);
+        return NULL;
+    }
+    const motor_curve *c = &src->curve;
+    if (c->n > 0 && cst_set_motor_curve(m, c->n, c->s, c->T, c->I) != 0) {
         cst_free(m);
         return NULL;
     }
@@ -159,6 +165,28 @@ int cst_set_htc_table(cst_model *m, int n_force, const double *force, int n_spee
     }
     free_htc(&m->htc);
     m->htc = t;
+    m->initialized = 0;
+    return 0;
+}
+
+/* A refused curve leaves the previous one in place. */
+int cst_set_motor_curve(cst_model *m, int n, const double *slip, const double *torque,
+                        const double *current)
+{
+    if (n == 0) {
+        motor_curve_free(&m->curve);
+        m->initialized = 0;
+        return 0;
+    }
+    motor_curve c;
+    char why[CST_ERR_SIZE];
+    const int rc = motor_curve_set(&c, n, slip, torque, current, why, (int)sizeof why);
+    if (rc == 2)
+        return set_error(m, CST_E_MEMORY, "out of memory");
+    if (rc)
+        return set_error(m, CST_E_PARAM, "motor.curve: %s", why);
+    motor_curve_free(&m->curve);
+    m->curve = c;
     m->initialized = 0;
     return 0;
 }
@@ -455,7 +483,7 @@ int cst_get_summary(const cst_model *m, cst_summary *s)
     s->oxidation_index = out[CST_OUT_OXIDATION_INDEX];
     s->time_above_limit = out[CST_OUT_TIME_ABOVE_LIMIT];
     s->degree_seconds_above_limit = out[CST_OUT_DEGREE_SECONDS_ABOVE_LIMIT];
-    s->peak_motor_current = m->motor == CST_MOTOR_INDUCTION && m->im.I0_sq >= 0.0
+    s->peak_motor_current = m->motor == CST_MOTOR_INDUCTION && induction_has_current(&m->im)
                                 ? dmax(m->peak_current, out[CST_OUT_MOTOR_CURRENT])
                                 : NAN;
     return 0;

@@ -10,7 +10,7 @@
  *   groove.c    the groove-flow HTC and the oil stream's limit (C15-C27, C43-C44)
  *   sump.c      the sump and the oil cooler (C31-C36)
  *   control.c   PI controllers, ring-speed reference, valve sequence, actuator (Ch. 5)
- *   motor.c     the motor's speed controller
+ *   motor.c     the motor's speed controller, the induction motor's curve
  *   load.c      the load on the carrier: a rigid conveyor with breakaway
  *   signal.c    time tables of the inputs
  *
@@ -262,6 +262,22 @@ double actuator_pressure_rate(double command, double pressure, double time_const
 double motor_pi_torque(const pi_gains *g, double w_ref, double w_input, double integrator,
                        int mode, double *error, double *raw);
 
+/* An induction motor's torque-speed curve given as points (motor.curve = table,
+ * cst_set_motor_curve): slips from 0 (synchronous speed) to at least 1 (standstill),
+ * the torque at each and optionally the line current, with the slopes of their
+ * monotone piecewise cubic interpolants (docs/model.md section 13, M6-M9). */
+typedef struct motor_curve {
+    int n;             /* points, 0: no curve */
+    double *s, *T, *I; /* slip [-], torque [N m], current [A] (I NULL: no currents) */
+    double *dT, *dI;   /* dT/ds [N m], dI/ds [A] at the points */
+    int k_b;           /* the point of the largest torque, the breakdown point */
+} motor_curve;
+int motor_curve_set(motor_curve *c, int n, const double *s, const double *T, const double *I,
+                    char *why, int size);
+void motor_curve_free(motor_curve *c);
+double motor_curve_torque(const motor_curve *c, double s);
+double motor_curve_current(const motor_curve *c, double s);
+
 /* An induction motor's nameplate and datasheet (motor.model = induction). */
 typedef struct induction_data {
     double w_sync, w_rated, P_rated;       /* rad/s, rad/s, W */
@@ -269,16 +285,20 @@ typedef struct induction_data {
     double I_rated;                        /* A (NaN: no current estimate) */
     double locked_rotor_current_ratio, no_load_current_ratio;
     double start_time;                     /* s of the direct-on-line start (NaN: running) */
+    const motor_curve *curve;              /* the curve as points (NULL: the Kloss curve) */
 } induction_data;
-/* Its Kloss torque curve and current estimate (docs/model.md section 13). */
+/* Its torque curve (Kloss's, or the points of a curve) and current estimate
+ * (docs/model.md section 13). */
 typedef struct induction_motor {
-    double w_sync, T_rated, T_b, s_n, s_b, eps; /* rad/s, N m, N m, -, -, - */
-    double I0_sq, K_sq, si_sq;                  /* A^2, A^2, -; I0_sq < 0: no current */
+    double w_sync, T_rated, T_b, s_n, s_b, eps; /* rad/s, N m, N m, -, -, - (eps NaN: points) */
+    double I0_sq, K_sq, si_sq;                  /* A^2, A^2, -; I0_sq < 0: no (M4) current */
     double start;                               /* s, NaN: on the line from t0 */
+    const motor_curve *curve;                   /* NULL: the Kloss curve */
 } induction_motor;
-induction_data induction_data_from(const double *p);
+induction_data induction_data_from(const double *p, const motor_curve *curve);
 int induction_setup(induction_motor *im, const induction_data *d, char *why, int size);
 int induction_on(const induction_motor *im, double anchor);
+int induction_has_current(const induction_motor *im);
 double induction_torque(const induction_motor *im, double w);
 double induction_current(const induction_motor *im, double w);
 double induction_speed_for_torque(const induction_motor *im, double T);

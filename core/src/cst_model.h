@@ -48,6 +48,7 @@ enum {
 struct cst_model {
     double p[CST_NUM_PARAMS];
     htc_table htc;
+    motor_curve curve; /* the induction motor's curve as points (cst_set_motor_curve) */
     cst_signal sig[CST_NUM_SIGNALS];
     double rtol, max_step, fixed_step;
     double step_budget; /* most steps per call (cst_set_step_budget) */
@@ -282,7 +283,7 @@ int replay_torque_ratios(const cst_model *m, double *theta_clutch, double *theta
 /* validate.c */
 int model_features(const cst_model *m);
 
-/* api.c: free the setup (HTC table, signals) of a model, leaving it empty */
+/* api.c: free the setup (HTC table, motor curve, signals) of a model, leaving it empty */
 void model_free_setup(cst_model *m);
 
 /* report.c */

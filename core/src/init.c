@@ -206,7 +206,7 @@ static void derive_motor(cst_model *m)
 {
     if (m->kin != CST_KIN_GEARBOX || m->motor != CST_MOTOR_INDUCTION)
         return;
-    const induction_data d = induction_data_from(m->p);
+    const induction_data d = induction_data_from(m->p, &m->curve);
     char why[CST_ERR_SIZE];
     induction_setup(&m->im, &d, why, (int)sizeof why);
 }
@@ -285,6 +285,8 @@ int cst_get_derived(const cst_model *m, double *out)
         out[CST_D_MOTOR_RATED_SLIP] = m->im.s_n;
         out[CST_D_MOTOR_BREAKDOWN_SLIP] = m->im.s_b;
         out[CST_D_MOTOR_CURVE_SHAPE] = m->im.eps;
+        out[CST_D_MOTOR_BREAKDOWN_TORQUE] = m->im.T_b;
+        out[CST_D_MOTOR_LOCKED_ROTOR_TORQUE] = induction_torque(&m->im, 0.0);
     }
     replay_torque_ratios(m, &out[CST_D_CLUTCH_TORQUE_RATIO], &out[CST_D_LOAD_TORQUE_RATIO]);
     if (m->has_belt)
@@ -591,9 +593,10 @@ static int induction_running_start(cst_model *m, double t0, double *y)
         const double w_next = induction_speed_for_torque(&m->im, T);
         if (isnan(w_next))
             return set_error(m, CST_E_PARAM,
-                             "motor.breakdown_torque_ratio: the induction motor cannot carry the "
-                             "drive's torque at the start (%.6g N m, breakdown torque %.6g N m)",
-                             T, m->im.T_b);
+                             "%s: the induction motor cannot carry the drive's torque at the "
+                             "start (%.6g N m, breakdown torque %.6g N m)",
+                             m->im.curve ? "motor.curve" : "motor.breakdown_torque_ratio", T,
+                             m->im.T_b);
         const int done = fabs(w_next - w) <= 1e-13 * m->im.w_sync;
         w = w_next;
         if (done)

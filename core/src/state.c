@@ -2,7 +2,7 @@
  * Saving and restoring a whole model (FMU get/set/serialise state).
  *
  * Layout: magic, version, the setup (parameters, solver settings, HTC table,
- * signals) and, for an initialised model, the run state (time, step size,
+ * motor curve, signals) and, for an initialised model, the run state (time, step size,
  * state vector, discrete modes, delayed breakpoints, HTC history, bookkeeping).
  * Restoring re-initialises from the setup, which rebuilds every derived value
  * and buffer identically, then overwrites the run state.  A saved state is
@@ -15,7 +15,7 @@
 #include <string.h>
 
 #define STATE_MAGIC 0x53545343u /* "CSTS" */
-#define STATE_VERSION 6u
+#define STATE_VERSION 7u
 /* the discrete modes and the running summaries, saved and restored field by field */
 #define STATE_MODES(X) \
     X(m_ring) X(m_car) X(m_rpi) X(m_mpi) X(m_eng) X(m_lag) X(m_trend) X(m_cell_f) X(m_cell_n)
@@ -84,6 +84,13 @@ static void write_state(const cst_model *m, writer *w)
     put(w, m->htc.force, (size_t)m->htc.nf * sizeof(double));
     put(w, m->htc.speed, (size_t)m->htc.nn * sizeof(double));
     put(w, m->htc.values, (size_t)m->htc.nf * (size_t)m->htc.nn * sizeof(double));
+    const int has_current = m->curve.I != NULL;
+    put(w, &m->curve.n, sizeof(int));
+    put(w, &has_current, sizeof(int));
+    put(w, m->curve.s, (size_t)m->curve.n * sizeof(double));
+    put(w, m->curve.T, (size_t)m->curve.n * sizeof(double));
+    if (has_current)
+        put(w, m->curve.I, (size_t)m->curve.n * sizeof(double));
     for (int s = 0; s < CST_NUM_SIGNALS; s++) {
         put(w, &m->sig[s].n, sizeof(int));
         put(w, &m->sig[s].interp, sizeof(int));
@@ -154,6 +161,9 @@ static double *read_array(reader *r, int n)
 typedef struct saved_setup {
     double p[CST_NUM_PARAMS], solver[3];
     htc_table htc;
+    int curve_n, curve_current; /* the motor curve's points as written, and whether with currents */
+    double *curve_s, *curve_T, *curve_I;
+    motor_curve curve; /* set up from them by check_setup */
     cst_signal sig[CST_NUM_SIGNALS];
     int initialized;
 } saved_setup;
@@ -163,6 +173,10 @@ static void free_saved_setup(saved_setup *s)
     free(s->htc.force);
     free(s->htc.speed);
     free(s->htc.values);
+    free(s->curve_s);
+    free(s->curve_T);
+    free(s->curve_I);
+    motor_curve_free(&s->curve);
     for (int k = 0; k < CST_NUM_SIGNALS; k++) {
         free(s->sig[k].t);
         free(s->sig[k].v);
@@ -183,9 +197,9 @@ static int read_header(reader *r)
 }
 
 /* Every number of the setup within the rules the setters apply (cst_set_param's
- * values, cst_set_solver, cst_set_htc_table, cst_set_signal and cst_set_input);
- * returns the reason it fails, or NULL. */
-static const char *check_setup(const saved_setup *s)
+ * values, cst_set_solver, cst_set_htc_table, cst_set_motor_curve, cst_set_signal and
+ * cst_set_input); returns the reason it fails, or NULL.  Sets up the motor curve. */
+static const char *check_setup(saved_setup *s)
 {
     for (int i = 0; i < CST_NUM_PARAMS; i++)
         if (cst_check_value(i, s->p[i], NULL, 0) > 0)
@@ -203,6 +217,11 @@ static const char *check_setup(const saved_setup *s)
     for (int i = 0; i < h->nf * h->nn; i++)
         if (!isfinite(h->values[i]) || h->values[i] < 0.0)
             return "saved state is damaged (HTC table)";
+    char why[CST_ERR_SIZE];
+    if (s->curve_n > 0 && motor_curve_set(&s->curve, s->curve_n, s->curve_s, s->curve_T,
+                                          s->curve_current ? s->curve_I : NULL, why,
+                                          (int)sizeof why) != 0)
+        return "saved state is damaged (motor curve)";
     for (int k = 0; k < CST_NUM_SIGNALS; k++) {
         const cst_signal *g = &s->sig[k];
         if (g->n > 0 && g->interp != CST_INTERP_LINEAR && g->interp != CST_INTERP_PREVIOUS)
@@ -220,8 +239,8 @@ static const char *check_setup(const saved_setup *s)
     return NULL;
 }
 
-/* Parameters, solver settings, HTC table and signals; returns the reason it
- * failed, or NULL. */
+/* Parameters, solver settings, HTC table, motor curve and signals; returns the
+ * reason it failed, or NULL. */
 static const char *read_setup(reader *r, saved_setup *s)
 {
     get(r, s->p, sizeof s->p);
@@ -236,6 +255,13 @@ static const char *read_setup(reader *r, saved_setup *s)
     s->htc.force = read_array(r, nf); /* in this order: one statement each */
     s->htc.speed = read_array(r, nn);
     s->htc.values = read_array(r, nf * nn);
+    get(r, &s->curve_n, sizeof(int));
+    get(r, &s->curve_current, sizeof(int));
+    if (s->curve_n < 0 || (s->curve_current != 0 && s->curve_current != 1))
+        return "saved state is damaged (motor curve)";
+    s->curve_s = read_array(r, s->curve_n);
+    s->curve_T = read_array(r, s->curve_n);
+    s->curve_I = read_array(r, s->curve_current ? s->curve_n : 0);
     for (int k = 0; k < CST_NUM_SIGNALS && !r->bad; k++) {
         get(r, &s->sig[k].n, sizeof(int));
         get(r, &s->sig[k].interp, sizeof(int));
@@ -257,6 +283,10 @@ static void adopt_setup(cst_model *m, saved_setup *s)
     m->max_step = s->solver[1];
     m->fixed_step = s->solver[2];
     m->htc = s->htc;
+    m->curve = s->curve;
+    free(s->curve_s);
+    free(s->curve_T);
+    free(s->curve_I);
     memcpy(m->sig, s->sig, sizeof s->sig);
     memset(s, 0, sizeof *s);
     m->initialized = 0;

@@ -38,7 +38,8 @@ int model_features(const cst_model *m)
         if ((int)P(m, MOTOR_MODEL) == CST_MOTOR_PI)
             f |= CST_NEED_MOTOR_PI;
         if ((int)P(m, MOTOR_MODEL) == CST_MOTOR_INDUCTION)
-            f |= CST_NEED_INDUCTION;
+            f |= CST_NEED_INDUCTION |
+                 ((int)P(m, MOTOR_CURVE) == CST_MOTOR_CURVE_KLOSS ? CST_NEED_KLOSS : 0);
         if ((int)P(m, LOAD_MODEL) == CST_LOAD_CONVEYOR)
             f |= CST_NEED_CONVEYOR;
         if ((int)P(m, LOAD_MODEL) == CST_LOAD_BELT)
@@ -161,14 +162,18 @@ static void check_cooling(const cst_model *m, problems *pr)
     }
 }
 
-/* An induction motor's datasheet gives a curve (motor.c says why not). */
+/* An induction motor's datasheet gives a curve, and a curve given as points fits
+ * its rated point (motor.c says why not). */
 static void check_induction(const cst_model *m, problems *pr)
 {
-    if (!(model_features(m) & CST_NEED_INDUCTION))
+    const int f = model_features(m);
+    if (!(f & CST_NEED_INDUCTION))
         return;
-    const induction_data d = induction_data_from(m->p);
-    if (isnan(d.w_sync) || isnan(d.w_rated) || isnan(d.P_rated) || isnan(d.breakdown_ratio))
+    const induction_data d = induction_data_from(m->p, &m->curve);
+    if (isnan(d.w_sync) || isnan(d.w_rated))
         return; /* reported as missing */
+    if ((f & CST_NEED_KLOSS) ? isnan(d.P_rated) || isnan(d.breakdown_ratio) : !d.curve)
+        return; /* reported as missing (check_configuration: the curve) */
     induction_motor im;
     char why[CST_ERR_SIZE];
     if (induction_setup(&im, &d, why, (int)sizeof why)) {
@@ -223,6 +228,9 @@ static void check_configuration(const cst_model *m, problems *pr)
 {
     if (isnan(P(m, HTC)) && m->htc.nf == 0 && (int)P(m, HTC_MODEL) == CST_HTC_THESIS)
         problem(pr, "thermal.htc", "is neither a number nor a table");
+    if ((model_features(m) & CST_NEED_INDUCTION) &&
+        (int)P(m, MOTOR_CURVE) == CST_MOTOR_CURVE_TABLE && m->curve.n == 0)
+        problem(pr, "motor.curve", "is a table, but no curve is given (cst_set_motor_curve)");
     const int kin = (int)P(m, KINEMATICS), ctrl = (int)P(m, CLUTCH_CONTROL);
     if (kin == CST_KIN_PRESCRIBED_SLIP && (ctrl == CST_CTRL_TORQUE_PI || ctrl == CST_CTRL_PRESSURE_PI))
         problem(pr, "scenario.clutch_control", "a ring-speed controller needs gearbox kinematics");
@@ -292,12 +300,15 @@ int cst_param_used(const cst_model *m, int id)
     case CST_P_LOAD_MODEL:
         return gear;
     case CST_P_MOTOR_LOCKED_ROTOR_RATIO:
+        return (f & CST_NEED_KLOSS) != 0;
     case CST_P_MOTOR_RATED_CURRENT:
     case CST_P_MOTOR_START_TIME:
+    case CST_P_MOTOR_CURVE:
         return (f & CST_NEED_INDUCTION) != 0;
     case CST_P_MOTOR_LOCKED_ROTOR_CURRENT:
-    case CST_P_MOTOR_NO_LOAD_CURRENT:
-        return (f & CST_NEED_INDUCTION) && isfinite(P(m, MOTOR_RATED_CURRENT));
+    case CST_P_MOTOR_NO_LOAD_CURRENT: /* the (M4) estimate, unless the curve has currents */
+        return (f & CST_NEED_INDUCTION) && isfinite(P(m, MOTOR_RATED_CURRENT)) &&
+               !((f & CST_NEED_KLOSS) == 0 && m->curve.I);
     case CST_P_LOAD_TORQUE:
         return gear && (int)P(m, LOAD_MODEL) == CST_LOAD_TORQUE;
     case CST_P_LOAD_COULOMB_TORQUE:

@@ -73,6 +73,8 @@ void test_enum_words(void)
         {"motor.model", CST_MOTOR_PI, "pi"},
         {"motor.model", CST_MOTOR_TORQUE, "torque"},
         {"motor.model", CST_MOTOR_INDUCTION, "induction"},
+        {"motor.curve", CST_MOTOR_CURVE_KLOSS, "kloss"},
+        {"motor.curve", CST_MOTOR_CURVE_TABLE, "table"},
         {"load.model", CST_LOAD_TORQUE, "torque"},
         {"load.model", CST_LOAD_CONVEYOR, "conveyor"},
         {"load.model", CST_LOAD_BELT, "belt"},

@@ -232,6 +232,22 @@ class CoreModel:
         if lib.cst_set_htc_table(self._m, len(f), fp, len(s), sp, vp) != 0:
             raise ParameterError(self.error())
 
+    def set_motor_curve(self, slip, torque, current=None) -> None:
+        """The induction motor's torque-speed curve as points (used with motor.curve =
+        table): slips from 0 to at least 1, torques [N*m] and optionally line currents
+        [A] (cst_set_motor_curve); empty arrays remove it. A refused curve raises
+        :class:`ParameterError` naming the point, as "motor.curve: point k, torque: ..."."""
+        s, sp = _doubles(slip)
+        t, tp = _doubles(torque)
+        i, ip = _doubles(current) if current is not None else (None, ffi.NULL)
+        if len(t) != len(s) or (i is not None and len(i) != len(s)):
+            raise ParameterError(
+                "motor.curve: the slips, torques and currents must be as many "
+                f"({len(s)}, {len(t)} and {len(i) if i is not None else 0})"
+            )
+        if lib.cst_set_motor_curve(self._m, len(s), sp, tp, ip) != 0:
+            raise ParameterError(self.error())
+
     def set_signal(self, name: str, t, v, interpolation: str = "linear") -> None:
         tt, tp = _doubles(t)
         vv, vp = _doubles(v)
