@@ -150,6 +150,14 @@ static int setup(component *c)
         cst_free(m);
         return -1;
     }
+    if (CST_FMU_MOTOR_CURVE_N > 0 &&
+        cst_set_motor_curve(m, CST_FMU_MOTOR_CURVE_N, CST_FMU_MOTOR_CURVE_SLIP,
+                            CST_FMU_MOTOR_CURVE_TORQUE,
+                            CST_FMU_MOTOR_CURVE_HAS_CURRENT ? CST_FMU_MOTOR_CURVE_CURRENT
+                                                            : NULL) != 0) {
+        cst_free(m);
+        return -1;
+    }
     for (int k = 0; k < CST_FMU_N_INPUTS; k++) {
         c->inputs[k] = CST_FMU_INPUT_START[k];
         c->input_set[k] = 0;

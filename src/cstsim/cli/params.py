@@ -35,7 +35,14 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
 
 def cmd_params_list(args) -> int:
     from ..core import ENUMS, PARAMETERS
-    from ..model.params import SPECIAL_WORDS, builtin_sets, load_parameter_set
+    from ..model.params import (
+        KLOSS,
+        MOTOR_CURVE,
+        SPECIAL_WORDS,
+        builtin_motor_curves,
+        builtin_sets,
+        load_parameter_set,
+    )
 
     print("built-in parameter sets:")
     for name in builtin_sets():
@@ -49,7 +56,10 @@ def cmd_params_list(args) -> int:
     for key, info in PARAMETERS.items():
         unit = info.unit or "-"
         extra = ""
-        if key in ENUMS:
+        if key == MOTOR_CURVE:  # the word, or a table by name or path
+            unit = "word/file"
+            extra = f" [{KLOSS} | a CSV file | {' | '.join(builtin_motor_curves())}]"
+        elif key in ENUMS:
             unit = "word"
             extra = f" [{' | '.join(ENUMS[key])}]"
         elif key in SPECIAL_WORDS:

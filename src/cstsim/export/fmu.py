@@ -1,7 +1,8 @@
 """FMI 2.0 FMU export of the cstsim C core (Co-Simulation and Model Exchange).
 
 One pass writes both ``modelDescription.xml`` and the adapter's
-``cstsim_fmu_config.h`` (value references, start values, the HTC table), from
+``cstsim_fmu_config.h`` (value references, start values, the HTC table, the motor's
+curve), from
 the core's own parameter, signal and output tables, so the two cannot drift
 apart. The FMU is compiled from the same C sources the Python package uses,
 with the flags of ``core/flags.mk``, against the FMI 2.0 standard headers shipped in
@@ -384,6 +385,8 @@ def config_header(
 ) -> str:
     values = facts["values"]
     table = pset.htc_table if math.isnan(values["thermal.htc"]) else None
+    induction = values["motor.model"] == ENUMS["motor.model"]["induction"]
+    curve = pset.curve_in_use() if induction else None
     kinds = {
         "output": "CST_FMU_OUTPUT",
         "belt_output": "CST_FMU_BELT_OUTPUT",
@@ -470,6 +473,23 @@ def config_header(
             "static const double CST_FMU_HTC_SPEED[] = {0.0};",
             "static const double CST_FMU_HTC_VALUES[] = {0.0};",
         ]
+    # the induction motor's curve as points, in the core's units (what build_model gave it)
+    slip, torque, current = (np.zeros(1), np.zeros(1), None)
+    if curve is not None:
+        slip, torque, current, _ = curve.core_arrays(values)
+    lines += [
+        f"#define CST_FMU_MOTOR_CURVE_N {len(slip) if curve is not None else 0}",
+        f"#define CST_FMU_MOTOR_CURVE_HAS_CURRENT {int(current is not None)}",
+        "static const double CST_FMU_MOTOR_CURVE_SLIP[] = {"
+        + ", ".join(_num(x) for x in slip)
+        + "};",
+        "static const double CST_FMU_MOTOR_CURVE_TORQUE[] = {"
+        + ", ".join(_num(x) for x in torque)
+        + "};",
+        "static const double CST_FMU_MOTOR_CURVE_CURRENT[] = {"
+        + ", ".join(_num(x) for x in (current if current is not None else [0.0]))
+        + "};",
+    ]
     lines += ["", "#endif", ""]
     return "\n".join(lines)
 

@@ -11,6 +11,9 @@ Values are numbers in the parameter's own unit or strings with a unit
 "stick-slip"``).  ``thermal.htc`` is either a number (a constant HTC), the
 name of a built-in table or a path to a CSV table, or ``"groove-flow"`` (the
 HTC from the lube flow through the grooves, ``thermal.htc_model``).
+``motor.curve`` is ``"kloss"`` (the induction motor's Kloss curve from its
+datasheet ratios) or the name of a built-in torque-speed curve or a path to a
+CSV curve (:func:`load_motor_curve`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from ..files import (
     resolve_builtin,
 )
 from ..text import suggest
-from .units import RAD_S_PER_RPM, RPM_PER_RAD_S, UnitError, describe, to_unit
+from .units import RAD_S_PER_RPM, RPM_PER_RAD_S, UnitError, conversion, describe, to_unit
 
 # words that stand for "not a number here: use the rule in the description"
 SPECIAL_WORDS: dict[str, str] = {
@@ -53,6 +56,9 @@ GROOVE_FLOW = "groove-flow"
 SECTIONS = sorted({p.section for p in PARAMETERS.values()} - {"scenario"})
 SET_KEYS = {"name", "description", "base", "source"}
 BUILTIN_HTC_TABLE = "ivanovic2009-illustrative"
+# motor.curve: the word for the Kloss curve; any other text names a curve table
+MOTOR_CURVE = "motor.curve"
+KLOSS = "kloss"
 
 
 @dataclass(frozen=True)
@@ -66,6 +72,100 @@ class HtcTable:
     path: Path | None = None  # the CSV file it was read from
 
 
+class CurveNeeds(ValueError):
+    """A motor curve's units need a parameter that is not (yet) given."""
+
+
+# the columns of a motor curve's CSV: name -> the units it may be given in (a unit of the
+# quantity, or "p.u." of the rated torque or current)
+CURVE_COLUMNS = {
+    "speed": "a rotational speed, like [rpm]",
+    "slip": "[-] or [%]",
+    "torque": "a torque, like [N*m] or [kN*m], or [p.u.] of the rated torque",
+    "current": "a current, like [A], or [p.u.] of motor.rated_current",
+}
+PER_UNIT = {"p.u.", "pu", "p.u"}
+# a slip this close to 0 (a speed within rounding of synchronous speed) is 0
+SYNCHRONOUS_ROUNDING = 1e-9
+
+
+@dataclass(frozen=True)
+class MotorCurve:
+    """An induction motor's torque-speed curve as its CSV file gives it: the first column
+    speeds [rad/s] or slips [-], increasing from row to row; torques in N*m or per unit
+    of the rated torque; currents in A or per unit of the rated current, or none. The
+    conversion to the core's slips, torques and currents waits for the parameters it
+    needs (:meth:`core_arrays`), which a scenario may set after the file names the curve.
+    """
+
+    axis: str  # "speed" or "slip"
+    x: np.ndarray  # rad/s or -
+    torque: np.ndarray
+    torque_pu: bool
+    current: np.ndarray | None
+    current_pu: bool
+    lines: tuple[int, ...]  # the file's line of each row
+    columns: tuple[int, int, int]  # the file's column (from 1) of x, torque, current (0: none)
+    label: str
+    path: Path
+
+    def core_arrays(
+        self, values: Mapping[str, float]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, list[int]]:
+        """Slips (increasing), torques [N*m] and currents [A] (or None) for the core, with
+        the file's line of each point; :class:`CurveNeeds` names a parameter the units
+        need that is not given."""
+
+        def need(why: str, *keys: str) -> list[float]:
+            missing = [k for k in keys if not math.isfinite(values.get(k, math.nan))]
+            if missing:
+                raise CurveNeeds(f"{self.path}: {why} needs {' and '.join(missing)}")
+            return [values[k] for k in keys]
+
+        if self.axis == "speed":
+            (w_sync,) = need("a curve over speed", "motor.synchronous_speed")
+            slip = 1.0 - self.x[::-1] / w_sync
+            slip[np.abs(slip) <= SYNCHRONOUS_ROUNDING] = 0.0
+            order = list(range(len(self.x)))[::-1]
+        else:
+            slip = self.x.copy()
+            order = list(range(len(self.x)))
+        torque = self.torque[order]
+        if self.torque_pu:
+            power, speed = need("a torque per unit", "motor.rated_power", "motor.speed")
+            torque = torque * (power / speed)
+        current = None
+        if self.current is not None:
+            current = self.current[order]
+            if self.current_pu:
+                (rated,) = need("a current per unit", "motor.rated_current")
+                current = current * rated
+        return slip, torque, current, [self.lines[k] for k in order]
+
+    def apply_to(self, model: CoreModel, values: Mapping[str, float]) -> None:
+        """Hand the curve to ``model``; a refused one raises ValueError naming the file,
+        its line and column (the core's message names the point)."""
+        slip, torque, current, lines = self.core_arrays(values)
+        try:
+            model.set_motor_curve(slip, torque, current)
+        except ParameterError as exc:
+            raise ValueError(self._where(str(exc), lines)) from None
+
+    def _where(self, message: str, lines: list[int]) -> str:
+        """The core's "motor.curve: point k, torque: reason" as the file's line and column."""
+        import re
+
+        text = message.removeprefix(f"{MOTOR_CURVE}: ")
+        found = re.match(r"point (\d+), (slip|torque|current): (.*)$", text, re.S)
+        if not found:
+            return f"{self.path}: {text}"
+        k, quantity, reason = int(found.group(1)), found.group(2), found.group(3)
+        column = {"slip": self.columns[0], "torque": self.columns[1], "current": self.columns[2]}
+        name = self.axis if quantity == "slip" else quantity
+        line = lines[k - 1] if 0 < k <= len(lines) else lines[-1]
+        return f"{self.path}: line {line}, column {column[quantity]} ({name}): {reason}"
+
+
 @dataclass
 class ParameterSet:
     """A validated parameter set: the values given, in SI, and where each came from."""
@@ -76,6 +176,7 @@ class ParameterSet:
     origin: dict[str, str] = field(default_factory=dict)
     text: dict[str, object] = field(default_factory=dict)
     htc_table: HtcTable | None = None
+    motor_curve: MotorCurve | None = None  # motor.curve's table (used if it is "table")
     files: list[str] = field(default_factory=list)
     path: Path | None = None  # the file the set was loaded from, absolute; None if built here
     builtin: bool = False  # the file is a built-in set (cstsim/data/params)
@@ -130,16 +231,37 @@ class ParameterSet:
             _apply(new, key, value, origin, Path.cwd(), problems)
         return new, problems
 
-    def apply_to(self, model: CoreModel) -> None:
+    def curve_in_use(self) -> MotorCurve | None:
+        """The motor curve table, if ``motor.curve`` names one."""
+        code = self.values.get(MOTOR_CURVE, PARAMETERS[MOTOR_CURVE].default)
+        return self.motor_curve if code == ENUMS[MOTOR_CURVE]["table"] else None
+
+    def apply_to(self, model: CoreModel, partial: bool = False) -> None:
+        """Set ``model`` up with the values and tables. A motor curve whose units need a
+        parameter not given is an error, or with ``partial`` (the values of a set alone,
+        which a scenario completes) left out."""
         for key, value in self.values.items():
             model.set_param(key, value)
         if self.htc_table is not None and math.isnan(self.values.get("thermal.htc", math.nan)):
             t = self.htc_table
             model.set_htc_table(t.force, t.speed, t.values)
+        curve = self.curve_in_use()
+        if curve is not None:
+            where = f"{self.origin.get(MOTOR_CURVE, self.name)}: {MOTOR_CURVE}"
+            try:
+                curve.apply_to(model, self.resolved())
+            except CurveNeeds as exc:
+                if not partial:
+                    raise ParameterError(f"{where}: {exc}") from None
+            except ValueError as exc:
+                raise ParameterError(f"{where}: {exc}") from None
 
     def display(self, key: str) -> object:
         """The value of ``key`` for a person: words for enumerations, SI otherwise."""
         value = self.values.get(key, PARAMETERS[key].default)
+        curve = self.curve_in_use() if key == MOTOR_CURVE else None
+        if curve is not None:
+            return curve.label
         if key in ENUMS and not math.isnan(value):
             for word, code in ENUMS[key].items():
                 if code == int(value):
@@ -170,6 +292,10 @@ def builtin_sets() -> list[str]:
 
 def builtin_htc_tables() -> list[str]:
     return builtin_names("htc", ".csv")
+
+
+def builtin_motor_curves() -> list[str]:
+    return builtin_names("motors", ".csv")
 
 
 _TABLES = FileCache()
@@ -251,6 +377,157 @@ def _read_htc_table(path: Path, ref: str) -> HtcTable:
     return HtcTable(force, speed, values, ref, path.resolve())
 
 
+_CURVES = FileCache()
+
+
+def load_motor_curve(ref: str, base_dir: Path) -> MotorCurve:
+    """Read an induction motor's torque-speed curve: a built-in name
+    (``cstsim/data/motors``) or a CSV path (relative to ``base_dir``).
+
+    The CSV's header names each column with its unit in brackets: ``speed [rpm]`` (or
+    any rotational speed) or ``slip [-]`` (or ``[%]``) first, then ``torque [N*m]`` (or
+    ``[kN*m]``, or ``[p.u.]`` of the rated torque motor.rated_power / motor.speed) and
+    optionally ``current [A]`` (or ``[p.u.]`` of motor.rated_current); one row per point,
+    the speeds (or slips) increasing. Lines starting with '#' are comments.
+    """
+    path = builtin_path("motors", ref, ".csv")
+    if path is None:
+        path = Path(ref)
+        if not path.is_absolute():
+            path = base_dir / path
+        if not path.is_file():
+            raise ValueError(
+                f"no motor curve {ref!r}: not a built-in curve "
+                f"({', '.join(builtin_motor_curves())}) and no file {path}"
+            )
+    key = (ref, str(path.resolve()))
+    cached = _CURVES.get(key)
+    if isinstance(cached, MotorCurve):
+        return cached
+    curve = _read_motor_curve(path, ref)
+    _CURVES.put(key, curve, [path])
+    return curve
+
+
+CURVE_MAX_ROWS = 10_000
+
+
+def _curve_header(cells: list[str], path: Path, line: int) -> dict[str, tuple[int, str]]:
+    """The curve's columns: name -> (index, unit). Its messages name columns by their
+    number, never quoting the file (which may be one named by mistake)."""
+    import re
+
+    usage = (
+        "the header names each column with its unit: 'speed [rpm]' or 'slip [-]', "
+        "'torque [N*m]' or 'torque [p.u.]', and optionally 'current [A]' or "
+        "'current [p.u.]' (is this a motor curve?)"
+    )
+    found: dict[str, tuple[int, str]] = {}
+    for j, cell in enumerate(cells):
+        m = re.fullmatch(r"\s*([A-Za-z]+)\s*\[([^\]]*)\]\s*", cell)
+        if not m or m.group(1).lower() not in CURVE_COLUMNS:
+            raise ValueError(f"{path}: line {line}, column {j + 1}: {usage}")
+        name = m.group(1).lower()
+        if name in found or (name in ("speed", "slip") and ({"speed", "slip"} & set(found))):
+            raise ValueError(
+                f"{path}: line {line}, column {j + 1}: a second {name} column; {usage}"
+            )
+        found[name] = (j, m.group(2).strip())
+    if not ({"speed", "slip"} & set(found)) or "torque" not in found:
+        raise ValueError(f"{path}: line {line}: the header lacks a column; {usage}")
+    axis = "speed" if "speed" in found else "slip"
+    if found[axis][0] != 0:
+        raise ValueError(f"{path}: line {line}: the {axis} column must come first; {usage}")
+    return found
+
+
+def _curve_scale(name: str, unit: str, path: Path, line: int, column: int) -> tuple[float, bool]:
+    """(factor to SI, per unit) of a curve column's unit."""
+    if name in ("torque", "current") and unit.lower() in PER_UNIT:
+        return 1.0, True
+    if name == "slip":
+        if unit in ("-", "", "1"):
+            return 1.0, False
+        if unit == "%":
+            return 0.01, False
+        raise ValueError(
+            f"{path}: line {line}, column {column} ({name}): the unit must be {CURVE_COLUMNS[name]}"
+        )
+    si = {"speed": "rad/s", "torque": "N*m", "current": "A"}[name]
+    try:
+        a, _ = conversion(unit, si)
+    except UnitError:
+        raise ValueError(
+            f"{path}: line {line}, column {column} ({name}): the unit must be {CURVE_COLUMNS[name]}"
+        ) from None
+    return a, False
+
+
+def _read_motor_curve(path: Path, ref: str) -> MotorCurve:
+    """The curve of ``path``. Its messages say where a fault is (line, column), never
+    what the file holds, as :func:`_read_htc_table`'s."""
+    text = decode_text(path.read_bytes(), path, ParameterError)
+    numbered = [(i + 1, ln.strip()) for i, ln in enumerate(text.splitlines())]
+    numbered = [(i, ln) for i, ln in numbered if ln and not ln.startswith("#")]
+    if len(numbered) < 3:
+        raise ValueError(
+            f"{path}: a motor curve needs a header row and at least 2 rows of points "
+            f"(it has {max(len(numbered) - 1, 0)})"
+        )
+    if len(numbered) > CURVE_MAX_ROWS + 1:
+        raise ValueError(f"{path}: a motor curve has at most {CURVE_MAX_ROWS} rows")
+    head_line, head_text = numbered[0]
+    cols = _curve_header(head_text.split(","), path, head_line)
+    width = len(head_text.split(","))
+    rows, lines = [], []
+    for line, ln in numbered[1:]:
+        cells = ln.split(",")
+        if len(cells) != width:
+            raise ValueError(f"{path}: line {line}: {len(cells)} columns, the header has {width}")
+        row = []
+        for j, cell in enumerate(cells):
+            name = next(n for n, (k, _) in cols.items() if k == j)
+            try:
+                v = float(cell)
+            except ValueError:
+                raise ValueError(
+                    f"{path}: line {line}, column {j + 1} ({name}): not a number"
+                ) from None
+            if not math.isfinite(v):
+                raise ValueError(
+                    f"{path}: line {line}, column {j + 1} ({name}): must be a finite number"
+                )
+            row.append(v)
+        rows.append(row)
+        lines.append(line)
+    data = np.array(rows)
+    axis = "speed" if "speed" in cols else "slip"
+    scaled = {}
+    for name, (j, unit) in cols.items():
+        factor, pu = _curve_scale(name, unit, path, head_line, j + 1)
+        scaled[name] = (data[:, j] * factor, pu)
+    x = scaled[axis][0]
+    for k in range(1, len(x)):
+        if not x[k] > x[k - 1]:
+            raise ValueError(
+                f"{path}: line {lines[k]}, column 1 ({axis}): the {axis}s must increase "
+                "strictly from row to row"
+            )
+    current = scaled.get("current")
+    return MotorCurve(
+        axis=axis,
+        x=x,
+        torque=scaled["torque"][0],
+        torque_pu=scaled["torque"][1],
+        current=current[0] if current else None,
+        current_pu=current[1] if current else False,
+        lines=tuple(lines),
+        columns=(1, cols["torque"][0] + 1, cols["current"][0] + 1 if "current" in cols else 0),
+        label=ref,
+        path=path.resolve(),
+    )
+
+
 def _table_units(cell: str, path: Path) -> tuple[str, str]:
     import re
 
@@ -293,6 +570,17 @@ def _apply(
 
 
 def _parse(key: str, unit: str, value: object, base_dir: Path, pset: ParameterSet) -> float:
+    if key == MOTOR_CURVE:
+        if value == KLOSS:
+            pset.motor_curve = None
+            return float(ENUMS[MOTOR_CURVE][KLOSS])
+        if not isinstance(value, str) or not value.strip():
+            raise ValueError(
+                f"must be {KLOSS!r} or the name or path of a CSV torque-speed curve "
+                f"(built-in: {', '.join(builtin_motor_curves())})"
+            )
+        pset.motor_curve = load_motor_curve(value, base_dir)
+        return float(ENUMS[MOTOR_CURVE]["table"])
     if key in ENUMS:
         choices = ENUMS[key]
         if isinstance(value, bool) and "true" in choices:  # TOML's true and false
@@ -412,17 +700,29 @@ def _read_parameter_set(path: Path, label: str, depth: int) -> ParameterSet:
         raise ParameterError(problems)
     if pset.htc_table is not None and pset.htc_table.path is not None:
         pset.sources.append(pset.htc_table.path)
+    if pset.motor_curve is not None:
+        pset.sources.append(pset.motor_curve.path)
     return pset
 
 
 def value_problems(pset: ParameterSet, default_origin: str) -> list[str]:
     """Range problems of the given values, as checked by the C core."""
     model = CoreModel()
-    pset.apply_to(model)
+    try:
+        pset.apply_to(model, partial=True)
+    except ParameterError as exc:
+        return exc.problems
     return [
-        f"{pset.origin.get(key, default_origin)}: {key}: {reason}{other_origins(pset, key, reason)}"
+        f"{pset.origin.get(key, default_origin)}: {key}: {reason}{curve_note(pset, key)}"
+        f"{other_origins(pset, key, reason)}"
         for key, reason in model.validate(values_only=True)
     ]
+
+
+def curve_note(pset: ParameterSet, key: str) -> str:
+    """For a problem of motor.curve: the file of the curve."""
+    curve = pset.curve_in_use() if key == MOTOR_CURVE else None
+    return f" (curve {curve.path})" if curve is not None else ""
 
 
 def other_origins(pset: ParameterSet, key: str, reason: str) -> str:

@@ -15,7 +15,13 @@ from ..errors import ParameterError, SolverError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
 from .drives import DriveRun, build_followers, drives_summary, drives_warnings
-from .params import ParameterSet, implausible, load_parameter_set, other_origins
+from .params import (
+    ParameterSet,
+    curve_note,
+    implausible,
+    load_parameter_set,
+    other_origins,
+)
 from .result import (
     OUTPUT_INDEX,
     Outputs,
@@ -54,7 +60,10 @@ def build_model(
         else:
             where = pset.origin.get(key, set_label)
             hint = "" if key in pset.origin else f" (scenario {scenario.name} uses it)"
-            problems.append(f"{where}: {key}: {reason}{hint}{other_origins(pset, key, reason)}")
+            problems.append(
+                f"{where}: {key}: {reason}{hint}{curve_note(pset, key)}"
+                f"{other_origins(pset, key, reason)}"
+            )
     if problems:
         raise ParameterError(problems)
     return model
