@@ -308,6 +308,7 @@ SCENARIOS = (
     "belt-3km-start",
     "cst-start",
     "cst-start-dol",
+    "cst-start-dol-curve",
     "gear-ramp",
     "thermal-step",
     "torque-step",

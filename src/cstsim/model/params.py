@@ -713,15 +713,15 @@ def value_problems(pset: ParameterSet, default_origin: str) -> list[str]:
     except ParameterError as exc:
         return exc.problems
     return [
-        f"{pset.origin.get(key, default_origin)}: {key}: {reason}{curve_note(pset, key)}"
+        f"{pset.origin.get(key, default_origin)}: {key}: {reason}{curve_note(pset, key, reason)}"
         f"{other_origins(pset, key, reason)}"
         for key, reason in model.validate(values_only=True)
     ]
 
 
-def curve_note(pset: ParameterSet, key: str) -> str:
-    """For a problem of motor.curve: the file of the curve."""
-    curve = pset.curve_in_use() if key == MOTOR_CURVE else None
+def curve_note(pset: ParameterSet, key: str, reason: str) -> str:
+    """For a problem of motor.curve, or one that names it: the file of the curve."""
+    curve = pset.curve_in_use() if key == MOTOR_CURVE or MOTOR_CURVE in reason else None
     return f" (curve {curve.path})" if curve is not None else ""
 
 

@@ -61,7 +61,7 @@ def build_model(
             where = pset.origin.get(key, set_label)
             hint = "" if key in pset.origin else f" (scenario {scenario.name} uses it)"
             problems.append(
-                f"{where}: {key}: {reason}{hint}{curve_note(pset, key)}"
+                f"{where}: {key}: {reason}{hint}{curve_note(pset, key, reason)}"
                 f"{other_origins(pset, key, reason)}"
             )
     if problems:
