@@ -694,3 +694,54 @@ void test_nonfinite(void)
     free(r.rows);
     cst_free(m);
 }
+
+/* The induction motor's curve as points (cst_set_motor_curve): refusals that name the
+ * point, a refused curve keeps the one before, and clones and saved states carry it. */
+void test_motor_curve(void)
+{
+    cst_model *m = cst_create();
+    const double s[4] = {0.0, 0.01, 0.1, 1.0}, T[4] = {0.0, 5000.0, 12000.0, 8000.0};
+    const double I[4] = {200.0, 800.0, 4000.0, 5000.0};
+    const double s_back[4] = {0.0, 0.1, 0.01, 1.0}, T_dip[4] = {0.0, 5000.0, 4000.0, 8000.0};
+    const double T_zero[4] = {10.0, 5000.0, 12000.0, 8000.0}, I_neg[4] = {200.0, 800.0, -1.0, 5000.0};
+    const double s_short[4] = {0.0, 0.01, 0.1, 0.9};
+    check(cst_set_motor_curve(m, 4, s, T, I) == 0, "motor curve: a good curve is taken");
+    const size_t size = cst_state_size(m);
+    const struct {
+        const double *s, *T, *I;
+        const char *says;
+    } bad[] = {
+        {s_back, T, NULL, "motor.curve: point 3, slip:"},
+        {s, T_dip, NULL, "motor.curve: point 3, torque: must rise"},
+        {s, T_zero, NULL, "motor.curve: point 1, torque: must be 0"},
+        {s, T, I_neg, "motor.curve: point 3, current:"},
+        {s_short, T, NULL, "motor.curve: point 4, slip: the curve must reach standstill"},
+        {s + 1, T + 1, I + 1, "motor.curve: point 1, slip: a curve with currents"},
+    };
+    for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        const int n = bad[k].s == s + 1 ? 3 : 4;
+        const int rc = cst_set_motor_curve(m, n, bad[k].s, bad[k].T, bad[k].I);
+        check(rc == CST_E_PARAM && strncmp(cst_last_error(m), bad[k].says, strlen(bad[k].says)) == 0,
+              "motor curve: refused naming the point: \"%s\"", cst_last_error(m));
+    }
+    check(cst_state_size(m) == size, "motor curve: a refused curve keeps the one before");
+    /* a clone has the curve, and a saved setup restores it into a model without one */
+    cst_model *c = cst_clone_setup(m);
+    check(c && cst_state_size(c) == size, "motor curve: a clone carries the curve");
+    unsigned char *buf = malloc(size);
+    cst_model *r = cst_create();
+    check(buf && cst_state_save(m, buf, size) == 0 && cst_state_restore(r, buf, size) == 0 &&
+              cst_state_size(r) == size,
+          "motor curve: a saved state carries the curve (%zu bytes)", size);
+    /* motor.curve = table without a curve is named by validation */
+    static char why[1 << 16];
+    cst_set_motor_curve(r, 0, NULL, NULL, NULL);
+    cst_set_param(r, cst_param_index("motor.model"), CST_MOTOR_INDUCTION);
+    cst_set_param(r, cst_param_index("motor.curve"), CST_MOTOR_CURVE_TABLE);
+    check(cst_validate(r, 0, why, (int)sizeof why) > 0 && contains(why, "motor.curve\tis a table"),
+          "motor curve: motor.curve = table without a curve is a problem of motor.curve");
+    free(buf);
+    cst_free(r);
+    cst_free(c);
+    cst_free(m);
+}

@@ -698,6 +698,7 @@ int main(void)
 
     test_api_tables();
     test_enum_words();
+    test_motor_curve();
     test_tunable();
     test_derived();
     test_not_initialized();

@@ -63,6 +63,7 @@ double max3(double a, double b, double c);
 /* ---- test_api.c: the tables, derived quantities and error paths */
 void test_api_tables(void);
 void test_enum_words(void);
+void test_motor_curve(void);
 void test_tunable(void);
 void test_derived(void);
 void test_not_initialized(void);
