@@ -664,6 +664,10 @@ def test_a_curve_per_unit_needs_the_rated_values_it_is_per_unit_of(tmp_path):
     over["motor.rated_power"] = "800 kW"
     message = _refused(tmp_path, text, over=over, scenario="cst-start")
     assert "a current per unit needs motor.rated_current" in message
+    # a motor that is no induction motor does not use the curve, nor need its values
+    over = {"motor.curve": str(tmp_path / "curve.csv")}
+    r = cstsim.simulate("cst-start", overrides=over, duration=0.5)
+    assert r.summary["peak_motor_current"] is None
 
 
 def test_a_curve_named_in_a_parameter_file_is_found_beside_it(tmp_path):

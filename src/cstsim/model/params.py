@@ -238,8 +238,9 @@ class ParameterSet:
 
     def apply_to(self, model: CoreModel, partial: bool = False) -> None:
         """Set ``model`` up with the values and tables. A motor curve whose units need a
-        parameter not given is an error, or with ``partial`` (the values of a set alone,
-        which a scenario completes) left out."""
+        parameter not given is an error if the motor is an induction motor, else (and
+        with ``partial``: the values of a set alone, which a scenario completes) left
+        out."""
         for key, value in self.values.items():
             model.set_param(key, value)
         if self.htc_table is not None and math.isnan(self.values.get("thermal.htc", math.nan)):
@@ -248,10 +249,12 @@ class ParameterSet:
         curve = self.curve_in_use()
         if curve is not None:
             where = f"{self.origin.get(MOTOR_CURVE, self.name)}: {MOTOR_CURVE}"
+            values = self.resolved()
+            induction = values["motor.model"] == ENUMS["motor.model"]["induction"]
             try:
-                curve.apply_to(model, self.resolved())
+                curve.apply_to(model, values)
             except CurveNeeds as exc:
-                if not partial:
+                if induction and not partial:
                     raise ParameterError(f"{where}: {exc}") from None
             except ValueError as exc:
                 raise ParameterError(f"{where}: {exc}") from None
@@ -708,11 +711,12 @@ def _read_parameter_set(path: Path, label: str, depth: int) -> ParameterSet:
 def value_problems(pset: ParameterSet, default_origin: str) -> list[str]:
     """Range problems of the given values, as checked by the C core."""
     model = CoreModel()
+    problems = []
     try:
         pset.apply_to(model, partial=True)
-    except ParameterError as exc:
-        return exc.problems
-    return [
+    except ParameterError as exc:  # the curve's, set last: the values are all set
+        problems += exc.problems
+    return problems + [
         f"{pset.origin.get(key, default_origin)}: {key}: {reason}{curve_note(pset, key, reason)}"
         f"{other_origins(pset, key, reason)}"
         for key, reason in model.validate(values_only=True)
