@@ -215,11 +215,8 @@ def big_log(path):
                 n += 1
 
 
-def test_replay_of_a_million_row_log_is_bounded(tmp_path, request):
-    if not request.config.getoption("--fuzz-long"):
-        # bounded in memory now, but about a minute long, most of it the C core's
-        # integration (FINDINGS.md): too long for the default run
-        pytest.skip("a million-row replay takes about a minute: run with --fuzz-long")
+def test_replay_of_a_million_row_log_is_bounded(tmp_path):
+    # about a minute, most of it the C core's integration (FINDINGS.md): in the slow tests
     log = tmp_path / "big.csv"
     big_log(log)
     (tmp_path / "big.map.toml").write_bytes(fam_logs.MAP)
