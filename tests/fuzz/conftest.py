@@ -90,27 +90,62 @@ def fmu_calls(fmu_target, fuzz_work):
     return run
 
 
+# what the families and regression tests of each pytest-xdist worker found, gathered in
+# the controlling process (pytest_testnodedown), which prints the summary
+_FROM_WORKERS: list[dict] = []
+
+
+def _own_results() -> dict:
+    reps = harness.REPORTS.values()
+    return {
+        "lines": [r.summary_line() for r in reps],
+        "cases": sum(r.cases for r in reps),
+        "cpu": sum(r.cpu for r in reps),
+        "wall": sum(r.wall for r in reps),
+        "extra": list(harness.EXTRA_LINES),
+        "json": [r.to_json() for r in reps],
+    }
+
+
+def pytest_sessionfinish(session):
+    out = getattr(session.config, "workeroutput", None)
+    if out is not None:  # a worker: hand the results to the controller
+        import json
+
+        out["cstsim_fuzz"] = json.dumps(_own_results(), default=str)
+
+
+def pytest_testnodedown(node, error):
+    import json
+
+    got = getattr(node, "workeroutput", {}).get("cstsim_fuzz")
+    if got:
+        _FROM_WORKERS.append(json.loads(got))
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
-    if not harness.REPORTS and not harness.EXTRA_LINES:
+    parts = [_own_results(), *_FROM_WORKERS]
+    lines = [ln for p in parts for ln in p["lines"]]
+    extra = [ln for p in parts for ln in p["extra"]]
+    if not lines and not extra:
         return
     tr = terminalreporter
     tr.section("cstsim fuzz: counts and time per family")
-    for rep in harness.REPORTS.values():
-        tr.write_line(rep.summary_line())
-    if harness.REPORTS:
-        reps = harness.REPORTS.values()
+    for line in lines:
+        tr.write_line(line)
+    if lines:
         tr.write_line(
-            f"{'all':8s} {sum(r.cases for r in reps):5d} cases {sum(r.cpu for r in reps):6.1f} s "
-            f"CPU {sum(r.wall for r in reps):6.1f} s wall"
+            f"{'all':8s} {sum(p['cases'] for p in parts):5d} cases "
+            f"{sum(p['cpu'] for p in parts):6.1f} s CPU {sum(p['wall'] for p in parts):6.1f} s wall"
         )
-    for line in harness.EXTRA_LINES:
+    for line in extra:
         tr.write_line(line)
     try:
         import json
 
         d = config.cache.mkdir("fuzz")
         (d / "report.json").write_text(
-            json.dumps([r.to_json() for r in harness.REPORTS.values()], indent=1, default=str)
+            json.dumps([j for p in parts for j in p["json"]], indent=1, default=str)
         )
         tr.write_line(f"full report: {d / 'report.json'}")
     except Exception:  # noqa: BLE001
