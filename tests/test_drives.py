@@ -116,8 +116,10 @@ def test_a_follower_sits_at_the_tail_and_reads_its_pressure():
 
 def test_one_drive_per_pulley_and_no_saved_states():
     master, f = _with_follower()
-    with pytest.raises(ParameterError, match="one drive per pulley"):
-        master.add_drive(_second_tail())
+    master.add_drive(_second_tail())
+    with pytest.raises(SolverError, match="drives 2 and 3 turn the same pulley"):
+        master.initialize(0.0)
+    master, f = _with_follower()
     master.initialize(0.0)
     with pytest.raises(SolverError):
         master.save_state()
@@ -195,3 +197,62 @@ def test_the_command_line_wins_over_the_drive_entry():
     assert res.summary["drives"][1]["share_set"] == 0.3
     with pytest.raises(SolverError, match="drive tail: actuator.time_constant"):
         cstsim.simulate("belt-3km-head-tail", overrides={"actuator.time_constant": 0.0})
+
+
+@pytest.fixture(scope="module")
+def booster():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "belt-3km-booster.toml"
+    return cstsim.simulate(path)
+
+
+def test_an_intermediate_drive_shares_and_balances(booster):
+    rows = booster.summary["drives"]
+    assert [r["position"] for r in rows] == ["head", "carry"]
+    # the issue's criterion, as for the tail drive: the set ratio within 2 % after the ramp
+    assert rows[1]["share_after_ramp"] == pytest.approx(1.0, rel=0.02)
+    assert abs(booster.summary["belt"]["energy"]["relative_residual"]) <= 1e-6
+
+
+def test_an_intermediate_drive_is_the_carry_strand_tensions_at_its_pulley(booster):
+    """tau = r (T(c_k) - T(c_k-1) + R_k): the element arriving from the tail's side less
+    the one leaving towards the head, plus the node's running and lift resistance, which
+    at speed is (f C g (m'_RO + (m'_B + m'_G) cos d) + (m'_B + m'_G) g sin d) l, the DIN
+    22101 terms of a carry strand's metre (re-derived here from the set)."""
+    v = booster.params.resolved()
+    n, L = int(v["belt.elements"]), v["belt.length"]
+    l, k = L / n, round(1500.0 / (L / n))
+    g = 9.80665  # standard gravity
+    sin_d = v["belt.lift"] / L
+    cos_d = (1 - sin_d**2) ** 0.5
+    m_bg = v["belt.mass_per_metre"] + v["belt.load_per_metre"] * v["belt.load_factor"]
+    fc = v["belt.friction_factor"] * v["belt.length_coefficient"]
+    r_node = (fc * g * (v["belt.carry_idler_mass"] + m_bg * cos_d) + m_bg * g * sin_d) * l
+    belt = booster.belt
+    # the profile runs return strand r_0..r_N-1, then carry c_N-1..c_0: T(c_j) at 2N-1-j
+    t_in, t_out = belt.tension[:, 2 * n - 1 - k], belt.tension[:, 2 * n - k]
+    t = booster.outputs["time"]
+    moving = t > 100.0
+    tau = booster.drives[0].outputs["tau_load"]
+    expected = v["belt.pulley_radius"] * (t_in - t_out + r_node)
+    # the same sums in another order: rounding, ~1e-12 of the torque's size
+    assert np.max(np.abs(tau[moving] - expected[moving])) <= 1e-9 * np.max(np.abs(tau))
+    # and its pulley turns the belt's node k: the node's speed in the profile
+    node_speed = belt.speed[:, 2 * n - k]
+    v_pulley = -v["belt.pulley_radius"] * booster.drives[0].outputs["omega_carrier"]
+    assert np.max(np.abs(node_speed - v_pulley)) <= 1e-12 * np.max(np.abs(v_pulley))
+
+
+def test_an_intermediate_drive_needs_a_node(tmp_path):
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "belt-3km-booster.toml").read_text()
+    off = tmp_path / "off.toml"
+    off.write_text(text.replace('distance = "1500 m"', 'distance = "40 m"'))
+    with pytest.raises(SolverError, match="drive booster: drive.distance 40 m from the head"):
+        cstsim.simulate(off)
+    none = tmp_path / "none.toml"
+    none.write_text(text.replace('distance = "1500 m"\n', ""))
+    with pytest.raises(CstError, match="drives\\[0\\].distance: an intermediate drive"):
+        cstsim.simulate(none)

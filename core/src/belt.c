@@ -155,38 +155,59 @@ void belt_rest_state(const belt_line *b, double v, double *yb)
         yb[ix_xdot(b)] = 0.0;
 }
 
-/* the tail node's speed: its state, or the tail drive's pulley (v_tail not NaN) */
-static double tail_speed(const belt_line *b, const double *yb, double v_tail)
+/* Whether a drive turns carry node k (k = N: the tail pulley), and its speed. */
+static int pinned(const belt_pins *pin, int k, double *v)
 {
-    return isnan(v_tail) ? yb[ix_tail(b)] : v_tail;
+    for (int i = 0; pin && i < pin->count; i++)
+        if (pin->node[i] == k) {
+            *v = pin->v[i];
+            return 1;
+        }
+    return 0;
 }
 
-static double speed_r(const belt_line *b, const double *yb, double v_head, double v_tail, int k)
+/* the tail node's speed: its state, or the tail drive's pulley */
+static double tail_speed(const belt_line *b, const double *yb, const belt_pins *pin)
 {
-    return k == 0 ? v_head : (k == b->n ? tail_speed(b, yb, v_tail) : yb[ix_vr(k)]);
+    double v;
+    return pinned(pin, b->n, &v) ? v : yb[ix_tail(b)];
 }
 
-static double speed_c(const belt_line *b, const double *yb, double v_head, double v_tail, int k)
+static double speed_r(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                      int k)
 {
-    return k == 0 ? v_head : (k == b->n ? tail_speed(b, yb, v_tail) : yb[ix_vc(k)]);
+    return k == 0 ? v_head : (k == b->n ? tail_speed(b, yb, pin) : yb[ix_vr(k)]);
+}
+
+/* carry node k's speed: the head, a node a drive turns, a free node, the tail */
+static double speed_c(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                      int k)
+{
+    double v;
+    if (k == 0)
+        return v_head;
+    if (k == b->n)
+        return tail_speed(b, yb, pin);
+    return pin && pinned(pin, k, &v) ? v : yb[ix_vc(k)];
 }
 
 /* Speed of node i of the loop in travel order from the head (0 = head,
  * 1 .. N-1 return, N = tail, N+1 .. 2N-1 carry towards the head). */
-double belt_speed_at(const belt_line *b, const double *yb, double v_head, double v_tail, int node)
+double belt_speed_at(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                     int node)
 {
-    return node <= b->n ? speed_r(b, yb, v_head, v_tail, node)
-                        : speed_c(b, yb, v_head, v_tail, 2 * b->n - node);
+    return node <= b->n ? speed_r(b, yb, v_head, pin, node)
+                        : speed_c(b, yb, v_head, pin, 2 * b->n - node);
 }
 
 /* The force of the belt on the drive pulley, braking forward [N]: T1 - T2 and
  * the head node's resistance (out->t1, out->t2 and out->head set). */
-double belt_head_force(const belt_line *b, const double *yb, double v_head, double v_tail,
+double belt_head_force(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
                        belt_forces *out)
 {
     const double xd = b->n == 1 && b->gravity ? yb[ix_xdot(b)] : 0.0;
-    const double der = speed_r(b, yb, v_head, v_tail, 1) - v_head + xd;
-    const double dec = v_head - speed_c(b, yb, v_head, v_tail, 1) + xd;
+    const double der = speed_r(b, yb, v_head, pin, 1) - v_head + xd;
+    const double dec = v_head - speed_c(b, yb, v_head, pin, 1) + xd;
     out->t1 = b->k * yb[ix_ec(0)] + b->c * dec;
     out->t2 = b->k * yb[ix_er(0)] + b->c * der;
     const double R_end = 0.5 * (b->R_carry + b->R_return) * b->l;
@@ -198,8 +219,8 @@ double belt_head_force(const belt_line *b, const double *yb, double v_head, doub
 /* The elastic belt's right-hand side fb (laid out as its states yb) with the
  * head node moving at v_head (the drive pulley's surface); tensions of the
  * elements in T_ret[k] = T(r_k) and T_car[k] = T(c_k). */
-int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail, double *fb,
-             double *T_ret, double *T_car, belt_forces *out)
+int belt_rhs(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+             double *fb, double *T_ret, double *T_car, belt_forces *out)
 {
     const int n = b->n;
     const double l = b->l;
@@ -207,10 +228,8 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail,
     double p_damp = 0.0, p_res = 0.0;
     for (int k = 0; k < n; k++) {
         const double grow = k == n - 1 ? xd : 0.0; /* the carriage lengthens both tail elements */
-        const double der =
-            speed_r(b, yb, v_head, v_tail, k + 1) - speed_r(b, yb, v_head, v_tail, k) + grow;
-        const double dec =
-            speed_c(b, yb, v_head, v_tail, k) - speed_c(b, yb, v_head, v_tail, k + 1) + grow;
+        const double der = speed_r(b, yb, v_head, pin, k + 1) - speed_r(b, yb, v_head, pin, k) + grow;
+        const double dec = speed_c(b, yb, v_head, pin, k) - speed_c(b, yb, v_head, pin, k + 1) + grow;
         T_ret[k] = b->k * yb[ix_er(k)] + b->c * der;
         T_car[k] = b->k * yb[ix_ec(k)] + b->c * dec;
         p_damp += b->c * (der * der + dec * dec);
@@ -219,19 +238,24 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail,
     }
     const double kvl = b->kv * l;
     for (int k = 1; k < n; k++) {
-        const double vr = yb[ix_vr(k)], vc = yb[ix_vc(k)];
+        double vc = yb[ix_vc(k)];
+        /* a drive's pulley turns this node: its state is left at rest, its mass is
+         * the drive's, its resistance stays the belt's */
+        const int driven = pin && pinned(pin, k, &vc);
+        const double vr = yb[ix_vr(k)];
         const double Rr = belt_node_resistance(b, b->R_return * l, kvl, b->G_return * l, vr);
         const double Rc = belt_node_resistance(b, b->R_carry * l, kvl, b->G_carry * l, vc);
         fb[ix_vr(k)] = (T_ret[k] - T_ret[k - 1] - Rr) / (b->m_return * l);
-        fb[ix_vc(k)] = (T_car[k - 1] - T_car[k] - Rc) / (b->m_carry * l);
+        fb[ix_vc(k)] = driven ? 0.0 : (T_car[k - 1] - T_car[k] - Rc) / (b->m_carry * l);
         p_res += Rr * vr + Rc * vc;
     }
     const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
     const double G_end = 0.5 * (b->G_carry + b->G_return) * l;
-    const double vt = tail_speed(b, yb, v_tail);
+    double vt = yb[ix_tail(b)];
+    const int tail_driven = pinned(pin, n, &vt);
     const double Rt = belt_node_resistance(b, R_end, kvl, G_end, vt);
     /* a tail drive turns the tail pulley: the node's state is left at rest */
-    fb[ix_tail(b)] = isnan(v_tail) ? (T_car[n - 1] - T_ret[n - 1] - Rt) / b->m_tail : 0.0;
+    fb[ix_tail(b)] = tail_driven ? 0.0 : (T_car[n - 1] - T_ret[n - 1] - Rt) / b->m_tail;
     const double Rh = belt_node_resistance(b, R_end, kvl, G_end, v_head);
     p_res += Rt * vt + Rh * v_head;
     double p_fric = 0.0;
@@ -389,33 +413,47 @@ double belt_strain_energy(const belt_line *b, const double *yb)
     return 0.5 * b->k * s;
 }
 
-/* The force of the belt on a tail drive's pulley turning at v_tail, braking
- * forward [N]: the tight side (the return strand arriving) less the slack side
- * (the carry strand leaving) and the tail node's resistance. */
-double belt_tail_force(const belt_line *b, const double *yb, double v_head, double v_tail)
+/* The force of the belt on a drive's pulley at node k of the carry strand
+ * (1 .. N-1; N: the tail pulley), braking forward [N]: the tight side (the
+ * element arriving: at the tail the return strand's, on the carry strand the
+ * one from the tail's side) less the slack side (the element leaving) and the
+ * node's resistance, the pulley turning at its pinned speed. */
+double belt_node_force(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                       int k)
 {
     const int n = b->n;
     const double xd = b->gravity ? yb[ix_xdot(b)] : 0.0;
-    const double der = v_tail - speed_r(b, yb, v_head, v_tail, n - 1) + xd;
-    const double dec = speed_c(b, yb, v_head, v_tail, n - 1) - v_tail + xd;
-    const double t_r = b->k * yb[ix_er(n - 1)] + b->c * der;
-    const double t_c = b->k * yb[ix_ec(n - 1)] + b->c * dec;
-    const double R_end = 0.5 * (b->R_carry + b->R_return) * b->l;
-    const double G_end = 0.5 * (b->G_carry + b->G_return) * b->l;
-    return t_r - t_c + belt_node_resistance(b, R_end, b->kv * b->l, G_end, v_tail);
+    const double l = b->l;
+    double v = k == n ? yb[ix_tail(b)] : yb[ix_vc(k)]; /* the pulley's, if pinned */
+    pinned(pin, k, &v);
+    if (k == n) {
+        const double der = v - speed_r(b, yb, v_head, pin, n - 1) + xd;
+        const double dec = speed_c(b, yb, v_head, pin, n - 1) - v + xd;
+        const double t_r = b->k * yb[ix_er(n - 1)] + b->c * der;
+        const double t_c = b->k * yb[ix_ec(n - 1)] + b->c * dec;
+        const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
+        const double G_end = 0.5 * (b->G_carry + b->G_return) * l;
+        return t_r - t_c + belt_node_resistance(b, R_end, b->kv * l, G_end, v);
+    }
+    /* c_k runs from node k + 1 to node k, c_(k-1) from node k on towards the head */
+    const double in = v - speed_c(b, yb, v_head, pin, k + 1) + (k == n - 1 ? xd : 0.0);
+    const double out = speed_c(b, yb, v_head, pin, k - 1) - v;
+    const double t_in = b->k * yb[ix_ec(k)] + b->c * in;
+    const double t_out = b->k * yb[ix_ec(k - 1)] + b->c * out;
+    return t_in - t_out + belt_node_resistance(b, b->R_carry * l, b->kv * l, b->G_carry * l, v);
 }
 
-/* kinetic energy of the free nodes, the tail (unless a tail drive turns it:
- * then it is that drive's carrier's) and the carriage [J] (the head node's is
- * the carrier's) */
-double belt_kinetic_energy(const belt_line *b, const double *yb, int tail_driven)
+/* kinetic energy of the free nodes, the tail and the carriage [J]; the head
+ * node's is the carrier's, and so is a node's that a drive turns */
+double belt_kinetic_energy(const belt_line *b, const double *yb, const belt_pins *pin)
 {
-    double sr = 0.0, sc = 0.0;
+    double sr = 0.0, sc = 0.0, v;
     for (int k = 1; k < b->n; k++) {
         sr += yb[ix_vr(k)] * yb[ix_vr(k)];
-        sc += yb[ix_vc(k)] * yb[ix_vc(k)];
+        if (!(pin && pinned(pin, k, &v)))
+            sc += yb[ix_vc(k)] * yb[ix_vc(k)];
     }
-    const double vt = tail_driven ? 0.0 : yb[ix_tail(b)];
+    const double vt = pinned(pin, b->n, &v) ? 0.0 : yb[ix_tail(b)];
     double e = 0.5 * b->l * (b->m_return * sr + b->m_carry * sc) + 0.5 * b->m_tail * vt * vt;
     if (b->gravity)
         e += 0.5 * b->m_c * yb[ix_xdot(b)] * yb[ix_xdot(b)];

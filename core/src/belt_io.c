@@ -123,8 +123,9 @@ static void belt_channels(cst_model *m, double t, const double *y, double *out, 
     const int n = b->n;
     double *Tr = m->belt_T, *Tc = m->belt_T + n;
     belt_forces bf;
-    const double vt = drives_tail_speed(m, y);
-    belt_rhs(b, yb, v, vt, m->belt_T + 2 * n, Tr, Tc, &bf);
+    belt_pins pins;
+    const belt_pins *pin = drives_pins(m, y, &pins);
+    belt_rhs(b, yb, v, pin, m->belt_T + 2 * n, Tr, Tc, &bf);
     double lo_r = Tr[0], lo_c = Tc[0], hi = dmax(Tr[0], Tc[0]);
     for (int k = 1; k < n; k++) {
         lo_r = dmin(lo_r, Tr[k]);
@@ -141,7 +142,7 @@ static void belt_channels(cst_model *m, double t, const double *y, double *out, 
     out[CST_BELT_MAX_TENSION] = hi;
     out[CST_BELT_TAKEUP_POSITION] = x;
     out[CST_BELT_TAKEUP_TENSION] = Tr[n - 1] + Tc[n - 1];
-    out[CST_BELT_BELT_KINETIC_ENERGY] = belt_kinetic_energy(b, yb, m->tail != NULL);
+    out[CST_BELT_BELT_KINETIC_ENERGY] = belt_kinetic_energy(b, yb, pin);
     out[CST_BELT_STRAIN_ENERGY] = belt_strain_energy(b, yb);
     out[CST_BELT_TAKEUP_ENERGY] = -b->F_w * x;
     out[CST_BELT_RESISTANCE_WORK] = y[m->ix_Wres];
@@ -154,7 +155,7 @@ static void belt_channels(cst_model *m, double t, const double *y, double *out, 
         profile[2 * n - 1 - k] = Tc[k];
     }
     for (int i = 0; i < 2 * n; i++)
-        profile[2 * n + i] = belt_speed_at(b, yb, v, vt, i);
+        profile[2 * n + i] = belt_speed_at(b, yb, v, pin, i);
 }
 
 void model_belt_outputs(cst_model *m, double t, const double *y, double *out)

@@ -75,20 +75,28 @@ void belt_setup(belt_line *b, const double *p, double w_carrier_nominal);
 void belt_rigid_load(const belt_line *b, double *inertia, double *coulomb, double *viscous,
                      double *gravity, double *breakaway);
 void belt_rest_state(const belt_line *b, double v, double *yb);
-/* v_tail: the tail pulley's surface speed where a tail drive turns it, NaN
- * where the tail node is free (its state) */
-double belt_head_force(const belt_line *b, const double *yb, double v_head, double v_tail,
+/* Nodes of the carry strand (1 .. N-1; N: the tail pulley) whose speed a
+ * drive's pulley sets, the belt's state of each then left at rest: several
+ * drives (drives.c).  NULL: none. */
+typedef struct belt_pins {
+    int count;
+    int node[4];
+    double v[4];
+} belt_pins;
+
+double belt_head_force(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
                        belt_forces *out);
-double belt_tail_force(const belt_line *b, const double *yb, double v_head, double v_tail);
-int belt_rhs(const belt_line *b, const double *yb, double v_head, double v_tail, double *fb,
-             double *T_ret, double *T_car, belt_forces *out);
-/* J of belt_rhs (free tail) in the band bj (row i's (i, j) at
+double belt_node_force(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                       int k);
+int belt_rhs(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+             double *fb, double *T_ret, double *T_car, belt_forces *out);
+/* J of belt_rhs (no pins) in the band bj (row i's (i, j) at
  * bj[i (ml + mu + 1) + j - i + ml], added into) and d/dv_head of rows 0 .. 3 */
 void belt_band_jacobian(const belt_line *b, const double *yb, double *bj, int ml, int mu,
                         double *head);
 double belt_strain_energy(const belt_line *b, const double *yb);
-double belt_kinetic_energy(const belt_line *b, const double *yb, int tail_driven);
-double belt_speed_at(const belt_line *b, const double *yb, double v_head, double v_tail,
+double belt_kinetic_energy(const belt_line *b, const double *yb, const belt_pins *pin);
+double belt_speed_at(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
                      int node);
 void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int moving,
                          double *t1, double *t2);

@@ -167,7 +167,7 @@ struct cst_model {
     int n_drives;
     struct cst_model *host;
     int base, n_end;
-    struct cst_model *tail; /* the follower on the tail pulley, or NULL */
+    int drive_node; /* a follower's node: N the tail pulley, 1 .. N-1 the carry strand's */
     double *drive_rows;
     int drive_max_rows;
 
@@ -265,8 +265,9 @@ void model_start(cst_model *m, double t0, const double *y, const alg *a);
 
 /* drives.c: several drives (docs/model.md section 14) */
 extern const ros_callbacks drives_callbacks;
-double drives_tail_speed(const cst_model *m, const double *y);
-double drives_tail_torque(const cst_model *f, const double *y, double wC);
+const belt_pins *drives_pins(const cst_model *m, const double *y, belt_pins *buf);
+int drives_node(const cst_model *f);
+double drives_follower_torque(const cst_model *f, const double *y, double wC);
 double drives_share_error(const cst_model *f, double t, const double *y, const alg *a);
 int drives_initialize(cst_model *m, double t0);
 void drives_run_begin(cst_model *m, double t);

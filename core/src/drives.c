@@ -4,8 +4,9 @@
  * The master is a model like any other: its drive turns the head pulley and
  * its ring-speed controller runs the start.  A follower is a model of its own
  * (gearbox, clutch, thermal model, valve, motor: its own parameters) attached
- * with cst_add_drive.  Its carrier turns the tail pulley of the master's belt,
- * and its clutch tracks a set share of the master's carrier torque.  The
+ * with cst_add_drive.  Its carrier turns the tail pulley of the master's belt
+ * or a pulley on its carry strand, and its clutch tracks a set share of the
+ * master's carrier torque.  The
  * master's and its followers' states lie in one vector, each model's at its
  * own indices (a follower's from its base), so that every model evaluates
  * itself on the whole vector; the solver is the master's, and its callbacks
@@ -20,18 +21,46 @@
 
 /* ---- coupling ------------------------------------------------------------------ */
 
-double drives_tail_speed(const cst_model *m, const double *y)
+/* A follower's node of its master's belt: N for the tail pulley, the carry
+ * node nearest drive.distance from the head for an intermediate drive (0 if
+ * it falls on neither, which drives_check refuses). */
+int drives_node(const cst_model *f)
 {
-    return m->tail ? -m->belt.r * y[m->tail->ix_wC] : NAN;
+    const cst_model *h = f->host;
+    const int n = (int)h->p[CST_P_BELT_ELEMENTS];
+    if ((int)P(f, DRIVE_POSITION) == CST_DRIVE_TAIL)
+        return n;
+    const double l = h->p[CST_P_BELT_LENGTH] / (n > 0 ? n : 1);
+    const double k = floor(P(f, DRIVE_DISTANCE) / l + 0.5);
+    return k >= 1.0 && k <= n - 1 ? (int)k : 0;
 }
 
-/* A follower's carrier torque from the belt [N m]: the tail pulley's braking
- * force at its radius, the pulley turning with the carrier at wC. */
-double drives_tail_torque(const cst_model *f, const double *y, double wC)
+/* The nodes the followers turn and their speeds (-r omega_C of each carrier), in
+ * buf; NULL without followers. */
+const belt_pins *drives_pins(const cst_model *m, const double *y, belt_pins *buf)
+{
+    if (m->n_drives == 0)
+        return NULL;
+    buf->count = m->n_drives;
+    for (int i = 0; i < m->n_drives; i++) {
+        buf->node[i] = m->drive[i]->drive_node;
+        buf->v[i] = -m->belt.r * y[m->drive[i]->ix_wC];
+    }
+    return buf;
+}
+
+/* A follower's carrier torque from the belt [N m]: its pulley's braking force
+ * at its radius, the pulley turning with the carrier at wC. */
+double drives_follower_torque(const cst_model *f, const double *y, double wC)
 {
     const cst_model *h = f->host;
     const belt_line *b = &h->belt;
-    return b->r * belt_tail_force(b, y + h->ix_belt, -b->r * y[h->ix_wC], -b->r * wC);
+    belt_pins pins = {0, {0}, {0}};
+    drives_pins(h, y, &pins);
+    for (int i = 0; i < pins.count; i++)
+        if (pins.node[i] == f->drive_node)
+            pins.v[i] = -b->r * wC;
+    return b->r * belt_node_force(b, y + h->ix_belt, -b->r * y[h->ix_wC], &pins, f->drive_node);
 }
 
 /* The carrier torque a drive's clutch gives [N m]: (1 + alpha) times the
@@ -41,7 +70,7 @@ double drives_tail_torque(const cst_model *f, const double *y, double wC)
 static double own_drive_torque(const cst_model *f, const double *y, const alg *a)
 {
     if (f->m_ring == RING_LOCKED)
-        return drives_tail_torque(f, y, a->wC);
+        return drives_follower_torque(f, y, a->wC);
     const double F = f->m_eng ? clutch_applied_force(P(f, PISTON_AREA), y[f->ix_p],
                                                      P(f, RETURN_SPRING_FORCE))
                               : 0.0;
@@ -62,9 +91,9 @@ double drives_share_error(const cst_model *f, double t, const double *y, const a
     if (model_eval(h, t, y, &am) != 0)
         return 0.0;
     const double tau_master = (1.0 + h->alpha) * am.tau[2];
-    const double v_head = -b->r * am.wC, v_tail = -b->r * a->wC;
+    const double v_head = -b->r * am.wC, v_own = -b->r * a->wC;
     const double delta = P(f, DRIVE_SPEED_LIMIT);
-    const double ahead = (v_tail - v_head) / dmax(b->v_nominal, 1e-6) - delta;
+    const double ahead = (v_own - v_head) / dmax(b->v_nominal, 1e-6) - delta;
     const double fade = dmin(1.0, dmax(0.0, 1.0 - ahead / delta));
     const double per_pa =
         (1.0 + f->alpha) * dmax(a->mu, 1e-3) * f->clutch.arm * P(f, PISTON_AREA);
@@ -77,7 +106,7 @@ void drives_check(const cst_model *m, problems *pr)
 {
     const int tail = (int)P(m, DRIVE_POSITION) == CST_DRIVE_TAIL;
     if (!m->host) {
-        if (m->n_drives > 0 && tail)
+        if (m->n_drives > 0 && (int)P(m, DRIVE_POSITION) != CST_DRIVE_HEAD)
             problem(pr, "drive.position",
                     "the master (the first drive) sits on the head pulley: give \"head\"");
         if (m->n_drives > 0 && !((int)P(m, KINEMATICS) == CST_KIN_GEARBOX &&
@@ -93,10 +122,26 @@ void drives_check(const cst_model *m, problems *pr)
                     "start");
         return;
     }
-    if (!tail)
+    const int carry = (int)P(m, DRIVE_POSITION) == CST_DRIVE_CARRY;
+    if (!tail && !carry)
         problem(pr, "drive.position",
-                "a follower drive sits on the tail pulley: give \"tail\" (head and "
-                "intermediate followers are not modelled)");
+                "a follower drive sits on the tail pulley or on the carry strand: give "
+                "\"tail\" or \"carry\" (a second drive on the head pulley is belt.drives)");
+    const double n_el = m->host->p[CST_P_BELT_ELEMENTS], L = m->host->p[CST_P_BELT_LENGTH];
+    if (carry && isnan(P(m, DRIVE_DISTANCE)))
+        problem(pr, "drive.distance",
+                "an intermediate drive needs its distance from the head pulley along the "
+                "carry strand");
+    else if (carry && n_el >= 2.0 && drives_node(m) == 0)
+        problem(pr, "drive.distance",
+                "%g m from the head is not at a node between the head and the tail pulley "
+                "(nodes every %g m, from %g to %g m: more belt.elements give more places)",
+                P(m, DRIVE_DISTANCE), L / n_el, L / n_el, L - L / n_el);
+    else if (carry && n_el < 2.0)
+        problem(pr, "belt.elements",
+                "an intermediate drive needs at least 2 elements per strand (a node between "
+                "the pulleys; got %g)",
+                n_el);
     if ((int)P(m, KINEMATICS) != CST_KIN_GEARBOX || (int)P(m, LOAD_MODEL) != CST_LOAD_BELT)
         problem(pr, "load.model", "a follower drive turns the belt: give kinematics = gearbox "
                                   "and load.model = belt");
@@ -127,10 +172,6 @@ int cst_add_drive(cst_model *m, cst_model *f)
                          "master nor a follower");
     if (m->n_drives >= CST_MAX_DRIVES - 1)
         return set_error(m, CST_E_RANGE, "at most %d drives on one belt", CST_MAX_DRIVES);
-    for (int i = 0; i < m->n_drives; i++)
-        if ((int)m->drive[i]->p[CST_P_DRIVE_POSITION] == (int)f->p[CST_P_DRIVE_POSITION])
-            return set_error(m, CST_E_PARAM, "drive.position: one drive per pulley (a second "
-                                             "on the tail pulley)");
     f->host = m;
     f->initialized = 0;
     m->drive[m->n_drives++] = f;
@@ -163,13 +204,17 @@ int drives_initialize(cst_model *m, double t0)
     int rc = model_prepare(m);
     if (rc)
         return rc;
-    m->tail = NULL;
     for (int i = 0; i < m->n_drives; i++) {
         cst_model *f = m->drive[i];
         if ((rc = model_prepare(f)))
             return follower_error(m, i, rc);
-        if ((int)P(f, DRIVE_POSITION) == CST_DRIVE_TAIL)
-            m->tail = f;
+        f->drive_node = drives_node(f);
+        for (int j = 0; j < i; j++)
+            if (m->drive[j]->drive_node == f->drive_node)
+                return set_error(m, CST_E_PARAM,
+                                 "drive %d: drive.position: drives %d and %d turn the same "
+                                 "pulley (node %d of the belt): one drive per pulley",
+                                 i + 2, j + 2, i + 2, f->drive_node);
     }
     int n = model_lay_out(m, 0);
     for (int i = 0; i < m->n_drives; i++)

@@ -216,11 +216,13 @@ static void derive_motor(cst_model *m)
 static void derive_belt(cst_model *m)
 {
     if (m->host && m->kin == CST_KIN_GEARBOX) {
-        /* a follower's carrier turns the tail pulley: the tail node (with the
-         * pulley's inertia) is on it */
+        /* a follower's carrier turns its pulley: the tail node with the tail
+         * pulley's inertia, or a carry node with a drive pulley's */
         const belt_line *b = &m->host->belt;
-        const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA) +
-                                               b->m_tail * b->r * b->r,
+        const double node = (int)P(m, DRIVE_POSITION) == CST_DRIVE_TAIL
+                                ? b->m_tail * b->r * b->r
+                                : b->m_carry * b->l * b->r * b->r + b->J_drive;
+        const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA) + node,
                              m->gear.J[2]};
         gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
         return;

@@ -167,12 +167,13 @@ static void eval_motor(const cst_model *m, double t, const double *y, alg *a, in
  * pulley, shared by its drives. */
 static void eval_load(const cst_model *m, double t, const double *y, alg *a, int fixed[3])
 {
-    if (m->host) { /* a follower on the tail pulley of its master's belt */
-        a->tau[1] = drives_tail_torque(m, y, a->wC);
+    if (m->host) { /* a follower on a pulley of its master's belt */
+        a->tau[1] = drives_follower_torque(m, y, a->wC);
     } else if (m->load == CST_LOAD_BELT) {
         const belt_line *b = &m->belt;
+        belt_pins pins;
         a->tau[1] = b->r *
-                    belt_head_force(b, y + m->ix_belt, -b->r * a->wC, drives_tail_speed(m, y),
+                    belt_head_force(b, y + m->ix_belt, -b->r * a->wC, drives_pins(m, y, &pins),
                                     &a->belt) /
                     b->drives;
     } else if (m->load == CST_LOAD_TORQUE)
@@ -447,7 +448,8 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
     if (m->ix_belt >= 0) {
         const belt_line *b = &m->belt;
         belt_forces bf;
-        belt_rhs(b, y + m->ix_belt, -b->r * a.wC, drives_tail_speed(m, y), f + m->ix_belt,
+        belt_pins pins;
+        belt_rhs(b, y + m->ix_belt, -b->r * a.wC, drives_pins(m, y, &pins), f + m->ix_belt,
                  m->belt_T, m->belt_T + b->n, &bf);
         f[m->ix_Wres] = bf.p_res;
         f[m->ix_Wdamp] = bf.p_damp;

@@ -292,7 +292,9 @@ int cst_param_used(const cst_model *m, int id)
     case CST_P_DRIVE_SHARE_GAIN:
     case CST_P_DRIVE_SHARE_RESET_TIME:
     case CST_P_DRIVE_SPEED_LIMIT:
-        return gear && (int)P(m, DRIVE_POSITION) == CST_DRIVE_TAIL;
+        return gear && (int)P(m, DRIVE_POSITION) != CST_DRIVE_HEAD;
+    case CST_P_DRIVE_DISTANCE:
+        return gear && (int)P(m, DRIVE_POSITION) == CST_DRIVE_CARRY;
     case CST_P_INITIAL_CARRIER_SPEED:
     case CST_P_MOTOR_INERTIA:
     case CST_P_LOAD_INERTIA:

@@ -82,6 +82,7 @@ void test_enum_words(void)
         {"belt.takeup", CST_TAKEUP_FIXED, "fixed"},
         {"drive.position", CST_DRIVE_HEAD, "head"},
         {"drive.position", CST_DRIVE_TAIL, "tail"},
+        {"drive.position", CST_DRIVE_CARRY, "carry"},
         {"scenario.kinematics", CST_KIN_GEARBOX, "gearbox"},
         {"scenario.kinematics", CST_KIN_PRESCRIBED_SLIP, "prescribed-slip"},
         {"scenario.clutch_control", CST_CTRL_PRESCRIBED_TORQUE, "prescribed-torque"},

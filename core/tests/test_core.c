@@ -719,10 +719,10 @@ static void test_belt_jacobian(void)
                 const double d = elong ? 1e-6 * fabs(x) + 1e-12 : 1e-9;
                 if (j >= 0)
                     y[j] = x + d;
-                belt_rhs(b, y, j < 0 ? v_head + d : v_head, NAN, f1, T, T + el, &bf);
+                belt_rhs(b, y, j < 0 ? v_head + d : v_head, NULL, f1, T, T + el, &bf);
                 if (j >= 0)
                     y[j] = x - d;
-                belt_rhs(b, y, j < 0 ? v_head - d : v_head, NAN, f2, T, T + el, &bf);
+                belt_rhs(b, y, j < 0 ? v_head - d : v_head, NULL, f2, T, T + el, &bf);
                 if (j >= 0)
                     y[j] = x;
                 for (int i = 0; i < nb; i++) {

@@ -77,13 +77,67 @@ class DriveSpec:
     position: str = "tail"
     share: float = 1.0
     overrides: dict[str, object] = field(default_factory=dict)
+    distance: float | None = None  # an intermediate drive's, from the head along the carry
 
     def settings(self) -> dict[str, object]:
-        """Its parameter overrides, the position and share among them."""
-        return {**self.overrides, "drive.position": self.position, "drive.share": self.share}
+        """Its parameter overrides, the position, distance and share among them."""
+        out = {**self.overrides, "drive.position": self.position, "drive.share": self.share}
+        if self.distance is not None:
+            out["drive.distance"] = self.distance
+        return out
 
 
-DRIVE_KEYS = {"name", "position", "share", "overrides"}
+DRIVE_KEYS = {"name", "position", "distance", "share", "overrides"}
+DRIVE_POSITIONS = ("tail", "carry")
+
+
+def _positive(value: object, unit: str, where: str, what: str, problems: list[str]):
+    """``value`` in ``unit``, or None with a problem if it is not a finite number > 0."""
+    try:
+        number = to_unit(value, unit)
+    except UnitError as exc:
+        problems.append(f"{where}: {exc}")
+        return None
+    if not (math.isfinite(number) and number > 0):
+        problems.append(f"{where}: must be {what} > 0 (got {value!r})")
+        return None
+    return number
+
+
+def _read_drive(entry: Mapping, where: str, default_name: str, problems: list[str]) -> DriveSpec:
+    spec = DriveSpec(name=str(entry.get("name", default_name)))
+    if not re.fullmatch(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,39}", spec.name):
+        problems.append(
+            f"{where}.name: must be 1 to 40 letters, digits, '.', '_', '+' or '-', not "
+            f"starting with '.' (it names the file drive-NAME.csv; got {spec.name[:40]!r})"
+        )
+    for key, value in entry.items():
+        if key not in DRIVE_KEYS:
+            problems.append(f"{where}.{key}: unknown drive setting{suggest(key, DRIVE_KEYS)}")
+        elif key == "position":
+            if value not in DRIVE_POSITIONS:
+                problems.append(
+                    f"{where}.position: a follower sits on the tail pulley or on the carry "
+                    f'strand: give "tail" or "carry" (got {value!r}; the scenario\'s own '
+                    "drive is the master at the head, belt.drives its identical twins)"
+                )
+            spec.position = str(value)
+        elif key == "distance":
+            spec.distance = _positive(value, "m", f"{where}.distance", "a length", problems)
+        elif key == "share":
+            share = _positive(value, "", f"{where}.share", "a ratio", problems)
+            spec.share = share if share is not None else spec.share
+        elif key == "overrides":
+            if not isinstance(value, Mapping):
+                problems.append(f"{where}.overrides: must be a table of parameter sections")
+            else:
+                spec.overrides = flatten(value)
+    if spec.position == "carry" and spec.distance is None and "distance" not in entry:
+        problems.append(
+            f'{where}.distance: an intermediate drive (position = "carry") needs its '
+            "distance from the head pulley along the carry strand"
+        )
+    return spec
 
 
 def read_drives(entries: object, label: str, problems: list[str]) -> list[DriveSpec]:
@@ -91,41 +145,10 @@ def read_drives(entries: object, label: str, problems: list[str]) -> list[DriveS
     if not isinstance(entries, list) or not all(isinstance(e, Mapping) for e in entries):
         problems.append(f"{label}: drives: must be an array of tables [[drives]]")
         return []
-    drives: list[DriveSpec] = []
-    for i, entry in enumerate(entries):
-        where = f"{label}: drives[{i}]"
-        spec = DriveSpec(name=str(entry.get("name", f"drive{i + 2}")))
-        if not re.fullmatch(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,39}", spec.name):
-            problems.append(
-                f"{where}.name: must be 1 to 40 letters, digits, '.', '_', '+' or '-', not "
-                f"starting with '.' (it names the file drive-NAME.csv; got {spec.name[:40]!r})"
-            )
-        for key, value in entry.items():
-            if key not in DRIVE_KEYS:
-                problems.append(f"{where}.{key}: unknown drive setting{suggest(key, DRIVE_KEYS)}")
-            elif key == "position":
-                choices = ENUMS["drive.position"]
-                if value not in choices or value == "head":
-                    problems.append(
-                        f'{where}.position: a follower sits on the tail pulley: give "tail" '
-                        f"(got {value!r}; the scenario's own drive is the master at the head)"
-                    )
-                spec.position = str(value)
-            elif key == "share":
-                try:
-                    number = to_unit(value, "")
-                except UnitError as exc:
-                    problems.append(f"{where}.share: {exc}")
-                    continue
-                if not (math.isfinite(number) and number > 0):
-                    problems.append(f"{where}.share: must be a ratio > 0 (got {value!r})")
-                spec.share = number
-            elif key == "overrides":
-                if not isinstance(value, Mapping):
-                    problems.append(f"{where}.overrides: must be a table of parameter sections")
-                else:
-                    spec.overrides = flatten(value)
-        drives.append(spec)
+    drives = [
+        _read_drive(entry, f"{label}: drives[{i}]", f"drive{i + 2}", problems)
+        for i, entry in enumerate(entries)
+    ]
     names = [d.name for d in drives]
     for name in sorted({n for n in names if names.count(n) > 1}):
         problems.append(f"{label}: drives: the name {name!r} is given twice")
