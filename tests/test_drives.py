@@ -222,13 +222,13 @@ def test_an_intermediate_drive_is_the_carry_strand_tensions_at_its_pulley(booste
     22101 terms of a carry strand's metre (re-derived here from the set)."""
     v = booster.params.resolved()
     n, L = int(v["belt.elements"]), v["belt.length"]
-    l, k = L / n, round(1500.0 / (L / n))
+    el, k = L / n, round(1500.0 / (L / n))  # element length, the booster's node
     g = 9.80665  # standard gravity
     sin_d = v["belt.lift"] / L
     cos_d = (1 - sin_d**2) ** 0.5
     m_bg = v["belt.mass_per_metre"] + v["belt.load_per_metre"] * v["belt.load_factor"]
     fc = v["belt.friction_factor"] * v["belt.length_coefficient"]
-    r_node = (fc * g * (v["belt.carry_idler_mass"] + m_bg * cos_d) + m_bg * g * sin_d) * l
+    r_node = (fc * g * (v["belt.carry_idler_mass"] + m_bg * cos_d) + m_bg * g * sin_d) * el
     belt = booster.belt
     # the profile runs return strand r_0..r_N-1, then carry c_N-1..c_0: T(c_j) at 2N-1-j
     t_in, t_out = belt.tension[:, 2 * n - 1 - k], belt.tension[:, 2 * n - k]
