@@ -135,3 +135,50 @@ def pytest_collection_modifyitems(config, items):
             raise pytest.UsageError(
                 f"tests/conftest.py lists slow tests that do not exist: {stale}"
             )
+
+
+# The fuzz harness's counts and times per family (tests/fuzz): gathered from this process
+# and from each pytest-xdist worker (which loads tests/fuzz/conftest.py when it collects
+# the fuzz tests; the controller does not), printed at the end of the run.
+_FUZZ_FROM_WORKERS: list[dict] = []
+
+
+def pytest_testnodedown(node, error):
+    import json
+
+    got = getattr(node, "workeroutput", {}).get("cstsim_fuzz")
+    if got:
+        _FUZZ_FROM_WORKERS.append(json.loads(got))
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    parts = list(_FUZZ_FROM_WORKERS)
+    fuzz_conftest = os.path.join("tests", "fuzz", "conftest.py")
+    for mod in list(sys.modules.values()):  # this process ran fuzz tests itself
+        if (getattr(mod, "__file__", None) or "").endswith(fuzz_conftest):
+            parts.insert(0, mod.own_results())
+    lines = [ln for p in parts for ln in p["lines"]]
+    extra = [ln for p in parts for ln in p["extra"]]
+    if not lines and not extra:
+        return
+    tr = terminalreporter
+    tr.section("cstsim fuzz: counts and time per family")
+    for line in lines:
+        tr.write_line(line)
+    if lines:
+        tr.write_line(
+            f"{'all':8s} {sum(p['cases'] for p in parts):5d} cases "
+            f"{sum(p['cpu'] for p in parts):6.1f} s CPU {sum(p['wall'] for p in parts):6.1f} s wall"
+        )
+    for line in extra:
+        tr.write_line(line)
+    try:
+        import json
+
+        d = config.cache.mkdir("fuzz")
+        (d / "report.json").write_text(
+            json.dumps([j for p in parts for j in p["json"]], indent=1, default=str)
+        )
+        tr.write_line(f"full report: {d / 'report.json'}")
+    except Exception:  # noqa: BLE001
+        pass

@@ -90,12 +90,8 @@ def fmu_calls(fmu_target, fuzz_work):
     return run
 
 
-# what the families and regression tests of each pytest-xdist worker found, gathered in
-# the controlling process (pytest_testnodedown), which prints the summary
-_FROM_WORKERS: list[dict] = []
-
-
-def _own_results() -> dict:
+def own_results() -> dict:
+    """This process's fuzz reports and measurements, for the summary (tests/conftest.py)."""
     reps = harness.REPORTS.values()
     return {
         "lines": [r.summary_line() for r in reps],
@@ -109,44 +105,7 @@ def _own_results() -> dict:
 
 def pytest_sessionfinish(session):
     out = getattr(session.config, "workeroutput", None)
-    if out is not None:  # a worker: hand the results to the controller
+    if out is not None:  # a pytest-xdist worker: hand the results to the controller
         import json
 
-        out["cstsim_fuzz"] = json.dumps(_own_results(), default=str)
-
-
-def pytest_testnodedown(node, error):
-    import json
-
-    got = getattr(node, "workeroutput", {}).get("cstsim_fuzz")
-    if got:
-        _FROM_WORKERS.append(json.loads(got))
-
-
-def pytest_terminal_summary(terminalreporter, exitstatus, config):
-    parts = [_own_results(), *_FROM_WORKERS]
-    lines = [ln for p in parts for ln in p["lines"]]
-    extra = [ln for p in parts for ln in p["extra"]]
-    if not lines and not extra:
-        return
-    tr = terminalreporter
-    tr.section("cstsim fuzz: counts and time per family")
-    for line in lines:
-        tr.write_line(line)
-    if lines:
-        tr.write_line(
-            f"{'all':8s} {sum(p['cases'] for p in parts):5d} cases "
-            f"{sum(p['cpu'] for p in parts):6.1f} s CPU {sum(p['wall'] for p in parts):6.1f} s wall"
-        )
-    for line in extra:
-        tr.write_line(line)
-    try:
-        import json
-
-        d = config.cache.mkdir("fuzz")
-        (d / "report.json").write_text(
-            json.dumps([j for p in parts for j in p["json"]], indent=1, default=str)
-        )
-        tr.write_line(f"full report: {d / 'report.json'}")
-    except Exception:  # noqa: BLE001
-        pass
+        out["cstsim_fuzz"] = json.dumps(own_results(), default=str)
