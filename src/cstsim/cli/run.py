@@ -152,7 +152,9 @@ def cmd_run(args) -> int:
 def cmd_scenarios(args) -> int:
     from ..model.scenario import builtin_scenarios, load_scenario
 
-    for name in builtin_scenarios():
-        scn = load_scenario(name)
-        print(f"{name:14s} on {scn.params:14s} {scn.duration:6g} s  {scn.description}")
+    scenarios = [(name, load_scenario(name)) for name in builtin_scenarios()]
+    wide = max((len(name) for name, _ in scenarios), default=14)
+    sets = max((len(scn.params) for _, scn in scenarios), default=14)
+    for name, scn in scenarios:
+        print(f"{name:{wide}s} on {scn.params:{sets}s} {scn.duration:6g} s  {scn.description}")
     return 0
