@@ -412,6 +412,34 @@ int model_switch_mode(cst_model *m, int k, double t, const double *y)
 
 /* ---- located events and settling -------------------------------------------------- */
 
+/* The switch model's lockup (Eq. 5.1) at |omega_R| = omega_R,tol: the clutch
+ * stops the ring at once (docs/model.md section 5).  The impulse that does it
+ * is the gearbox's reaction to the ring's speed change -omega_R with the sun
+ * held by a speed source and the carrier by a stuck belt (gearbox_solve with
+ * velocity changes for accelerations); the clutch dissipates P omega_R / 2 of
+ * it (the ring's speed falling linearly through the impact), which goes into
+ * the clutch heat and the separators, and a speed source does the work that
+ * changes the kinetic energy beside it (without one, the heat is the kinetic
+ * energy lost). */
+static void switch_lock_stop(cst_model *m, double *y)
+{
+    const double wR = y[m->ix_wR];
+    int fixed[3] = {m->motor == CST_MOTOR_SPEED_SOURCE, m->m_car == CAR_STUCK, 1};
+    double tau[3] = {0.0, 0.0, 0.0}, dw[3] = {0.0, 0.0, -wR}, F;
+    if (gearbox_solve(&m->gear, fixed, tau, dw, &F) != 0)
+        return;
+    const double ke0 = gearbox_kinetic_energy(&m->gear, y[m->ix_wS], y[m->ix_wC], wR);
+    y[m->ix_wS] += fixed[0] ? 0.0 : dw[0];
+    y[m->ix_wC] += fixed[1] ? 0.0 : dw[1];
+    y[m->ix_wR] = 0.0;
+    const double ke1 = gearbox_kinetic_energy(&m->gear, y[m->ix_wS], y[m->ix_wC], 0.0);
+    const double heat = dmax(tau[2] * wR / 2.0, 0.0);
+    y[m->ix_Q] += heat;
+    y[m->ix_Win] += ke1 - ke0 + heat;
+    /* the heat of the impact (kJ against the start's MJ) into the separators */
+    y[m->ix_T] += heat / (m->disc.discs * m->disc.heat_capacity);
+}
+
 int model_on_event(void *ctx, int k, double t, double *y)
 {
     cst_model *m = ctx;
@@ -419,7 +447,10 @@ int model_on_event(void *ctx, int k, double t, double *y)
     int rc = model_switch_mode(m, k, t, y);
     if (rc)
         return rc;
-    if (k == EV_RING && m->kin == CST_KIN_GEARBOX && m->lockup == CST_LOCKUP_STICK_SLIP &&
+    if (k == EV_RING && m->kin == CST_KIN_GEARBOX && m->lockup == CST_LOCKUP_SWITCH &&
+        !was_locked && m->m_ring == RING_LOCKED) {
+        switch_lock_stop(m, y);
+    } else if (k == EV_RING && m->kin == CST_KIN_GEARBOX && m->lockup == CST_LOCKUP_STICK_SLIP &&
         !was_locked && m->m_ring == RING_LOCKED) {
         /* the located root leaves |omega_R| ~ 1e-13: make the held ring stand
          * exactly still, the carrier taking up the difference (Eq. 3.1) */
