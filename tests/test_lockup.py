@@ -1,17 +1,20 @@
 """The thesis's tanh + speed-switch lockup (Eq. 5.1) against the event-based stick-slip.
 
 As the smoothing speed gamma goes to zero (with the switch tolerance at gamma), the
-tanh model must approach the stick-slip model. Measured here (rtol 1e-6):
+tanh model must approach the stick-slip model. Once locked, the switch model holds the
+ring at zero slip: its lockup stops the ring at once (an impact whose heat is in the
+clutch heat), so that nothing creeps after it. Measured here (rtol 1e-6):
 
-- gear-ramp (torque PI): lockup time differs by -2.03 gamma s, clutch heat by
-  +0.055 gamma (relative), i.e. both converge linearly;
-- cst-start (pressure PI): clutch heat differs by +0.57 gamma, peak temperature by less
+- gear-ramp (torque PI): lockup time differs by -2.03 gamma s (first order), clutch heat
+  by -2.8e-3 gamma^2 (relative; second order);
+- cst-start (pressure PI): clutch heat differs by +2.1e-3 gamma, peak temperature by less
   than 1e-5 K; the lockup time converges to a fixed 0.57 s lag instead of to zero:
   below ~2 gamma the smoothed torque falls short of the holding torque and the ring
   crawls until the controller has raised the pressure, which takes the same time
   whatever gamma is. This is a property of the tanh model, documented in docs/model.md.
 """
 
+import numpy as np
 import pytest
 
 import cstsim
@@ -37,21 +40,22 @@ def test_gear_ramp_converges_linearly(stick):
         s = cstsim.simulate("gear-ramp", overrides=switch(gamma)).summary
         dt = s["lockup_time"] - ref["lockup_time"]
         dq = s["clutch_heat"] / ref["clutch_heat"] - 1
-        # measured slopes -2.03 gamma s and 0.055 gamma, with 25 % margin
+        # measured -2.03 gamma s and -2.8e-3 gamma^2, with 25 % margin
         assert abs(dt) <= 2.5 * gamma
-        assert abs(dq) <= 0.07 * gamma
+        assert abs(dq) <= 3.5e-3 * gamma**2
         errs.append((abs(dt), abs(dq)))
-    # a tenfold smaller gamma gives a tenfold smaller difference (first order)
-    for k in range(2):
-        assert 0.05 < errs[1][k] / errs[0][k] < 0.2
+    # a tenfold smaller gamma: a tenfold smaller lockup difference (first order), a
+    # hundredfold smaller heat difference (second order)
+    assert 0.05 < errs[1][0] / errs[0][0] < 0.2
+    assert 0.005 < errs[1][1] / errs[0][1] < 0.02
 
 
 def test_cst_start_heat_and_peak_converge(stick):
     ref = stick["cst-start"]
     for gamma in (1e-2, 1e-3):
         s = cstsim.simulate("cst-start", overrides=switch(gamma)).summary
-        # measured 0.566 gamma relative, 25 % margin
-        assert abs(s["clutch_heat"] / ref["clutch_heat"] - 1) <= 0.71 * gamma
+        # measured 2.1e-3 gamma relative, 25 % margin
+        assert abs(s["clutch_heat"] / ref["clutch_heat"] - 1) <= 2.6e-3 * gamma
         # the peak comes at 27 s, long before lockup: identical within the tolerance
         assert s["peak_disc_temperature"] == pytest.approx(ref["peak_disc_temperature"], abs=1e-3)
         # the documented lag of the tanh model under the pressure PI (0.52-0.57 s)
@@ -83,3 +87,35 @@ def test_switch_warns_when_the_ring_creeps_before_it_locks():
     for over in ({**switch(0.06), "clutch.lockup_tolerance": 0.1}, switch(0.05), switch(1e-3)):
         s = cstsim.simulate("cst-start", overrides=over, duration=120.0).summary
         assert not any("crept" in w for w in s["warnings"]), (over, s["warnings"])
+
+
+def test_switch_lockup_holds_the_ring_at_zero_slip_and_its_impact_heat_is_counted():
+    """With the sun held by a speed source, stopping the ring from omega_tol dissipates
+    1/2 J_eff omega_tol^2 in the clutch, J_eff = J_R + J_C / (1 + alpha)^2 the inertia the
+    ring carries with the sun held (omega_C = (alpha omega_S + omega_R) / (1 + alpha),
+    Eq. 3.1): the clutch heat jumps by that at lockup, and after it the ring stands still,
+    omega_C / omega_S stays alpha / (1 + alpha) and the energy balance closes."""
+    gamma = 0.05
+    over = {**switch(gamma), "motor.model": "speed-source"}
+    r = cstsim.simulate("cst-start", overrides=over, duration=72.0, output_interval=5e-4)
+    o, s, d = r.outputs, r.summary, r.summary["derived"]
+    alpha, J_C = d["gearbox.gear_ratio"], d["gearbox.carrier_side_inertia"]
+    J_R = r.params.resolved()["gearbox.ring_inertia"]
+    expected = 0.5 * (J_R + J_C / (1 + alpha) ** 2) * gamma**2
+    t, i, t_lock = o["time"], int(np.argmax(o["locked"] > 0.5)), s["lockup_time"]
+    # the heat between the row before and the lockup, at the clutch power of that row
+    # (it changes by ~1e-4 over the 0.5 ms): the rest of the step is the impact's
+    jump = (
+        o["clutch_heat"][i]
+        - o["clutch_heat"][i - 1]
+        - o["clutch_power"][i - 1] * (t_lock - t[i - 1])
+    )
+    assert jump == pytest.approx(expected, rel=1e-3)
+    after = t > t_lock
+    assert np.all(o["omega_ring"][after] == 0.0)
+    ratio = o["omega_carrier"][after] / o["omega_sun"][after]
+    # Eq. 3.1 holds to ~1e-12 of the sun speed (docs/numerics.md); the impact's solve
+    # adds its rounding: 2.4e-12 measured
+    assert np.max(np.abs(ratio - alpha / (1 + alpha))) < 1e-10
+    assert abs(s["energy"]["relative_residual"]) < 1e-6
+    assert abs(s["thermal_balance"]["relative_residual"]) < 1e-6
