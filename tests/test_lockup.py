@@ -119,3 +119,14 @@ def test_switch_lockup_holds_the_ring_at_zero_slip_and_its_impact_heat_is_counte
     assert np.max(np.abs(ratio - alpha / (1 + alpha))) < 1e-10
     assert abs(s["energy"]["relative_residual"]) < 1e-6
     assert abs(s["thermal_balance"]["relative_residual"]) < 1e-6
+
+
+def test_switch_does_not_lock_an_open_clutch():
+    """A direct-on-line start from rest has the ring at standstill before the fill: the
+    switch model locks only once the clutch can hold anything, after the fill, as
+    stick-slip does (it used to lock at t = 0 and stay locked with no heat at all)."""
+    ref = cstsim.simulate("cst-start-dol").summary
+    s = cstsim.simulate("cst-start-dol", overrides={"clutch.lockup_model": "switch"}).summary
+    assert s["lockup_time"] > 60.0
+    # as on cst-start: heat within 2.1e-3 gamma (gamma = 0.05 rad/s here), a bit of margin
+    assert s["clutch_heat"] == pytest.approx(ref["clutch_heat"], rel=2e-4)

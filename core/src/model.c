@@ -483,8 +483,9 @@ void model_events_from(const cst_model *m, const alg *a, double *g)
     const double sr = m->m_ring == RING_SLIP_NEG ? -1.0 : 1.0;
     if (m->m_ring == RING_LOCKED)
         g[EV_RING] = m->lockup == CST_LOCKUP_SWITCH ? 1.0 : clutch_hold_margin(a->cap, a->tau[2]);
-    else if (gear && m->lockup == CST_LOCKUP_SWITCH)
-        g[EV_RING] = sr * a->wR - P(m, LOCKUP_TOLERANCE); /* Eq. 5.1's omega_R,tol */
+    else if (gear && m->lockup == CST_LOCKUP_SWITCH) /* Eq. 5.1's omega_R,tol, once the
+                                                       * clutch can hold anything */
+        g[EV_RING] = a->cap > 0.0 ? sr * a->wR - P(m, LOCKUP_TOLERANCE) : 1.0;
     else
         g[EV_RING] = sr * a->wR;
 
