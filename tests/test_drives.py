@@ -256,3 +256,23 @@ def test_an_intermediate_drive_needs_a_node(tmp_path):
     none.write_text(text.replace('distance = "1500 m"\n', ""))
     with pytest.raises(CstError, match="drives\\[0\\].distance: an intermediate drive"):
         cstsim.simulate(none)
+
+
+def test_a_followers_carrier_carries_its_pulley_and_node_only():
+    """A follower's carrier inertia is its own carrier's and the belt's node on its pulley:
+    the tail node's half elements of both strands and the tail pulley reduced to the belt,
+    m_tail r^2 = (l (m'_carry + m'_return) / 2 + J_tail / r^2) r^2 (DIN masses per metre
+    re-derived here), and not the rigid load's load.inertia, which the belt replaces."""
+    master, f = _with_follower()
+    master.initialize(0.0)
+    scn, pset = prepare("belt-3km-head-tail", None, None, "test", False, several_drives=True)
+    p = pset.resolved()
+    r, n, L = p["belt.pulley_radius"], int(p["belt.elements"]), p["belt.length"]
+    m_carry = p["belt.mass_per_metre"] + p["belt.load_per_metre"] * p["belt.load_factor"]
+    m_carry += p["belt.carry_idler_mass"]
+    m_return = p["belt.mass_per_metre"] + p["belt.return_idler_mass"]
+    m_tail = 0.5 * (m_carry + m_return) * L / n + p["belt.tail_pulley_inertia"] / r**2
+    expected = p["gearbox.carrier_inertia"] + m_tail * r**2
+    got = f.derived()["gearbox.carrier_side_inertia"]
+    assert got == pytest.approx(expected, rel=1e-12)
+    assert p["load.inertia"] > 1e3 * abs(got - expected)  # the rigid load's is not in it

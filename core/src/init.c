@@ -222,8 +222,8 @@ static void derive_belt(cst_model *m)
         const double node = (int)P(m, DRIVE_POSITION) == CST_DRIVE_TAIL
                                 ? b->m_tail * b->r * b->r
                                 : b->m_carry * b->l * b->r * b->r + b->J_drive;
-        const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA) + node,
-                             m->gear.J[2]};
+        /* the belt replaces the rigid load (load.inertia), as it does the master's */
+        const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + node, m->gear.J[2]};
         gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
         return;
     }

@@ -103,17 +103,23 @@ def drives_summary(
         }
 
     rows = [entry("head", "head", heads, 1.0, master, master_core)]
+    n, length = int(values["belt.elements"]), values["belt.length"]
     for d in followers:
-        rows.append(entry(d.spec.name, d.spec.position, 1, d.share, d.outputs, d.core_summary))
+        row = entry(d.spec.name, d.spec.position, 1, d.share, d.outputs, d.core_summary)
+        if d.spec.position == "carry":  # the node its pulley turns, nearest its distance
+            step = length / n
+            row["distance"] = round(d.params.resolved()["drive.distance"] / step) * step
+        row["overrides"] = {k: str(v) for k, v in d.spec.overrides.items()}
+        rows.append(row)
     for r in rows:
         r["window"] = [json_number(t_from), float(t[-1])] if window.any() else None
     return rows
 
 
-def drives_warnings(rows: list[dict]) -> list[str]:
+def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
     """A follower whose share after the ramp is more than 5 % from the set ratio."""
     w = []
-    for r in rows[1:]:
+    for r, d in zip(rows[1:], followers, strict=True):
         got, want = r["share_after_ramp"], r["share_set"]
         if got is None:
             w.append(
@@ -121,11 +127,18 @@ def drives_warnings(rows: list[dict]) -> list[str]:
                 "ramp is measured (lengthen scenario.duration)"
             )
         elif abs(got - want) > 0.05 * want:
+            why = (
+                "with speed-source motors a held clutch keeps the share it locked with (give "
+                "the motors' curves, motor.model = induction)"
+                if d.params.display("motor.model") == "speed-source"
+                else "a clutch can trim its drive's torque only down by slip, so a follower "
+                "whose motor cannot carry the share stays below it (check drive.share against "
+                "the motors), and the controller may need other drive.share_gain or "
+                "drive.share_reset_time"
+            )
             w.append(
                 f"drive {r['name']}: it carries {got:.3f} of the master's torque after the ramp "
-                f"against the set {want:.3f}; with speed-source motors a held clutch keeps "
-                "the share it locked with (give the motors' curves, motor.model = induction, "
-                "or tune drive.share_gain and drive.share_reset_time)"
+                f"against the set {want:.3f}; {why}"
             )
     return w
 

@@ -106,6 +106,8 @@ def _positive(value: object, unit: str, where: str, what: str, problems: list[st
 
 def _read_drive(entry: Mapping, where: str, default_name: str, problems: list[str]) -> DriveSpec:
     spec = DriveSpec(name=str(entry.get("name", default_name)))
+    if spec.name == "head":
+        problems.append(f'{where}.name: "head" names the scenario\'s own drive; give another')
     if not re.fullmatch(r"[A-Za-z0-9_+-][A-Za-z0-9._+-]{0,39}", spec.name):
         problems.append(
             f"{where}.name: must be 1 to 40 letters, digits, '.', '_', '+' or '-', not "
@@ -132,6 +134,11 @@ def _read_drive(entry: Mapping, where: str, default_name: str, problems: list[st
                 problems.append(f"{where}.overrides: must be a table of parameter sections")
             else:
                 spec.overrides = flatten(value)
+    if spec.position == "tail" and "distance" in entry:
+        problems.append(
+            f"{where}.distance: a drive on the tail pulley has no distance (give position = "
+            '"carry" for an intermediate drive)'
+        )
     if spec.position == "carry" and spec.distance is None and "distance" not in entry:
         problems.append(
             f'{where}.distance: an intermediate drive (position = "carry") needs its '

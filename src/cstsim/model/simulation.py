@@ -165,7 +165,7 @@ def simulate(
         summary["drives"] = drives_summary(
             out, model.summary(), int(values["belt.drives"]), runs, values
         )
-        summary["warnings"] += drives_warnings(summary["drives"])
+        summary["warnings"] += drives_warnings(summary["drives"], runs)
     return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
 
 
