@@ -276,3 +276,15 @@ def test_a_followers_carrier_carries_its_pulley_and_node_only():
     got = f.derived()["gearbox.carrier_side_inertia"]
     assert got == pytest.approx(expected, rel=1e-12)
     assert p["load.inertia"] > 1e3 * abs(got - expected)  # the rigid load's is not in it
+
+
+def test_a_distance_between_nodes_is_taken_at_the_nearest_and_said(tmp_path):
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "examples" / "belt-3km-booster.toml").read_text()
+    path = tmp_path / "near.toml"
+    path.write_text(text.replace('distance = "1500 m"', 'distance = "1450 m"'))
+    res = cstsim.simulate(path, duration=10.0, output_interval=1.0)
+    assert res.summary["drives"][1]["distance"] == pytest.approx(1500.0, rel=1e-12)
+    said = [w for w in res.summary["warnings"] if "drive.distance 1450 m" in w]
+    assert said and "node at 1500 m" in said[0]

@@ -5,6 +5,7 @@ master's, its clutch heat and peak separator temperature."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,6 +121,12 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
     """A follower whose share after the ramp is more than 5 % from the set ratio."""
     w = []
     for r, d in zip(rows[1:], followers, strict=True):
+        asked = d.params.resolved().get("drive.distance", math.nan)
+        if "distance" in r and abs(r["distance"] - asked) > 1e-6 * max(abs(asked), 1.0):
+            w.append(
+                f"drive {r['name']}: drive.distance {asked:g} m is taken at the belt's node at "
+                f"{r['distance']:g} m (the nearest; more belt.elements give more places)"
+            )
         got, want = r["share_after_ramp"], r["share_set"]
         if got is None:
             w.append(

@@ -323,6 +323,11 @@ def belt_heatmap(result):
     fig.colorbar(mesh, ax=ax, label="tension [kN]")
     ax.axhline(belt.length, color="w", lw=0.8, ls="--")
     ax.text(t[0], belt.length, " tail pulley", color="w", va="bottom", fontsize=SMALL)
+    for row in result.summary.get("drives", [])[1:]:  # intermediate drives' pulleys
+        if "distance" in row:  # on the carry strand, which runs from 2L (head) back to L
+            where = 2 * belt.length - row["distance"]
+            ax.axhline(where, color="w", lw=0.8, ls=":")
+            ax.text(t[0], where, f" {row['name']}", color="w", va="bottom", fontsize=SMALL)
     ax.set_ylabel("position along the belt from the drive pulley [m]\n(return, then carry)")
     ax2.plot(t, belt["t1"] / 1e3, label="T1 (tight side)")
     ax2.plot(t, belt["t2"] / 1e3, label="T2 (slack side)")
