@@ -313,21 +313,29 @@ def load_htc_table(ref: str, base_dir: Path) -> HtcTable:
     the force followed by the HTC values in W/m^2K.  Lines starting with '#'
     are comments.
     """
-    path = builtin_path("htc", ref, ".csv")
+    return _load_csv_table(ref, base_dir, "htc", "HTC table", HtcTable, _read_htc_table)
+
+
+def _load_csv_table(ref: str, base_dir: Path, folder: str, what: str, kind: type, read):
+    """A table named by ``ref``: the built-in CSV of that name in ``cstsim/data/FOLDER``, or
+    the file (relative to ``base_dir``), read by ``read(path, ref)`` once while the file is
+    unchanged (an HTC table, a motor curve)."""
+    path = builtin_path(folder, ref, ".csv")
     if path is None:
         path = Path(ref)
         if not path.is_absolute():
             path = base_dir / path
         if not path.is_file():
+            builtins = ", ".join(builtin_names(folder, ".csv"))
             raise ValueError(
-                f"no HTC table {ref!r}: not a built-in table ({', '.join(builtin_htc_tables())}) "
-                f"and no file {path}"
+                f"no {what} {ref!r}: not a built-in {what.split()[-1]} ({builtins}) and no "
+                f"file {path}"
             )
-    key = (ref, str(path.resolve()))
+    key = (folder, ref, str(path.resolve()))
     cached = _TABLES.get(key)
-    if isinstance(cached, HtcTable):
+    if isinstance(cached, kind):
         return cached
-    table = _read_htc_table(path, ref)
+    table = read(path, ref)
     _TABLES.put(key, table, [path])
     return table
 
@@ -380,9 +388,6 @@ def _read_htc_table(path: Path, ref: str) -> HtcTable:
     return HtcTable(force, speed, values, ref, path.resolve())
 
 
-_CURVES = FileCache()
-
-
 def load_motor_curve(ref: str, base_dir: Path) -> MotorCurve:
     """Read an induction motor's torque-speed curve: a built-in name
     (``cstsim/data/motors``) or a CSV path (relative to ``base_dir``).
@@ -393,23 +398,7 @@ def load_motor_curve(ref: str, base_dir: Path) -> MotorCurve:
     optionally ``current [A]`` (or ``[p.u.]`` of motor.rated_current); one row per point,
     the speeds (or slips) increasing. Lines starting with '#' are comments.
     """
-    path = builtin_path("motors", ref, ".csv")
-    if path is None:
-        path = Path(ref)
-        if not path.is_absolute():
-            path = base_dir / path
-        if not path.is_file():
-            raise ValueError(
-                f"no motor curve {ref!r}: not a built-in curve "
-                f"({', '.join(builtin_motor_curves())}) and no file {path}"
-            )
-    key = (ref, str(path.resolve()))
-    cached = _CURVES.get(key)
-    if isinstance(cached, MotorCurve):
-        return cached
-    curve = _read_motor_curve(path, ref)
-    _CURVES.put(key, curve, [path])
-    return curve
+    return _load_csv_table(ref, base_dir, "motors", "motor curve", MotorCurve, _read_motor_curve)
 
 
 CURVE_MAX_ROWS = 10_000
