@@ -34,6 +34,21 @@ static inline double dmax(double a, double b)
     return a > b ? a : b;
 }
 
+/* The interval of an increasing grid x[0 .. n-1] (n >= 2) that holds v: the k with
+ * x[k] <= v < x[k + 1], by bisection (k = 0 below x[1], n - 2 from x[n - 2] on). */
+static inline int grid_interval(const double *x, int n, double v)
+{
+    int lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+        const int mid = (lo + hi) / 2;
+        if (x[mid] <= v)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return lo;
+}
+
 /* ---------------------------------------------------------------- gearbox */
 /* Planetary stage of Eq. 3.9 with some bodies' accelerations prescribed.
  * Bodies are ordered sun, carrier, ring.  For a free body the torque tau[i] is

@@ -15,15 +15,7 @@ int htc_cell(const double *x, int n, double v)
         return -1;
     if (v >= x[n - 1])
         return n - 1;
-    int lo = 0, hi = n - 1;
-    while (hi - lo > 1) {
-        const int mid = (lo + hi) / 2;
-        if (x[mid] <= v)
-            lo = mid;
-        else
-            hi = mid;
-    }
-    return lo;
+    return grid_interval(x, n, v);
 }
 
 /* Distance of v to the edges of its cell, >= 0 while v stays inside. */

@@ -99,14 +99,7 @@ static void pchip_slopes(const double *x, const double *y, double *d, int n)
  *   y = u^2 [(1 + 2t) y_k + t h d_k] + t^2 [(3 - 2t) y_k+1 - u h d_k+1] */
 static double pchip_eval(const double *x, const double *y, const double *d, int n, double v)
 {
-    int lo = 0, hi = n - 1;
-    while (hi - lo > 1) {
-        const int mid = (lo + hi) / 2;
-        if (x[mid] <= v)
-            lo = mid;
-        else
-            hi = mid;
-    }
+    const int lo = grid_interval(x, n, v), hi = lo + 1;
     const double h = x[hi] - x[lo], t = (v - x[lo]) / h, u = 1.0 - t;
     return u * u * ((1.0 + 2.0 * t) * y[lo] + t * h * d[lo]) +
            t * t * ((3.0 - 2.0 * t) * y[hi] - u * h * d[hi]);
@@ -257,6 +250,10 @@ int motor_curve_set(motor_curve *c, int n, const double *s, const double *T, con
 
 /* The curve given as points: its breakdown point is its largest torque, the rated
  * torque its torque at the rated slip, which must lie on the stable branch. */
+/* The steepest curve at synchronous speed, in T_n / s_n, that a run takes (kloss_setup
+ * says why; a table's is held to the same) */
+#define MAX_STEEPNESS 20.0
+
 static int curve_setup(induction_motor *im, const motor_curve *c, double s_n, char *why,
                        int size)
 {
@@ -275,7 +272,7 @@ static int curve_setup(induction_motor *im, const motor_curve *c, double s_n, ch
     im->T_rated = motor_curve_torque(c, s_n);
     /* the curve's slope at synchronous speed, as on the Kloss curve below */
     const double steep = c->dT[0] * s_n / im->T_rated;
-    if (steep > 20.0) {
+    if (steep > MAX_STEEPNESS) {
         snprintf(why, (size_t)size,
                  "motor.curve\tis flat at the rated point: its slope at synchronous speed is "
                  "%.3g times T_n / s_n (T_n = %.6g N*m, its torque at motor.speed), at most 20; "
@@ -329,7 +326,7 @@ static int kloss_setup(induction_motor *im, const induction_data *d, double s_n,
      * than 20 times steeper is flat at the rated point (T(s_n) next to T_b): a relay,
      * not a motor, and no solver steps it in reasonable time */
     const double steep = 2.0 * lambda * (1.0 + im->eps) * s_n / im->s_b;
-    if (steep > 20.0) {
+    if (steep > MAX_STEEPNESS) {
         snprintf(why, (size_t)size,
                  "motor.breakdown_torque_ratio\tand motor.locked_rotor_torque_ratio give a "
                  "curve that is flat at the rated point (%.3g and %.3g: its slope at "
