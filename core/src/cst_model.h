@@ -215,6 +215,16 @@ static inline int model_is_pressure(const cst_model *m)
 
 /* model.c */
 int model_eval(cst_model *m, double t, const double *y, alg *a);
+/* model_eval without the heat (the HTC, the pack and the oil path): the speeds,
+ * torques, mesh force and applied force only */
+int model_eval_mechanics(cst_model *m, double t, const double *y, alg *a);
+
+/* groove flow's delayed drivers (C8): |omega_slip| and the applied force */
+static inline void model_groove_drivers(alg *a)
+{
+    a->n_lk = fabs(a->wR);
+    a->F_lk = dmax(a->F_app, 0.0);
+}
 int model_rhs(void *ctx, double t, const double *y, double *f);
 void model_events_from(const cst_model *m, const alg *a, double *g);
 void model_outputs(cst_model *m, double t, const double *y, double *out);

@@ -242,8 +242,7 @@ static void eval_htc(const cst_model *m, double t, const double *y, alg *a)
     a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR, &a->F_lk,
                                &a->n_lk);
     if (m->groove) {
-        a->F_lk = dmax(a->F_app, 0.0);
-        a->n_lk = fabs(a->wR);
+        model_groove_drivers(a);
         struct groove_cache *gc = m->groove_cache;
         if (!(gc->T_in == a->T_in && gc->T_sd == a->T && gc->mdot == a->mdot)) {
             const oil_point *b = oil_at(m, 0, a->T_in), *w = oil_at(m, 1, a->T);
@@ -346,10 +345,6 @@ static void eval_oil_outlet(const cst_model *m, const double *y, alg *a)
  * the cooling options the pack's other nodes and the oil path. */
 static void eval_heat(const cst_model *m, double t, const double *y, alg *a)
 {
-    if (isnan(a->F_app))
-        a->F_app = model_has_signal(m, CST_SIG_APPLIED_FORCE)
-                       ? model_signal(m, CST_SIG_APPLIED_FORCE, t)
-                       : clutch_force_for_torque(&m->clutch, a->mu, a->tau[2]);
     a->power = a->wR * a->tau[2];
     eval_htc(m, t, y, a);
     if (m->three_node)
@@ -359,7 +354,7 @@ static void eval_heat(const cst_model *m, double t, const double *y, alg *a)
     eval_oil_outlet(m, y, a);
 }
 
-int model_eval(cst_model *m, double t, const double *y, alg *a)
+int model_eval_mechanics(cst_model *m, double t, const double *y, alg *a)
 {
     memset(a, 0, sizeof *a);
     const int gear = m->kin == CST_KIN_GEARBOX;
@@ -379,6 +374,20 @@ int model_eval(cst_model *m, double t, const double *y, alg *a)
         if (rc)
             return rc;
     }
+    /* the force behind a commanded torque (for the table and the groove flow's
+     * pressure factor) */
+    if (isnan(a->F_app))
+        a->F_app = model_has_signal(m, CST_SIG_APPLIED_FORCE)
+                       ? model_signal(m, CST_SIG_APPLIED_FORCE, t)
+                       : clutch_force_for_torque(&m->clutch, a->mu, a->tau[2]);
+    return 0;
+}
+
+int model_eval(cst_model *m, double t, const double *y, alg *a)
+{
+    const int rc = model_eval_mechanics(m, t, y, a);
+    if (rc)
+        return rc;
     eval_heat(m, t, y, a);
     return 0;
 }
