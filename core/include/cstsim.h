@@ -228,6 +228,8 @@ typedef struct cst_summary {
     double degree_seconds_above_limit; /* K s (C52) */
     double peak_motor_current; /* A, at the ends of accepted steps; NaN without a current
                                 * estimate (motor.model = induction, motor.rated_current) */
+    double mesh_heat;          /* J the meshes and bearings dissipated (C39; 0 without
+                                * gearbox.mesh_loss) */
 } cst_summary;
 
 /* --- lifetime ----------------------------------------------------------- */
@@ -550,6 +552,12 @@ double cst_ring_speed_reference(double w_free, double ramp_start, double ramp_ti
  * for inertias J[3], radii r_S and r_R and torques tau = [sun, load, clutch]. */
 int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
                               const double tau[3], double out[4]);
+/* The same with mesh and bearing losses (C39): the sun's lever K_S (1 +
+ * mesh_loss) in its own equation while it drives the meshes at speed w_sun
+ * (K_S F w_sun > 0); out[4] is the power they dissipate [W]. */
+int cst_gearbox_lossy_accelerations(const double J[3], double r_sun, double r_ring,
+                                    const double tau[3], double mesh_loss, double w_sun,
+                                    double out[5]);
 /* Eq. 4.5 */
 double cst_effective_radius(double outer_radius, double inner_radius);
 /* The groove-flow HTC of docs/model.md (Cooling, C15-C24) with the model's

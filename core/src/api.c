@@ -483,6 +483,7 @@ int cst_get_summary(const cst_model *m, cst_summary *s)
     s->oxidation_index = out[CST_OUT_OXIDATION_INDEX];
     s->time_above_limit = out[CST_OUT_TIME_ABOVE_LIMIT];
     s->degree_seconds_above_limit = out[CST_OUT_DEGREE_SECONDS_ABOVE_LIMIT];
+    s->mesh_heat = out[CST_OUT_MESH_HEAT];
     s->peak_motor_current = m->motor == CST_MOTOR_INDUCTION && induction_has_current(&m->im)
                                 ? dmax(m->peak_current, out[CST_OUT_MOTOR_CURRENT])
                                 : NAN;

@@ -57,10 +57,14 @@ static inline int grid_interval(const double *x, int n, double v)
  * reaction needed to impose it).  Returns 0, or -1 if no body is free. */
 typedef struct gearbox {
     double J[3], K[3], inv_J[3], K_over_J[3], K2_over_J[3];
+    double loss; /* zeta of the mesh and bearing losses (C39); 0: none */
 } gearbox;
 
-void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring);
-int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[3], double *F);
+void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring, double mesh_loss);
+/* w_sun: the sun's speed, for the losses (0: none, as for an impulse) */
+int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[3], double w_sun,
+                  double *F);
+double gearbox_mesh_loss(const gearbox *g, double F, double w_sun);
 double gearbox_kinetic_energy(const gearbox *g, double w_sun, double w_carrier, double w_ring);
 double gearbox_ring_speed(double alpha, double w_sun, double w_carrier);
 double gearbox_carrier_speed_ring_held(double alpha, double w_sun);

@@ -103,7 +103,7 @@ struct cst_model {
     double belt_sum[CST_NUM_BELT_SUMMARY];
     /* cooling (docs/model.md, Cooling): friction-disc cores, pack oil, sump; the
      * reservoir's, cooler's and case's heat (quadratures) */
-    int ix_Td, ix_Tpo, ix_Ts, ix_Qres, ix_Qcooler, ix_Qcase;
+    int ix_Td, ix_Tpo, ix_Ts, ix_Qres, ix_Qcooler, ix_Qcase, ix_Qmesh;
 
     /* discrete state */
     int m_ring, m_car, m_rpi, m_mpi, m_eng, m_lag, m_trend, m_cell_f, m_cell_n;
@@ -191,6 +191,7 @@ typedef struct alg {
     double mdot, T_in, T_out, T_d, T_po, T_s, T_air, q_cooler, q_case, q_pack, q_out;
     double h_eff, eps, re, dTd, dTpo, dTs;
     double h_g; /* the groove term C_g h_g of groove flow (C21), before f_p and s_h */
+    double p_mesh; /* the meshes' and bearings' loss (C39) [W] */
     double w_ref, e_ring, u_ring, e_mot, u_mot;
     int ring_pi_active, motor_pi_active;
     belt_forces belt; /* the elastic belt's, when it has one */

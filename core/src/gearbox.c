@@ -17,16 +17,28 @@
  * the carrier.  tests/test_gearbox.py checks this against a numeric solve of
  * Eq. 3.9.
  *
+ * Mesh and bearing losses (docs/model.md section 11, C39): while the sun
+ * drives the meshes, i.e. the power P_sm = K_S F omega_S it gives them is
+ * positive, the sun must also supply zeta times their torque, so that its
+ * lever in its own equation is K_S (1 + zeta), the constraint's stays K_S,
+ * and the meshes dissipate P_mesh = zeta P_sm.  With zeta = 0 (the thesis,
+ * 3.1.1) or a sun that takes power from the meshes there is no loss.  The
+ * denominator stays positive either way, so F has the sign of the numerator
+ * and whether the sun drives is known before F is.
+ *
  * The input gear pair (N1 on the motor, N2 on the sun shaft, n12 = N2 / N1)
  * relates the motor to the sun by Eqs. 3.2 and 3.5, and the three speeds are
  * tied by Eq. 3.1; those relations are the small functions below the solver.
  */
 #include "internal.h"
 
+#include <string.h>
+
 static const double KAPPA[3] = {-1.0, 1.0, -1.0};
 
-void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring)
+void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring, double mesh_loss)
 {
+    g->loss = mesh_loss;
     g->K[0] = -r_sun;
     g->K[1] = r_sun + r_ring;
     g->K[2] = -r_ring;
@@ -38,7 +50,14 @@ void gearbox_setup(gearbox *g, const double J[3], double r_sun, double r_ring)
     }
 }
 
-int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[3], double *F)
+/* The sun drives the meshes: K_S F omega_S > 0, for any F of sign s_F. */
+static int sun_drives(const gearbox *g, double s_F, double w_sun)
+{
+    return g->loss > 0.0 && g->K[0] * s_F * w_sun > 0.0;
+}
+
+int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[3], double w_sun,
+                  double *F)
 {
     double num = 0.0, den = 0.0;
     for (int i = 0; i < 3; i++) {
@@ -49,15 +68,23 @@ int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[
             den += g->K2_over_J[i];
         }
     }
+    /* each body's lever in its own equation: the sun's K_S (1 + zeta) while it
+     * drives the meshes (C39) */
+    double lever[3] = {g->K[0], g->K[1], g->K[2]};
+    if (sun_drives(g, num, w_sun)) {
+        lever[0] *= 1.0 + g->loss;
+        if (!fixed[0])
+            den += g->K2_over_J[0] * g->loss;
+    }
     if (!(den > 0.0))
         return -1;
     const double f = num / den;
     int last = -1;
     for (int i = 0; i < 3; i++) {
         if (fixed[i]) {
-            tau[i] = (g->J[i] * a[i] + g->K[i] * f) * KAPPA[i]; /* kappa_i = 1 / kappa_i */
+            tau[i] = (g->J[i] * a[i] + lever[i] * f) * KAPPA[i]; /* kappa_i = 1 / kappa_i */
         } else {
-            a[i] = (KAPPA[i] * tau[i] - g->K[i] * f) * g->inv_J[i];
+            a[i] = (KAPPA[i] * tau[i] - lever[i] * f) * g->inv_J[i];
             if (last < 0 || fabs(g->K[i]) > fabs(g->K[last]))
                 last = i;
         }
@@ -73,6 +100,13 @@ int gearbox_solve(const gearbox *g, const int fixed[3], double tau[3], double a[
     a[last] = -s / g->K[last];
     *F = f;
     return 0;
+}
+
+/* (C39): the power the meshes and bearings dissipate, zeta K_S F omega_S
+ * while the sun drives them, else 0. [W] from [N], [rad/s] */
+double gearbox_mesh_loss(const gearbox *g, double F, double w_sun)
+{
+    return sun_drives(g, F, w_sun) ? g->loss * g->K[0] * F * w_sun : 0.0;
 }
 
 /* Kinetic energy of the three bodies, 1/2 sum J_i omega_i^2, with the motor and
@@ -141,19 +175,32 @@ double gearbox_input_torque(double n12, double tau_sun)
 int cst_gearbox_accelerations(const double J[3], double r_sun, double r_ring,
                               const double tau[3], double out[4])
 {
-    if (!(J[0] > 0.0 && J[1] > 0.0 && J[2] > 0.0 && r_sun > 0.0 && r_ring > 0.0))
+    double o[5];
+    const int rc = cst_gearbox_lossy_accelerations(J, r_sun, r_ring, tau, 0.0, 0.0, o);
+    if (rc == CST_OK)
+        memcpy(out, o, 4 * sizeof(double));
+    return rc;
+}
+
+int cst_gearbox_lossy_accelerations(const double J[3], double r_sun, double r_ring,
+                                    const double tau[3], double mesh_loss, double w_sun,
+                                    double out[5])
+{
+    if (!(J[0] > 0.0 && J[1] > 0.0 && J[2] > 0.0 && r_sun > 0.0 && r_ring > 0.0 &&
+          mesh_loss >= 0.0 && isfinite(mesh_loss)))
         return CST_E_PARAM;
     gearbox g;
-    gearbox_setup(&g, J, r_sun, r_ring);
+    gearbox_setup(&g, J, r_sun, r_ring, mesh_loss);
     const int fixed[3] = {0, 0, 0};
     double t[3] = {tau[0], tau[1], tau[2]};
     double a[3];
     double F;
-    if (gearbox_solve(&g, fixed, t, a, &F) != 0)
+    if (gearbox_solve(&g, fixed, t, a, w_sun, &F) != 0)
         return CST_E_PARAM;
     out[0] = a[0];
     out[1] = a[1];
     out[2] = a[2];
     out[3] = F;
+    out[4] = gearbox_mesh_loss(&g, F, w_sun);
     return CST_OK;
 }

@@ -195,7 +195,7 @@ static void derive_gearbox(cst_model *m)
     m->alpha = r_S / r_R; /* Eq. 3.3 */
     const double J[3] = {P(m, SUN_INERTIA) + P(m, MOTOR_INERTIA) * m->n12 * m->n12,
                          P(m, CARRIER_INERTIA) + P(m, LOAD_INERTIA), P(m, RING_INERTIA)};
-    gearbox_setup(&m->gear, J, r_S, r_R);
+    gearbox_setup(&m->gear, J, r_S, r_R, P(m, MESH_LOSS));
     m->w_motor = P(m, MOTOR_SPEED);
     m->w_ring_free = gearbox_free_ring_speed(m->alpha, m->n12, m->w_motor);
 }
@@ -224,7 +224,7 @@ static void derive_belt(cst_model *m)
                                 : b->m_carry * b->l * b->r * b->r + b->J_drive;
         /* the belt replaces the rigid load (load.inertia), as it does the master's */
         const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + node, m->gear.J[2]};
-        gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
+        gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2], m->gear.loss);
         return;
     }
     if (!m->has_belt)
@@ -240,7 +240,7 @@ static void derive_belt(cst_model *m)
         J_load = (b->m_head * b->r * b->r + b->J_drive) / b->drives;
     }
     const double J[3] = {m->gear.J[0], P(m, CARRIER_INERTIA) + J_load, m->gear.J[2]};
-    gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2]);
+    gearbox_setup(&m->gear, J, -m->gear.K[0], -m->gear.K[2], m->gear.loss);
 }
 
 void model_derive(cst_model *m)
@@ -308,7 +308,7 @@ int model_lay_out(cst_model *m, int base)
     int n = base;
     m->base = base;
     m->ix_wS = m->ix_wC = m->ix_wR = m->ix_Iring = m->ix_Imot = m->ix_p = m->ix_h = -1;
-    m->ix_Win = m->ix_Wload = -1;
+    m->ix_Win = m->ix_Wload = m->ix_Qmesh = -1;
     if (gear) {
         m->ix_wS = n++;
         m->ix_wC = n++;
@@ -343,6 +343,8 @@ int model_lay_out(cst_model *m, int base)
     if (gear) {
         m->ix_Win = n++;
         m->ix_Wload = n++;
+        if (m->gear.loss > 0.0)
+            m->ix_Qmesh = n++;
     }
     if (elastic) {
         m->ix_Wres = n++;
@@ -657,8 +659,8 @@ static int set_error_scales(cst_model *m, double t0, const double *y, alg *a)
     for (int k = 0; k < 3; k++)
         if (temps[k] >= 0)
             sc[temps[k]] = 100.0;
-    const int heats[] = {m->ix_Qres, m->ix_Qcooler, m->ix_Qcase};
-    for (int k = 0; k < 3; k++)
+    const int heats[] = {m->ix_Qres, m->ix_Qcooler, m->ix_Qcase, m->ix_Qmesh};
+    for (int k = 0; k < 4; k++)
         if (heats[k] >= 0) {
             sc[heats[k]] = ps;
             m->w->jac_skip[heats[k]] = 1;

@@ -223,13 +223,15 @@ static void eval_clutch(const cst_model *m, double t, const double *y, int locke
  * held bodies. */
 static int eval_gearbox(cst_model *m, double t, alg *a, const int fixed[3])
 {
-    if (gearbox_solve(&m->gear, fixed, a->tau, a->a, &a->F) != 0)
+    if (gearbox_solve(&m->gear, fixed, a->tau, a->a, a->wS, &a->F) != 0)
         return set_error(m, CST_E_STATE,
                          "gearbox over-constrained at t = %.9g s: sun, carrier and ring are "
                          "all held",
                          t);
     if (m->motor == CST_MOTOR_SPEED_SOURCE)
         a->tau_m = gearbox_input_torque(m->n12, a->tau[0]);
+    if (m->ix_Qmesh >= 0)
+        a->p_mesh = gearbox_mesh_loss(&m->gear, a->F, a->wS);
     return 0;
 }
 
@@ -335,7 +337,9 @@ static void eval_oil_outlet(const cst_model *m, const double *y, alg *a)
     }
     if (m->sump) {
         a->q_case = P(m, SUMP_CASE_UA) * (a->T_s - a->T_air);
-        a->dTs = sump_temperature_rate(a->q_out, a->q_cooler, a->q_case,
+        /* the oil from the pack and, with the losses, the meshes' heat (C31, C39) */
+        const double q_in = m->ix_Qmesh >= 0 ? a->q_out + a->p_mesh : a->q_out;
+        a->dTs = sump_temperature_rate(q_in, a->q_cooler, a->q_case,
                                        m->sump_mass * oil_heat_capacity(&m->oil, a->T_s));
     }
 }
@@ -403,6 +407,8 @@ static void drive_rates(const cst_model *m, const alg *a, double *f)
         f[m->ix_wR] = a->a[2];
         f[m->ix_Win] = -a->tau[0] * a->wS;
         f[m->ix_Wload] = -a->tau[1] * a->wC;
+        if (m->ix_Qmesh >= 0)
+            f[m->ix_Qmesh] = a->p_mesh;
     }
     if (m->ix_Iring >= 0)
         f[m->ix_Iring] = a->ring_pi_active ? pi_rate(&m->ring_pi, a->e_ring, a->u_ring, m->m_rpi)
@@ -566,8 +572,14 @@ static void model_cooling_outputs(const cst_model *m, const double *y, const alg
     out[CST_OUT_HEAT_STORED] = model_heat_stored(m, y);
     out[CST_OUT_COOLER_HEAT] = m->ix_Qcooler >= 0 ? y[m->ix_Qcooler] : 0.0;
     out[CST_OUT_CASE_HEAT] = m->ix_Qcase >= 0 ? y[m->ix_Qcase] : 0.0;
+    const double q_mesh = m->ix_Qmesh >= 0 ? y[m->ix_Qmesh] : 0.0;
+    /* without a sump the meshes' heat, too, goes into the constant-temperature oil */
     out[CST_OUT_RESERVOIR_HEAT] =
         m->sump ? 0.0 : (m->ix_Qres >= 0 ? y[m->ix_Qres] : y[m->ix_Qcool]);
+    if (!m->sump && m->ix_Qmesh >= 0)
+        out[CST_OUT_RESERVOIR_HEAT] += q_mesh;
+    out[CST_OUT_MESH_LOSS_POWER] = a->p_mesh;
+    out[CST_OUT_MESH_HEAT] = q_mesh;
     const int row = m->dmg_row;
     out[CST_OUT_OXIDATION_INDEX] = row ? m->row_ox : m->ox_index;
     out[CST_OUT_TIME_ABOVE_LIMIT] = row ? m->row_above_time : m->above_time;
@@ -691,13 +703,14 @@ const char *model_state_name(const cst_model *m, int i)
 {
     const int ix[] = {m->ix_wS, m->ix_wC, m->ix_wR, m->ix_Iring, m->ix_Imot, m->ix_p,
                       m->ix_T, m->ix_h, m->ix_Q, m->ix_Qcool, m->ix_Win, m->ix_Wload,
-                      m->ix_Td, m->ix_Tpo, m->ix_Ts, m->ix_Qres, m->ix_Qcooler, m->ix_Qcase};
+                      m->ix_Td, m->ix_Tpo, m->ix_Ts, m->ix_Qres, m->ix_Qcooler, m->ix_Qcase,
+                      m->ix_Qmesh};
     static const char *const names[] = {
         "omega_sun", "omega_carrier", "omega_ring", "ring-speed PI integrator",
         "motor PI integrator", "pressure", "disc_temperature", "htc", "clutch_heat",
         "cooling_heat", "input_work", "load_work", "disc_core_temperature",
         "pack_oil_temperature", "sump_temperature", "reservoir_heat", "cooler_heat",
-        "case_heat"};
+        "case_heat", "mesh_heat"};
     for (size_t k = 0; k < sizeof ix / sizeof ix[0]; k++)
         if (ix[k] == i)
             return names[k];

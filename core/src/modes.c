@@ -419,17 +419,17 @@ int model_switch_mode(cst_model *m, int k, double t, const double *y)
  * stops the ring at once (docs/model.md section 5).  The impulse that does it
  * is the gearbox's reaction to the ring's speed change -omega_R with the sun
  * held by a speed source and the carrier by a stuck belt (gearbox_solve with
- * velocity changes for accelerations); the clutch dissipates P omega_R / 2 of
- * it (the ring's speed falling linearly through the impact), which goes into
- * the clutch heat and the separators, and a speed source does the work that
- * changes the kinetic energy beside it (without one, the heat is the kinetic
- * energy lost). */
+ * velocity changes for accelerations, without the meshes' losses); the
+ * clutch dissipates P omega_R / 2 of it (the ring's speed falling linearly
+ * through the impact), which goes into the clutch heat and the separators,
+ * and a speed source does the work that changes the kinetic energy beside it
+ * (without one, the heat is the kinetic energy lost). */
 static void switch_lock_stop(cst_model *m, double *y)
 {
     const double wR = y[m->ix_wR];
     int fixed[3] = {m->motor == CST_MOTOR_SPEED_SOURCE, m->m_car == CAR_STUCK, 1};
     double tau[3] = {0.0, 0.0, 0.0}, dw[3] = {0.0, 0.0, -wR}, F;
-    if (gearbox_solve(&m->gear, fixed, tau, dw, &F) != 0)
+    if (gearbox_solve(&m->gear, fixed, tau, dw, 0.0, &F) != 0)
         return;
     const double ke0 = gearbox_kinetic_energy(&m->gear, y[m->ix_wS], y[m->ix_wC], wR);
     y[m->ix_wS] += fixed[0] ? 0.0 : dw[0];

@@ -57,15 +57,17 @@ int cst_replay_torques(const cst_model *m, int n, const double *input_power,
     double theta_clutch, theta_load;
     if (replay_torque_ratios(m, &theta_clutch, &theta_load))
         return CST_E_PARAM;
-    const double J_R = P(m, RING_INERTIA);
+    const double J_R = P(m, RING_INERTIA), zeta = P(m, MESH_LOSS);
     for (int i = 0; i < n; i++) {
         const double w = motor_speed[i];
         const double t0 = w > 0.0 ? input_power[i] / w : NAN; /* Eq. 7.4 */
         const double t = t0 - (bias ? bias[i] : 0.0);          /* Eq. 7.5 */
         tau_in[i] = t;
+        /* the meshes get 1/(1 + zeta) of a driving input torque (C39) */
+        const double tm = zeta > 0.0 && t > 0.0 ? t / (1.0 + zeta) : t;
         /* Eq. 3.8 with the mesh force of Eq. 7.1: tau_clutch = F r_R - J_R dw_R/dt */
-        tau_clutch[i] = theta_clutch * t - (ring_accel && isfinite(J_R) ? J_R * ring_accel[i] : 0.0);
-        tau_load[i] = theta_load * t;
+        tau_clutch[i] = theta_clutch * tm - (ring_accel && isfinite(J_R) ? J_R * ring_accel[i] : 0.0);
+        tau_load[i] = theta_load * tm;
     }
     return 0;
 }

@@ -142,6 +142,11 @@ static void check_cooling(const cst_model *m, problems *pr)
                 faces);
     if (isfinite(phi) && !(phi <= 1.0))
         problem(pr, "thermal.separator_heat_fraction", "must lie in [0, 1] (got %g)", phi);
+    if (P(m, MESH_LOSS) > 0.5)
+        problem(pr, "gearbox.mesh_loss",
+                "must be at most 0.5: it is the meshes' and bearings' loss as a fraction of "
+                "the power they transmit, a few per cent in a planetary stage (got %g)",
+                P(m, MESH_LOSS));
     if (P(m, HTC_BLEND_EXPONENT) < 2.0)
         problem(pr, "thermal.htc_blend_exponent",
                 "must be >= 2, so that the HTC is C1 at zero slip (got %g)",

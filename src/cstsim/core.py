@@ -662,6 +662,23 @@ def gearbox_accelerations(inertias, radii, torques) -> tuple[float, float, float
     return out[0], out[1], out[2], out[3]
 
 
+def gearbox_lossy_accelerations(
+    inertias, radii, torques, mesh_loss: float, sun_speed: float
+) -> tuple[float, float, float, float, float]:
+    """(dw_S/dt, dw_C/dt, dw_R/dt, F, P_mesh) of the planetary stage with mesh and bearing
+    losses (C39; see :func:`cstsim.gearbox.accelerations`)."""
+    J = ffi.new("double[3]", [float(x) for x in inertias])
+    tau = ffi.new("double[3]", [float(x) for x in torques])
+    out = ffi.new("double[5]")
+    r_sun, r_ring = (float(x) for x in radii)
+    rc = lib.cst_gearbox_lossy_accelerations(
+        J, r_sun, r_ring, tau, float(mesh_loss), float(sun_speed), out
+    )
+    if rc != 0:
+        raise ValueError("inertias and radii must all be > 0 and the mesh loss >= 0")
+    return out[0], out[1], out[2], out[3], out[4]
+
+
 def effective_radius(outer_radius: float, inner_radius: float) -> float:
     """Effective friction radius, thesis Eq. 4.5. [m]"""
     return float(lib.cst_effective_radius(outer_radius, inner_radius))

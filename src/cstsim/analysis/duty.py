@@ -65,6 +65,7 @@ class StartReport:
     degree_seconds_above_limit: float
     lockup_time: float | None
     heat_residual: float
+    mesh_heat: float = 0.0  # J of the gearbox's mesh and bearing losses (C39)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -161,7 +162,8 @@ class DutyRunner:
 
     def report(self, index: int, t0: float, s: Mapping) -> StartReport:
         gone = s["cooler_heat"] + s["case_heat"] + s["reservoir_heat"]
-        resid = s["clutch_heat"] - s["stored_heat"] - gone
+        mesh = s["mesh_heat"]
+        resid = (s["clutch_heat"] + mesh if mesh else s["clutch_heat"]) - s["stored_heat"] - gone
         return StartReport(
             index=index,
             start_time=t0,
@@ -178,6 +180,7 @@ class DutyRunner:
             degree_seconds_above_limit=s["degree_seconds_above_limit"],
             lockup_time=_number(s["lockup_time"]),
             heat_residual=resid,
+            mesh_heat=mesh,
         )
 
     def duty(
@@ -198,7 +201,7 @@ class DutyRunner:
             x, s, rows = self.start(x, interval, dt_out)
             rep = self.report(k + 1, k * interval, s)
             reports.append(rep)
-            q_total += abs(rep.clutch_heat)
+            q_total += abs(rep.clutch_heat) + rep.mesh_heat
             resid_total += rep.heat_residual
             if rows is not None:
                 rows = rows.copy()

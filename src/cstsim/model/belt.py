@@ -118,7 +118,7 @@ def belt_summary(model: CoreModel, derived: dict, drives: int, energy: dict) -> 
 def belt_energy(
     summary_core: dict, end: dict, start: dict, drives: int, followers: Sequence[dict] = ()
 ) -> dict:
-    """Input work of all drives = their clutch heat + their drivetrains' kinetic energy +
+    """Input work of all drives = their clutch and mesh heat + their drivetrains' kinetic energy +
     the belt's kinetic and strain energy + the take-up's potential energy + the work of
     the resistances, dampers and take-up friction (docs/model.md section 12): the
     ``drives`` identical head drives of ``summary_core`` and each follower drive's core
@@ -126,10 +126,12 @@ def belt_energy(
     parts = [(drives, summary_core)] + [(1, f) for f in followers]
     w_in = sum(k * s["input_work"] for k, s in parts)
     q = sum(k * s["clutch_heat"] for k, s in parts)
+    mesh = sum(k * s["mesh_heat"] for k, s in parts)
     dke_drive = sum(k * (s["kinetic_energy_end"] - s["kinetic_energy_start"]) for k, s in parts)
     terms = {
         "input_work": w_in,
         "clutch_heat": q,
+        **({"mesh_heat": mesh} if mesh else {}),
         "drive_kinetic_energy_change": dke_drive,
         "belt_kinetic_energy_change": end["belt_kinetic_energy"] - start["belt_kinetic_energy"],
         "strain_energy_change": end["strain_energy"] - start["strain_energy"],

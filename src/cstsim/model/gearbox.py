@@ -41,6 +41,21 @@ def accelerations(
     return core.gearbox_accelerations(inertias, radii, torques)
 
 
+def lossy_accelerations(
+    inertias: tuple[float, float, float],
+    radii: tuple[float, float],
+    torques: tuple[float, float, float],
+    mesh_loss: float,
+    sun_speed: float,
+) -> tuple[float, float, float, float, float]:
+    """:func:`accelerations` with the meshes' and bearings' losses (``gearbox.mesh_loss``,
+    docs/model.md section 11, C39): while the sun drives the meshes (K_S F omega_S > 0
+    at ``sun_speed`` omega_S [rad/s]) its lever in its own equation is K_S (1 + zeta).
+    Returns (dw_S/dt, dw_C/dt, dw_R/dt, F, P_mesh), P_mesh = zeta K_S F omega_S the
+    power the meshes dissipate (0 while the sun does not drive them). [W]"""
+    return core.gearbox_lossy_accelerations(inertias, radii, torques, mesh_loss, sun_speed)
+
+
 def gear_model(pset: ParameterSet | CoreModel) -> CoreModel:
     """A C model holding the set's values, for the gear relations (no need to initialise).
 

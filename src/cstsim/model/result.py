@@ -387,14 +387,20 @@ def make_summary(
     stats = model.stats()
     gear = scn.kinematics == "gearbox"
     dke = s["kinetic_energy_end"] - s["kinetic_energy_start"]
+    # the meshes' and bearings' heat (C39), a key of its own only when there is one, so
+    # that a lossless gearbox's summary is the thesis's
+    mesh = s["mesh_heat"]
     if gear:
         w_in, w_load, q = s["input_work"], s["load_work"], s["clutch_heat"]
         resid = w_in - w_load - q - dke
-        scale = max(abs(w_in), abs(w_load), abs(q), abs(dke), 1e-300)
+        if mesh:
+            resid -= mesh
+        scale = max(abs(w_in), abs(w_load), abs(q), abs(dke), abs(mesh), 1e-300)
         energy = {
             "input_work": w_in,
             "load_work": w_load,
             "clutch_heat": q,
+            **({"mesh_heat": mesh} if mesh else {}),
             "kinetic_energy_change": dke,
             "residual": resid,
             "relative_residual": resid / scale,
@@ -414,16 +420,17 @@ def make_summary(
     # constant-temperature oil; without a sump and a pack oil node the last is cooling_heat
     # itself, and 0.0 + 0.0 + x = x, so the thesis's balance is unchanged bit for bit
     gone = s["cooler_heat"] + s["case_heat"] + s["reservoir_heat"]
-    th_res = q - st - gone
+    th_res = (q + mesh if mesh else q) - st - gone
     thermal = {
         "clutch_heat": q,
+        **({"mesh_heat": mesh} if mesh else {}),
         "stored_heat": st,
         "cooling_heat": cool,
         "cooler_heat": s["cooler_heat"],
         "case_heat": s["case_heat"],
         "reservoir_heat": s["reservoir_heat"],
         "residual": th_res,
-        "relative_residual": th_res / max(abs(q), abs(st), abs(gone), 1e-300),
+        "relative_residual": th_res / max(abs(q), abs(mesh), abs(st), abs(gone), 1e-300),
     }
     cooling = {
         "peak_outlet_temperature": json_number(s["peak_outlet_temperature"]),
