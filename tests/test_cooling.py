@@ -433,3 +433,24 @@ def test_allowed_starts_per_hour_as_the_reference():
     assert res.state is not None and res.state.report.peak_sump_temperature is not None
     assert res.state.report.peak_sump_temperature == pytest.approx(73.9, abs=0.2)
     assert res.state.report.peak_separator_temperature <= 150.0
+
+
+def test_cooling_on_an_elastic_belt_closes_its_balances():
+    """cst-example-cooled's cooling on belt-3km's elastic belt (50 elements per strand): the
+    pack's and the sump's temperatures are states of the drive, in the border of the
+    belt's banded Jacobian. Laid out after the band they had no Jacobian rows (the
+    iteration matrix was wrong for them) and the heat balance was off by 2.4e-4; both
+    balances must close to the 1e-6 asked."""
+    own = load_parameter_set("cst-example-cooled")
+    # the values the cooled set gives itself, beyond its base cst-example, as written
+    cooled = {k: own.text[k] for k, f in own.origin.items() if f == "cst-example-cooled.toml"}
+    assert "sump.oil_mass" in cooled and "thermal.pack_model" in cooled
+    res = cstsim.simulate(
+        "belt-3km-start",
+        params="belt-3km",
+        overrides={**cooled, "belt.elements": 50},
+    )
+    assert abs(res.summary["thermal_balance"]["relative_residual"]) <= 1e-6
+    assert abs(res.summary["energy"]["relative_residual"]) <= 1e-6
+    assert abs(res.summary["belt"]["energy"]["relative_residual"]) <= 1e-6
+    assert res.summary["cooling"]["peak_sump_temperature"] > 45.0  # the sump did heat

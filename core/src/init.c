@@ -298,6 +298,17 @@ int cst_get_derived(const cst_model *m, double *out)
 
 /* ---- state layout ---------------------------------------------------------------- */
 
+/* The pack's and the oil path's temperatures, those of their options that are on. */
+static void lay_out_cooling_nodes(cst_model *m, int *n)
+{
+    if (m->three_node)
+        m->ix_Td = (*n)++;
+    if (m->pack_oil)
+        m->ix_Tpo = (*n)++;
+    if (m->sump)
+        m->ix_Ts = (*n)++;
+}
+
 /* Which states the configuration has, in the order of model.c's header (the
  * quadratures last, as the solver needs them); then the solver's workspace,
  * the delay's history and the breakpoints, all allocated here and nowhere
@@ -325,19 +336,19 @@ int model_lay_out(cst_model *m, int base)
         m->ix_h = n++;
     const int elastic = m->load == CST_LOAD_BELT && !m->host;
     m->ix_belt = m->ix_Wres = m->ix_Wdamp = m->ix_Wfric = m->ix_x = -1;
+    /* the cooling options' states, present only when their option is on, so that a
+     * thesis run's state vector (and so every step) is unchanged; before an elastic
+     * belt, in the border of its banded Jacobian with the drive's states that they
+     * couple to (the band's rows reach the border through the head node alone) */
+    m->ix_Td = m->ix_Tpo = m->ix_Ts = m->ix_Qres = m->ix_Qcooler = m->ix_Qcase = -1;
+    if (elastic)
+        lay_out_cooling_nodes(m, &n);
     if (elastic) {
         m->ix_belt = n;
         n += belt_state_count(&m->belt);
+    } else {
+        lay_out_cooling_nodes(m, &n);
     }
-    /* the cooling options' states, present only when their option is on, so that a
-     * thesis run's state vector (and so every step) is unchanged */
-    m->ix_Td = m->ix_Tpo = m->ix_Ts = m->ix_Qres = m->ix_Qcooler = m->ix_Qcase = -1;
-    if (m->three_node)
-        m->ix_Td = n++;
-    if (m->pack_oil)
-        m->ix_Tpo = n++;
-    if (m->sump)
-        m->ix_Ts = n++;
     m->ix_Q = n++;
     m->ix_Qcool = n++;
     if (gear) {

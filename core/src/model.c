@@ -398,7 +398,7 @@ int model_eval(cst_model *m, double t, const double *y, alg *a)
 
 /* ---- right-hand side ------------------------------------------------------ */
 
-/* The drive's rates: every state but the belt's and the cooling's. */
+/* The drive's rates: every state but the belt's. */
 static void drive_rates(const cst_model *m, const alg *a, double *f)
 {
     if (m->kin == CST_KIN_GEARBOX) {
@@ -423,6 +423,19 @@ static void drive_rates(const cst_model *m, const alg *a, double *f)
                                           P(m, HTC_FALL_TIME));
     f[m->ix_Q] = a->power;
     f[m->ix_Qcool] = a->q_pack;
+    /* the cooling's, border states before an elastic belt (model_lay_out) */
+    if (m->ix_Td >= 0)
+        f[m->ix_Td] = a->dTd;
+    if (m->ix_Tpo >= 0)
+        f[m->ix_Tpo] = a->dTpo;
+    if (m->ix_Ts >= 0)
+        f[m->ix_Ts] = a->dTs;
+    if (m->ix_Qres >= 0)
+        f[m->ix_Qres] = a->q_out;
+    if (m->ix_Qcooler >= 0) {
+        f[m->ix_Qcooler] = a->q_cooler;
+        f[m->ix_Qcase] = a->q_case;
+    }
 }
 
 /* The rates of the states before the belt (the solver's border) alone: the
@@ -472,18 +485,6 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
             f[m->ix_Wfric] = bf.p_fric;
             f[m->ix_x] = bf.xdot;
         }
-    }
-    if (m->ix_Td >= 0)
-        f[m->ix_Td] = a.dTd;
-    if (m->ix_Tpo >= 0)
-        f[m->ix_Tpo] = a.dTpo;
-    if (m->ix_Ts >= 0)
-        f[m->ix_Ts] = a.dTs;
-    if (m->ix_Qres >= 0)
-        f[m->ix_Qres] = a.q_out;
-    if (m->ix_Qcooler >= 0) {
-        f[m->ix_Qcooler] = a.q_cooler;
-        f[m->ix_Qcase] = a.q_case;
     }
     return 0;
 }
