@@ -5,6 +5,8 @@ own tensions."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -288,3 +290,92 @@ def test_a_distance_between_nodes_is_taken_at_the_nearest_and_said(tmp_path):
     assert res.summary["drives"][1]["distance"] == pytest.approx(1500.0, rel=1e-12)
     said = [w for w in res.summary["warnings"] if "drive.distance 1450 m" in w]
     assert said and "node at 1500 m" in said[0]
+
+
+# ---- the follower's pulley: its tensions and slip check --------------------------------
+
+
+def _pulley_sides(result):
+    """The test's own pick of the elements either side of the follower's pulley in the belt
+    profile (return strand r_0..r_N-1, then carry c_N-1..c_0: T(c_j) at 2N-1-j): arriving,
+    leaving."""
+    d = result.drives[0]
+    n = result.belt.n // 2
+    tension = result.belt.tension
+    if d.spec.position == "tail":  # r_N-1 arrives at the tail pulley, c_N-1 leaves it
+        return tension[:, n - 1], tension[:, n]
+    v = d.params.resolved()
+    k = round(v["drive.distance"] / (v["belt.length"] / n))
+    return tension[:, 2 * n - 1 - k], tension[:, 2 * n - k]  # c_k arrives, c_k-1 leaves
+
+
+@pytest.mark.parametrize("which", ["head_tail", "booster"])
+def test_a_followers_pulley_has_its_tensions_and_slip_margin(which, request):
+    """T1 and T2 at a follower's pulley are the elements either side of its node, the tight
+    side the arriving one while the pulley drives the belt forward (Euler-Eytelwein as at
+    the head: margin T2 e^(mu theta) - T1), and its summary row has their extremes."""
+    res = request.getfixturevalue(which)
+    d = res.drives[0]
+    t_in, t_out = _pulley_sides(res)
+    t1, t2 = d.pulley_channel("t1"), d.pulley_channel("t2")
+    scale = float(np.max(np.abs(res.belt.tension)))
+    # the same elements' tensions, evaluated by two routines of the core: rounding
+    np.testing.assert_allclose(t1, np.maximum(t_in, t_out), rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(t2, np.minimum(t_in, t_out), rtol=0, atol=1e-9 * scale)
+    moving = res.outputs["time"] > 100.0  # driving at speed: the arriving side is tight
+    assert np.all(t_in[moving] > t_out[moving])
+    np.testing.assert_allclose(t1[moving], t_in[moving], rtol=0, atol=1e-9 * scale)
+    v = d.params.resolved()
+    limit = math.exp(v["belt.pulley_friction"] * v["belt.wrap_angle"])
+    margin = t2 * limit - t1
+    np.testing.assert_allclose(d.pulley_channel("slip_margin"), margin, rtol=0, atol=1e-8 * scale)
+    row = res.summary["drives"][1]
+    assert row["slip_limit"] == pytest.approx(limit, rel=1e-12)
+    # the core's extremes are taken at the solver's accepted steps, the rows every 0.1 s:
+    # near an extreme the quantity is flat, so both samplings agree to well within 1e-3
+    # (measured: 2e-7 at the tail, 2e-4 at the booster); a wrong element or side is off by
+    # tens of per cent
+    assert row["min_slip_margin"] == pytest.approx(np.min(margin), rel=1e-3)
+    assert row["peak_t1"] == pytest.approx(np.max(t1), rel=1e-3)
+    assert row["max_tension_ratio"] == pytest.approx(np.max(t1 / t2), rel=1e-3)
+    assert row["min_t2"] == pytest.approx(np.min(t2), rel=1e-3)
+    assert row["slip_duration"] == 0.0 and row["min_slip_margin"] > 0
+    # the head row carries the head pulley's, the belt summary's
+    head, belt = res.summary["drives"][0], res.summary["belt"]
+    for key in ("peak_t1", "min_t2", "max_tension_ratio", "min_slip_margin", "slip_limit"):
+        assert head[key] == belt[key], key
+    assert not any("slips" in w for w in res.summary["warnings"])
+
+
+def _head_tail_with(tmp_path, extra: str):
+    from cstsim.files import builtin_path
+
+    text = builtin_path("scenarios", "belt-3km-head-tail").read_text() + extra
+    path = tmp_path / "head-tail.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_followers_pulley_slips_with_its_own_wrap(tmp_path):
+    """A tail pulley with 60 degrees of wrap (its own belt.wrap_angle, in the drive's
+    overrides): e^(0.3 pi/3) = 1.37, below the T1/T2 of about 1.6 the tail drive reaches
+    during the ramp, so the run warns, naming the drive; the head pulley keeps its 420
+    degrees."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.belt]\nwrap_angle = "60 deg"\n')
+    res = cstsim.simulate(path, duration=20.0, output_interval=0.5)
+    head, tail = res.summary["drives"]
+    assert tail["slip_limit"] == pytest.approx(math.exp(0.3 * math.pi / 3), rel=1e-12)
+    assert head["slip_limit"] == pytest.approx(math.exp(0.3 * 420 * math.pi / 180), rel=1e-12)
+    assert tail["min_slip_margin"] < 0 < tail["slip_duration"]
+    assert tail["max_tension_ratio"] > tail["slip_limit"]
+    said = [w for w in res.summary["warnings"] if "slips on its pulley" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail:")
+    assert not any("slips on the drive pulley" in w for w in res.summary["warnings"])
+
+
+def test_a_followers_belt_overrides_other_than_its_pulleys_are_refused(tmp_path):
+    """The belt is the master's: a drive's override of belt.takeup_force would be ignored,
+    so it is refused, naming the drive and the parameter."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.belt]\ntakeup_force = "150 kN"\n')
+    with pytest.raises(SolverError, match="drive tail: belt.takeup_force is the master's belt"):
+        cstsim.simulate(path, duration=1.0)

@@ -413,6 +413,32 @@ double belt_strain_energy(const belt_line *b, const double *yb)
     return 0.5 * b->k * s;
 }
 
+/* The tensions either side of a drive's pulley at node k of the carry strand
+ * (1 .. N-1; N: the tail pulley) [N]: t_in of the element arriving (at the tail
+ * the return strand's r_(N-1), on the carry strand c_k from the tail's side),
+ * t_out of the element leaving (c_(N-1) at the tail, c_(k-1) towards the head),
+ * the pulley turning at its pinned speed (*v, for its node's resistance). */
+void belt_node_tensions(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                        int k, double *t_in, double *t_out, double *v)
+{
+    const int n = b->n;
+    const double xd = b->gravity ? yb[ix_xdot(b)] : 0.0;
+    *v = k == n ? yb[ix_tail(b)] : yb[ix_vc(k)]; /* the pulley's, if pinned */
+    pinned(pin, k, v);
+    if (k == n) {
+        const double der = *v - speed_r(b, yb, v_head, pin, n - 1) + xd;
+        const double dec = speed_c(b, yb, v_head, pin, n - 1) - *v + xd;
+        *t_in = b->k * yb[ix_er(n - 1)] + b->c * der;
+        *t_out = b->k * yb[ix_ec(n - 1)] + b->c * dec;
+        return;
+    }
+    /* c_k runs from node k + 1 to node k, c_(k-1) from node k on towards the head */
+    const double in = *v - speed_c(b, yb, v_head, pin, k + 1) + (k == n - 1 ? xd : 0.0);
+    const double out = speed_c(b, yb, v_head, pin, k - 1) - *v;
+    *t_in = b->k * yb[ix_ec(k)] + b->c * in;
+    *t_out = b->k * yb[ix_ec(k - 1)] + b->c * out;
+}
+
 /* The force of the belt on a drive's pulley at node k of the carry strand
  * (1 .. N-1; N: the tail pulley), braking forward [N]: the tight side (the
  * element arriving: at the tail the return strand's, on the carry strand the
@@ -421,26 +447,26 @@ double belt_strain_energy(const belt_line *b, const double *yb)
 double belt_node_force(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
                        int k)
 {
-    const int n = b->n;
-    const double xd = b->gravity ? yb[ix_xdot(b)] : 0.0;
     const double l = b->l;
-    double v = k == n ? yb[ix_tail(b)] : yb[ix_vc(k)]; /* the pulley's, if pinned */
-    pinned(pin, k, &v);
-    if (k == n) {
-        const double der = v - speed_r(b, yb, v_head, pin, n - 1) + xd;
-        const double dec = speed_c(b, yb, v_head, pin, n - 1) - v + xd;
-        const double t_r = b->k * yb[ix_er(n - 1)] + b->c * der;
-        const double t_c = b->k * yb[ix_ec(n - 1)] + b->c * dec;
+    double t_in, t_out, v;
+    belt_node_tensions(b, yb, v_head, pin, k, &t_in, &t_out, &v);
+    if (k == b->n) {
         const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
         const double G_end = 0.5 * (b->G_carry + b->G_return) * l;
-        return t_r - t_c + belt_node_resistance(b, R_end, b->kv * l, G_end, v);
+        return t_in - t_out + belt_node_resistance(b, R_end, b->kv * l, G_end, v);
     }
-    /* c_k runs from node k + 1 to node k, c_(k-1) from node k on towards the head */
-    const double in = v - speed_c(b, yb, v_head, pin, k + 1) + (k == n - 1 ? xd : 0.0);
-    const double out = speed_c(b, yb, v_head, pin, k - 1) - v;
-    const double t_in = b->k * yb[ix_ec(k)] + b->c * in;
-    const double t_out = b->k * yb[ix_ec(k - 1)] + b->c * out;
     return t_in - t_out + belt_node_resistance(b, b->R_carry * l, b->kv * l, b->G_carry * l, v);
+}
+
+/* The tight and slack side of a pulley whose belt arrives at t_in and leaves
+ * at t_out: while t_in >= t_out the pulley's friction pulls the belt forward
+ * (it drives, the arriving side is tight), else it holds the belt back (it
+ * brakes, the leaving side is tight). */
+void belt_pulley_sides(double t_in, double t_out, double *t1, double *t2)
+{
+    const int drives = t_in >= t_out;
+    *t1 = drives ? t_in : t_out;
+    *t2 = drives ? t_out : t_in;
 }
 
 /* kinetic energy of the free nodes, the tail and the carriage [J]; the head
@@ -475,5 +501,12 @@ void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int m
  * [N]; < 0 where the belt slips on it */
 double belt_slip_margin(const belt_line *b, double t1, double t2)
 {
-    return t2 * b->slip_limit - t1;
+    return belt_capstan_margin(b->slip_limit, t1, t2);
 }
+
+/* Euler-Eytelwein on a pulley of slip limit e^(mu theta) = limit: T2 limit - T1 [N] */
+double belt_capstan_margin(double limit, double t1, double t2)
+{
+    return t2 * limit - t1;
+}
+

@@ -92,12 +92,38 @@ int cst_jacobian_structure(const cst_model *m, int *border, int *coupling, int *
 
 /* ---- one row ------------------------------------------------------------------ */
 
+/* a follower on its master's elastic belt, whose belt channels are its pulley's */
+static int on_pulley(const cst_model *m)
+{
+    return m->host && m->drive_node > 0;
+}
+
+/* A follower's pulley: its belt speed, its force on the belt (braking forward, as
+ * drive_force), the tight and slack sides and its Euler-Eytelwein margin; the
+ * belt's other channels are the master's. */
+static void pulley_channels(const cst_model *f, const double *y, double *out)
+{
+    const belt_line *b = &f->host->belt;
+    const double wC = y[f->ix_wC];
+    double t1, t2;
+    drives_pulley_tensions(f, y, &t1, &t2);
+    out[CST_BELT_BELT_SPEED] = -b->r * wC + 0.0;
+    out[CST_BELT_DRIVE_FORCE] = drives_follower_torque(f, y, wC) / b->r;
+    out[CST_BELT_T1] = t1;
+    out[CST_BELT_T2] = t2;
+    out[CST_BELT_SLIP_MARGIN] = belt_capstan_margin(drives_slip_limit(f), t1, t2);
+}
+
 /* The belt channels at (t, y), and with profile the elements' tensions and
  * the nodes' speeds in travel order from the drive pulley. */
 static void belt_channels(cst_model *m, double t, const double *y, double *out, double *profile)
 {
     for (int i = 0; i < CST_NUM_BELT_OUTPUTS; i++)
         out[i] = NAN;
+    if (on_pulley(m)) {
+        pulley_channels(m, y, out);
+        return;
+    }
     alg a;
     if (!m->has_belt || model_eval(m, t, y, &a) != 0)
         return;
@@ -165,7 +191,7 @@ void model_belt_outputs(cst_model *m, double t, const double *y, double *out)
 
 void model_belt_row(cst_model *m, int row, double t, const double *y)
 {
-    if (!m->belt_rows || !m->has_belt || row >= m->belt_max_rows)
+    if (!m->belt_rows || !(m->has_belt || on_pulley(m)) || row >= m->belt_max_rows)
         return;
     const size_t width = (size_t)(CST_NUM_BELT_OUTPUTS + 2 * cst_belt_profile_size(m));
     model_belt_outputs(m, t, y, m->belt_rows + (size_t)row * width);
@@ -181,7 +207,7 @@ int cst_belt_get_outputs(const cst_model *m, double *out)
 
 int cst_belt_get_channels(const cst_model *m, double *out)
 {
-    if (!m->initialized || !m->has_belt)
+    if (!m->initialized || !(m->has_belt || on_pulley(m)))
         return CST_E_STATE;
     belt_channels((cst_model *)m, m->w->t, m->w->y, out, NULL);
     return 0;
@@ -189,23 +215,12 @@ int cst_belt_get_channels(const cst_model *m, double *out)
 
 /* ---- the summary ------------------------------------------------------------------- */
 
-static void note_extremes(cst_model *m, double t, double t_prev, const double *o)
+/* the extremes of a pulley's tensions and its slip margin */
+static void note_pulley(cst_model *m, double t, double t_prev, const double *o)
 {
     double *s = m->belt_sum;
-    if (o[CST_BELT_MAX_TENSION] > s[CST_BS_PEAK_TENSION]) {
-        s[CST_BS_PEAK_TENSION] = o[CST_BELT_MAX_TENSION];
-        s[CST_BS_PEAK_TENSION_TIME] = t;
-    }
     s[CST_BS_PEAK_T1] = dmax(s[CST_BS_PEAK_T1], o[CST_BELT_T1]);
     s[CST_BS_MIN_T2] = dmin(s[CST_BS_MIN_T2], o[CST_BELT_T2]);
-    if (o[CST_BELT_MIN_TENSION_CARRY] < s[CST_BS_MIN_TENSION_CARRY]) {
-        s[CST_BS_MIN_TENSION_CARRY] = o[CST_BELT_MIN_TENSION_CARRY];
-        s[CST_BS_MIN_TENSION_CARRY_TIME] = t;
-    }
-    if (o[CST_BELT_MIN_TENSION_RETURN] < s[CST_BS_MIN_TENSION_RETURN]) {
-        s[CST_BS_MIN_TENSION_RETURN] = o[CST_BELT_MIN_TENSION_RETURN];
-        s[CST_BS_MIN_TENSION_RETURN_TIME] = t;
-    }
     if (o[CST_BELT_SLIP_MARGIN] < s[CST_BS_MIN_SLIP_MARGIN]) {
         s[CST_BS_MIN_SLIP_MARGIN] = o[CST_BELT_SLIP_MARGIN];
         s[CST_BS_MIN_SLIP_MARGIN_TIME] = t;
@@ -215,6 +230,24 @@ static void note_extremes(cst_model *m, double t, double t_prev, const double *o
     if (o[CST_BELT_T2] > 0.0)
         s[CST_BS_MAX_TENSION_RATIO] =
             dmax(s[CST_BS_MAX_TENSION_RATIO], o[CST_BELT_T1] / o[CST_BELT_T2]);
+}
+
+static void note_extremes(cst_model *m, double t, double t_prev, const double *o)
+{
+    double *s = m->belt_sum;
+    if (o[CST_BELT_MAX_TENSION] > s[CST_BS_PEAK_TENSION]) {
+        s[CST_BS_PEAK_TENSION] = o[CST_BELT_MAX_TENSION];
+        s[CST_BS_PEAK_TENSION_TIME] = t;
+    }
+    if (o[CST_BELT_MIN_TENSION_CARRY] < s[CST_BS_MIN_TENSION_CARRY]) {
+        s[CST_BS_MIN_TENSION_CARRY] = o[CST_BELT_MIN_TENSION_CARRY];
+        s[CST_BS_MIN_TENSION_CARRY_TIME] = t;
+    }
+    if (o[CST_BELT_MIN_TENSION_RETURN] < s[CST_BS_MIN_TENSION_RETURN]) {
+        s[CST_BS_MIN_TENSION_RETURN] = o[CST_BELT_MIN_TENSION_RETURN];
+        s[CST_BS_MIN_TENSION_RETURN_TIME] = t;
+    }
+    note_pulley(m, t, t_prev, o);
     const double x = isnan(o[CST_BELT_TAKEUP_POSITION]) ? 0.0 : o[CST_BELT_TAKEUP_POSITION];
     s[CST_BS_TAKEUP_TRAVEL_MIN] = dmin(s[CST_BS_TAKEUP_TRAVEL_MIN], x);
     s[CST_BS_TAKEUP_TRAVEL_MAX] = dmax(s[CST_BS_TAKEUP_TRAVEL_MAX], x);
@@ -227,6 +260,15 @@ void model_belt_start(cst_model *m, const double *y)
     double *s = m->belt_sum;
     for (int i = 0; i < CST_NUM_BELT_SUMMARY; i++)
         s[i] = NAN;
+    if (on_pulley(m)) { /* a follower: its pulley's part of the summary, the rest NaN */
+        s[CST_BS_PEAK_T1] = s[CST_BS_MAX_TENSION_RATIO] = -INFINITY;
+        s[CST_BS_MIN_T2] = s[CST_BS_MIN_SLIP_MARGIN] = INFINITY;
+        s[CST_BS_SLIP_DURATION] = 0.0;
+        double o[CST_NUM_BELT_OUTPUTS];
+        belt_channels(m, m->t0, y, o, NULL);
+        note_pulley(m, m->t0, m->t0, o);
+        return;
+    }
     if (!m->has_belt)
         return;
     s[CST_BS_PEAK_TENSION] = s[CST_BS_PEAK_T1] = s[CST_BS_MAX_TENSION_RATIO] = -INFINITY;
@@ -241,11 +283,15 @@ void model_belt_start(cst_model *m, const double *y)
 
 void model_belt_note(cst_model *m, double t, double t_prev, const double *y)
 {
-    if (!m->has_belt)
+    const int pulley = on_pulley(m);
+    if (!m->has_belt && !pulley)
         return;
     double o[CST_NUM_BELT_OUTPUTS];
     belt_channels(m, t, y, o, NULL);
-    note_extremes(m, t, t_prev, o);
+    if (pulley)
+        note_pulley(m, t, t_prev, o);
+    else
+        note_extremes(m, t, t_prev, o);
 }
 
 int cst_belt_get_summary(const cst_model *m, double *out)
@@ -316,6 +362,11 @@ const char *belt_state_name(const cst_model *m, int i)
 
 void belt_derived(const cst_model *m, double *out)
 {
+    if (m->host) { /* a follower: its pulley's slip limit; the belt is the master's */
+        if (on_pulley(m))
+            out[CST_D_BELT_SLIP_LIMIT] = drives_slip_limit(m);
+        return;
+    }
     const belt_line *b = &m->belt;
     double J, coulomb, viscous, gravity, breakaway;
     belt_rigid_load(b, &J, &coulomb, &viscous, &gravity, &breakaway);

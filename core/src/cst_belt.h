@@ -88,6 +88,9 @@ double belt_head_force(const belt_line *b, const double *yb, double v_head, cons
                        belt_forces *out);
 double belt_node_force(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
                        int k);
+void belt_node_tensions(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
+                        int k, double *t_in, double *t_out, double *v);
+void belt_pulley_sides(double t_in, double t_out, double *t1, double *t2);
 int belt_rhs(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,
              double *fb, double *T_ret, double *T_car, belt_forces *out);
 /* J of belt_rhs (no pins) in the band bj (row i's (i, j) at
@@ -101,5 +104,6 @@ double belt_speed_at(const belt_line *b, const double *yb, double v_head, const 
 void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int moving,
                          double *t1, double *t2);
 double belt_slip_margin(const belt_line *b, double t1, double t2);
+double belt_capstan_margin(double limit, double t1, double t2);
 
 #endif

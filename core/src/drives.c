@@ -63,6 +63,27 @@ double drives_follower_torque(const cst_model *f, const double *y, double wC)
     return b->r * belt_node_force(b, y + h->ix_belt, -b->r * y[h->ix_wC], &pins, f->drive_node);
 }
 
+/* The tight- and slack-side tensions at a follower's pulley [N] (belt_pulley_sides of
+ * the elements either side of its node). */
+void drives_pulley_tensions(const cst_model *f, const double *y, double *t1, double *t2)
+{
+    const cst_model *h = f->host;
+    const belt_line *b = &h->belt;
+    belt_pins pins = {0, {0}, {0}};
+    drives_pins(h, y, &pins);
+    double t_in, t_out, v;
+    belt_node_tensions(b, y + h->ix_belt, -b->r * y[h->ix_wC], &pins, f->drive_node, &t_in,
+                       &t_out, &v);
+    belt_pulley_sides(t_in, t_out, t1, t2);
+}
+
+/* A follower's pulley's Euler-Eytelwein limit e^(mu theta): its own belt.pulley_friction
+ * and belt.wrap_angle (the master's unless its overrides give others). */
+double drives_slip_limit(const cst_model *f)
+{
+    return exp(P(f, BELT_PULLEY_FRICTION) * P(f, BELT_WRAP_ANGLE));
+}
+
 /* The carrier torque a drive's clutch gives [N m]: (1 + alpha) times the
  * clutch torque (the planetary's lever, Eq. 3.9 at rest).  A follower's own is
  * read from its state: the slip torque at its pressure, or, with the ring
@@ -162,6 +183,21 @@ void drives_check(const cst_model *m, problems *pr)
         problem(pr, "belt.pulley_radius",
                 "the tail pulley has the drive pulley's radius (the master's %g m; got %g m)",
                 m->host->p[CST_P_BELT_PULLEY_RADIUS], P(m, BELT_PULLEY_RADIUS));
+    /* the belt is the master's: of a follower's belt.* only its pulley's wrap and
+     * friction (its slip check) are its own */
+    for (int i = 0; i < CST_NUM_PARAMS; i++) {
+        const char *key = cst_param_name(i);
+        const double own = m->p[i], master = m->host->p[i];
+        if (i == CST_P_BELT_PULLEY_RADIUS || i == CST_P_BELT_WRAP_ANGLE ||
+            i == CST_P_BELT_PULLEY_FRICTION || strncmp(key, "belt.", 5) != 0 ||
+            own == master || (isnan(own) && isnan(master)))
+            continue;
+        problem(pr, key,
+                "is the master's belt's (%g; got %g): a follower turns the master's belt, so "
+                "set it for the whole scenario; of belt.*, a drive's overrides give only its "
+                "pulley's belt.wrap_angle and belt.pulley_friction (its slip check)",
+                master, own);
+    }
 }
 
 int cst_add_drive(cst_model *m, cst_model *f)
@@ -255,6 +291,7 @@ void drives_run_begin(cst_model *m, double t)
         f->out_end = m->out_end;
         if (f->rows && f->max_rows > 0) {
             model_outputs(f, t, m->w->y, f->rows);
+            model_belt_row(f, 0, t, m->w->y);
             f->nrows = 1;
         }
     }
@@ -267,9 +304,12 @@ void drives_run_end(cst_model *m, int rc)
         if (rc == 0 && f->rows && f->nrows < f->max_rows &&
             output_time(f, f->nrows) >= f->out_end) {
             model_outputs(f, f->out_end, m->w->y, f->rows + (size_t)f->nrows * CST_NUM_OUTPUTS);
+            model_belt_row(f, f->nrows, f->out_end, m->w->y);
             f->nrows++;
         }
         f->rows = NULL;
+        f->belt_rows = NULL; /* its pulley's rows (cst_belt_set_rows), as the master's */
+        f->belt_max_rows = 0;
         f->drive_rows = NULL;
         f->drive_max_rows = 0;
     }

@@ -291,7 +291,7 @@ int cst_get_derived(const cst_model *m, double *out)
         out[CST_D_MOTOR_LOCKED_ROTOR_TORQUE] = induction_torque(&m->im, 0.0);
     }
     replay_torque_ratios(m, &out[CST_D_CLUTCH_TORQUE_RATIO], &out[CST_D_LOAD_TORQUE_RATIO]);
-    if (m->has_belt)
+    if (m->has_belt || m->host) /* a follower: its pulley's */
         belt_derived(m, out);
     return 0;
 }

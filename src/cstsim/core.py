@@ -237,6 +237,9 @@ class CoreModel:
         # last run
         self.drives: list[CoreModel] = []
         self.drive_rows: np.ndarray | None = None
+        # a follower's pulley channels of that run (the belt's channels at its pulley:
+        # belt_speed, drive_force, t1, t2, slip_margin; the rest NaN), with ``belt``
+        self.pulley_rows: np.ndarray | None = None
 
     # -- setup --------------------------------------------------------------
     def error(self) -> str:
@@ -327,7 +330,8 @@ class CoreModel:
     def run(self, t_end: float, dt_out: float, belt: bool = False):
         """Output rows from now to ``t_end`` every ``dt_out``; with ``belt`` also the
         belt's rows (:meth:`belt_width` values each), as a pair. Each follower drive's
-        rows go to its :attr:`drive_rows`."""
+        rows go to its :attr:`drive_rows`, and with ``belt`` its pulley's channels to its
+        :attr:`pulley_rows`."""
         t_now = float(lib.cst_get_time(self._m))
         n_max = int(np.floor((t_end - t_now) / dt_out + 1e-9)) + 2
         rows = np.empty((n_max, len(OUTPUTS)))
@@ -337,12 +341,16 @@ class CoreModel:
         for d in self.drives:
             d.drive_rows = np.full((n_max, len(OUTPUTS)), np.nan)
             lib.cst_drive_set_rows(d._m, ffi.from_buffer("double[]", d.drive_rows), n_max)
+            d.pulley_rows = np.full((n_max, len(BELT_OUTPUTS)), np.nan) if belt else None
+            pulley = ffi.from_buffer("double[]", d.pulley_rows) if belt else ffi.NULL
+            lib.cst_belt_set_rows(d._m, pulley, n_max if belt else 0)
         n = ffi.new("int *")
         rc = lib.cst_run(self._m, t_end, dt_out, ffi.from_buffer("double[]", rows), n_max, n)
         if rc != 0:
             raise _solver_error(self.error(), rc)
         for d in self.drives:
             d.drive_rows = d.drive_rows[: n[0]] if d.drive_rows is not None else None
+            d.pulley_rows = d.pulley_rows[: n[0]] if d.pulley_rows is not None else None
         if belt_rows is not None:
             return rows[: n[0]], belt_rows[: n[0]]
         return rows[: n[0]]

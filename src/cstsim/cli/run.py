@@ -83,9 +83,17 @@ def print_summary(result, files) -> None:
     for d in s.get("drives", [])[1:]:  # the followers; the lines above are the head drive's
         share = d["share_after_ramp"]
         got = "no share after the ramp" if share is None else f"share {share:.4f}"
+        ratio = d.get("max_tension_ratio")
+        pulley = (
+            ""
+            if ratio is None
+            else f", T1/T2 up to {ratio:.2f} of {d['slip_limit']:.2f} (slip margin "
+            f"{d['min_slip_margin'] / 1e3:.0f} kN at {d['min_slip_margin_time']:.1f} s)"
+        )
         print(
             f"  drive {d['name']} ({d['position']}) {got} (set {d['share_set']:g}), "
             f"{d['clutch_heat'] / 1e6:.4g} MJ, peak {d['peak_disc_temperature']:.2f} degC"
+            f"{pulley}"
         )
     if "belt" in s and "relative_residual" in s["belt"].get("energy", {}):
         print(

@@ -1,7 +1,8 @@
 """Several drives on one elastic belt (docs/model.md section 14): the follower drives of a
 scenario's ``[[drives]]`` built as models of their own and attached to the master, their
 rows and what a conveyor engineer reads from them: each drive's torque, its share of the
-master's, its clutch heat and peak separator temperature."""
+master's, its clutch heat and peak separator temperature, and the tensions and the
+Euler-Eytelwein slip margin at each drive's pulley."""
 
 from __future__ import annotations
 
@@ -10,12 +11,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import CoreModel
+from ..core import BELT_OUTPUTS, CoreModel
 from ..errors import ParameterError
 from ..files import json_number
 from .params import ParameterSet
 from .result import Outputs
 from .scenario import DriveSpec, Scenario
+
+BELT_INDEX = {c.name: c.id for c in BELT_OUTPUTS}
+
+# a pulley's tensions and slip check in a drive's summary row: the core's extremes of the
+# run at that pulley (cstsim_belt.def) and its limit e^(mu theta)
+PULLEY_KEYS = (
+    "peak_t1",
+    "min_t2",
+    "max_tension_ratio",
+    "min_slip_margin",
+    "min_slip_margin_time",
+    "slip_duration",
+)
 
 # the share after the ramp is the ratio of the mean carrier torques over the second half of
 # the time between the ramp's end and the run's end: the first half leaves the belt's
@@ -32,6 +46,16 @@ class DriveRun:
     outputs: Outputs
     core_summary: dict
     events: list = field(default_factory=list)
+    # its pulley's summary (pulley_summary) and, per output row, the belt's channels at
+    # its pulley (belt_speed, drive_force, t1, t2, slip_margin; the others NaN)
+    pulley: dict = field(default_factory=dict)
+    pulley_rows: np.ndarray | None = None
+
+    def pulley_channel(self, name: str) -> np.ndarray:
+        """One of the belt's channels at this drive's pulley, per output row."""
+        if self.pulley_rows is None:
+            raise ValueError(f"drive {self.spec.name}: the run kept no pulley rows")
+        return self.pulley_rows[:, BELT_INDEX[name]]
 
     @property
     def share(self) -> float:
@@ -63,6 +87,15 @@ def build_followers(
     return out
 
 
+def pulley_summary(belt_summary: dict, slip_limit: float) -> dict:
+    """A pulley's part of a drive's summary row from the core's belt summary of the model
+    that drives it: its largest T1, smallest T2, largest T1/T2, its limit e^(mu theta),
+    the smallest margin T2 e^(mu theta) - T1 and when, the time with a negative one."""
+    out: dict[str, object] = {k: json_number(belt_summary[k]) for k in PULLEY_KEYS}
+    out["slip_limit"] = json_number(slip_limit)
+    return out
+
+
 def ramp_end(values: dict) -> float:
     """When the master's ring-speed reference reaches zero [s]."""
     return (
@@ -73,11 +106,17 @@ def ramp_end(values: dict) -> float:
 
 
 def drives_summary(
-    master: Outputs, master_core: dict, heads: int, followers: list[DriveRun], values: dict
+    master: Outputs,
+    master_core: dict,
+    heads: int,
+    followers: list[DriveRun],
+    values: dict,
+    head_pulley: dict | None = None,
 ) -> list[dict]:
     """Per drive: position, set and measured share, mean carrier torque after the ramp,
-    clutch heat, peak separator temperature and its time, lockup; the master first (one of
-    its ``heads`` identical drives on the head pulley)."""
+    clutch heat, peak separator temperature and its time, lockup, and its pulley's
+    tensions and slip margin (``head_pulley`` the head pulley's, a :func:`pulley_summary`);
+    the master first (one of its ``heads`` identical drives on the head pulley)."""
     t = master["time"]
     t0 = ramp_end(values)
     t_from = t0 + SETTLE_FRACTION * (t[-1] - t0)
@@ -103,10 +142,11 @@ def drives_summary(
             "peak_motor_current": json_number(core["peak_motor_current"]),
         }
 
-    rows = [entry("head", "head", heads, 1.0, master, master_core)]
+    rows = [entry("head", "head", heads, 1.0, master, master_core) | (head_pulley or {})]
     n, length = int(values["belt.elements"]), values["belt.length"]
     for d in followers:
         row = entry(d.spec.name, d.spec.position, 1, d.share, d.outputs, d.core_summary)
+        row.update(d.pulley)
         if d.spec.position == "carry":  # the node its pulley turns, nearest its distance
             step = length / n
             row["distance"] = round(d.params.resolved()["drive.distance"] / step) * step
@@ -118,9 +158,21 @@ def drives_summary(
 
 
 def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
-    """A follower whose share after the ramp is more than 5 % from the set ratio."""
+    """A follower whose share after the ramp is more than 5 % from the set ratio; a
+    follower's pulley on which the belt would slip (Euler-Eytelwein)."""
     w = []
     for r, d in zip(rows[1:], followers, strict=True):
+        margin = r.get("min_slip_margin")
+        if margin is not None and margin < 0:
+            w.append(
+                f"drive {r['name']}: the belt slips on its pulley ({r['position']}): T2 "
+                f"e^(mu theta) - T1 fell to {margin / 1e3:.1f} kN at "
+                f"{r['min_slip_margin_time']:.1f} s (T1/T2 up to {r['max_tension_ratio']:.2f} "
+                f"against its limit {r['slip_limit']:.2f}, {r['slip_duration']:.1f} s in all; "
+                "raise the take-up tension, its pulley's wrap or lagging friction "
+                "(belt.wrap_angle, belt.pulley_friction in its overrides), or lower its "
+                "drive.share)"
+            )
         asked = d.params.resolved().get("drive.distance", math.nan)
         if "distance" in r and abs(r["distance"] - asked) > 1e-6 * max(abs(asked), 1.0):
             w.append(
@@ -150,4 +202,4 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
     return w
 
 
-__all__ = ["DriveRun", "build_followers", "drives_summary", "drives_warnings"]
+__all__ = ["DriveRun", "build_followers", "drives_summary", "drives_warnings", "pulley_summary"]

@@ -14,7 +14,7 @@ from ..core import CoreModel
 from ..errors import ParameterError, SolverError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
-from .drives import DriveRun, build_followers, drives_summary, drives_warnings
+from .drives import DriveRun, build_followers, drives_summary, drives_warnings, pulley_summary
 from .params import (
     ParameterSet,
     curve_note,
@@ -146,8 +146,17 @@ def simulate(
     for spec, sub, follower in followers:
         assert follower.drive_rows is not None
         check_finite_rows(follower.drive_rows)
+        pulley = pulley_summary(follower.belt_summary(), follower.derived()["belt.slip_limit"])
         runs.append(
-            DriveRun(spec, sub, Outputs(follower.drive_rows), follower.summary(), follower.events())
+            DriveRun(
+                spec,
+                sub,
+                Outputs(follower.drive_rows),
+                follower.summary(),
+                follower.events(),
+                pulley,
+                follower.pulley_rows,
+            )
         )
     belt = None
     if with_belt:
@@ -162,8 +171,14 @@ def simulate(
         summary["warnings"] += belt_warnings(summary["belt"])
     if runs:
         values = pset.resolved()
+        head = summary.get("belt")
         summary["drives"] = drives_summary(
-            out, model.summary(), int(values["belt.drives"]), runs, values
+            out,
+            model.summary(),
+            int(values["belt.drives"]),
+            runs,
+            values,
+            pulley_summary(head, head["slip_limit"]) if head else None,
         )
         summary["warnings"] += drives_warnings(summary["drives"], runs)
     return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
