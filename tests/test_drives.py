@@ -379,3 +379,86 @@ def test_a_followers_belt_overrides_other_than_its_pulleys_are_refused(tmp_path)
     path = _head_tail_with(tmp_path, '[drives.overrides.belt]\ntakeup_force = "150 kN"\n')
     with pytest.raises(SolverError, match="drive tail: belt.takeup_force is the master's belt"):
         cstsim.simulate(path, duration=1.0)
+
+
+# ---- the steady running tension of the drive arrangement ------------------------------
+
+
+def _steady_by_hand(v: dict, followers: list[tuple[str, float, float]]) -> float:
+    """The largest tension of steady running, the belt as a continuum (DIN 22101's
+    resistances spread along the strands), the drives sharing the whole resistance in the
+    ratio of their set shares (each head drive 1), the take-up holding the tail tensions'
+    sum at 2 T0. followers: (position, distance from the head, share)."""
+    g = 9.80665
+    L, H = v["belt.length"], v["belt.lift"]
+    sin_d = H / L
+    cos_d = math.sqrt(1 - sin_d**2)
+    mB = v["belt.mass_per_metre"]
+    mG = v["belt.load_per_metre"] * v["belt.load_factor"]
+    cf = v["belt.length_coefficient"] * v["belt.friction_factor"]
+    assert v["belt.speed_resistance"] == 0.0  # the sets here: no speed term
+    q_carry = cf * g * (v["belt.carry_idler_mass"] + (mB + mG) * cos_d) + (mB + mG) * g * sin_d
+    q_return = cf * g * (v["belt.return_idler_mass"] + mB * cos_d) - mB * g * sin_d
+    total = L * (q_carry + q_return)
+    unit = total / (v["belt.drives"] + sum(s for _, _, s in followers))
+    t0 = v["belt.takeup_force"] / 2
+    f_tail = sum(s * unit for p, _, s in followers if p == "tail")
+    candidates = [t0 + f_tail / 2, t0 + f_tail / 2 - L * q_return]  # return strand's ends
+    t, x = t0 - f_tail / 2, L  # the carry strand leaves the tail
+    candidates.append(t)
+    for _, at, s in sorted((f for f in followers if f[0] == "carry"), key=lambda f: -f[1]):
+        t += (x - at) * q_carry
+        candidates += [t, t - s * unit]
+        t, x = t - s * unit, at
+    candidates.append(t + x * q_carry)  # T1 at the head
+    return max(candidates)
+
+
+@pytest.mark.parametrize("which", ["head_tail", "booster"])
+def test_steady_running_tension_is_the_drive_arrangements(which, request):
+    """belt.steady_running_tension (and peak_dynamic_ratio) for the drives as they are
+    arranged: the tail drive takes 0.5 / 2.5 of the resistance at the tail pulley, the
+    booster half of it 1500 m from the head. Against the hand computation, and against
+    the belt's own tensions at the end of the run (300 s, steady running)."""
+    res = request.getfixturevalue(which)
+    v = res.params.resolved()
+    row = res.summary["drives"][1]
+    follower = (row["position"], row.get("distance", v["belt.length"]), row["share_set"])
+    expected = _steady_by_hand(v, [follower])
+    steady = res.summary["derived"]["belt.steady_running_tension"]
+    # the same continuum sums in another order: rounding
+    assert steady == pytest.approx(expected, rel=1e-12)
+    belt = res.summary["belt"]
+    assert belt["steady_running_tension"] == steady
+    assert belt["peak_dynamic_ratio"] == pytest.approx(belt["peak_tension"] / steady, rel=1e-12)
+    # the head drives alone would give T0 + L q_carry (section 12.1): the arrangement's is
+    # several per cent below it, so the test tells the two apart
+    alone = _steady_by_hand(v, [])
+    assert steady < 0.95 * alone
+    # the lumped belt puts each element's resistance at its nodes, so its tensions near a
+    # pulley differ from the continuum's by up to one carry element's resistance l q_carry
+    # (the tail node's and the booster's node's resistance are its pulley's force); the
+    # share after the ramp is within 1e-4 of the set one
+    g = 9.80665
+    n = int(v["belt.elements"])
+    m_bg = v["belt.mass_per_metre"] + v["belt.load_per_metre"] * v["belt.load_factor"]
+    sin_d = v["belt.lift"] / v["belt.length"]
+    q_carry = (
+        v["belt.length_coefficient"]
+        * v["belt.friction_factor"]
+        * g
+        * (v["belt.carry_idler_mass"] + m_bg * math.sqrt(1 - sin_d**2))
+        + m_bg * g * sin_d
+    )
+    assert abs(np.max(res.belt.tension[-1]) - steady) <= v["belt.length"] / n * q_carry
+
+
+def test_steady_running_tension_of_the_head_drives_alone_is_unchanged():
+    """Without followers it is still T1 = T0 + L (R'_c + G'_c) of section 12.1."""
+    scn, pset = prepare("belt-3km-start", None, None)
+    m = build_model(scn, pset, 1e-6)
+    m.initialize(0.0)
+    v = pset.resolved()
+    assert m.derived()["belt.steady_running_tension"] == pytest.approx(
+        _steady_by_hand(v, []), rel=1e-12
+    )

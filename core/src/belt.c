@@ -510,3 +510,45 @@ double belt_capstan_margin(double limit, double t1, double t2)
     return t2 * limit - t1;
 }
 
+/* The largest tension of steady running at v_nominal with the drive force on
+ * several pulleys (docs/model.md section 14, (D8)): the head pulley's drives at
+ * head_share and the pulleys at carry nodes node[i] (N: the tail pulley) at
+ * share[i], all sharing the whole belt's resistance F_run + F_grav + F_speed v
+ * in proportion.  The belt as a continuum (the resistance spread along the
+ * strands), the take-up at the tail holding the two tail tensions' sum at
+ * 2 T_0: the tension grows along the travel by the strand's resistance per
+ * metre and drops by each pulley's force; it is largest at one of the
+ * pulleys' sides. */
+double belt_steady_max_tension(const belt_line *b, double head_share, int count, const int *node,
+                               const double *share)
+{
+    const double v = b->v_nominal;
+    const double total = b->F_run + b->F_grav + b->F_speed * v;
+    double sum = head_share;
+    for (int i = 0; i < count; i++)
+        sum += share[i];
+    const double unit = total / sum;
+    const double q_c = b->R_carry + b->kv * v + b->G_carry; /* per metre of each strand */
+    const double q_r = b->R_return + b->kv * v + b->G_return;
+    double F_tail = 0.0;
+    for (int i = 0; i < count; i++)
+        if (node[i] == b->n)
+            F_tail = share[i] * unit;
+    /* the return strand arrives at the tail pulley, the carry strand leaves it */
+    const double tr_tail = b->T0 + 0.5 * F_tail, tc_tail = b->T0 - 0.5 * F_tail;
+    double hi = dmax(tr_tail, tr_tail - b->L * q_r); /* the return strand's ends: tail, head (T2) */
+    /* along the carry strand from the tail to the head, through the pulleys on it in turn */
+    double T = tc_tail, x = b->L;
+    hi = dmax(hi, T);
+    for (int k = b->n - 1; k >= 1; k--)
+        for (int i = 0; i < count; i++)
+            if (node[i] == k) {
+                const double xk = k * b->l;
+                T += (x - xk) * q_c; /* arriving at the pulley */
+                hi = dmax(hi, T);
+                T -= share[i] * unit; /* leaving it */
+                hi = dmax(hi, T);
+                x = xk;
+            }
+    return dmax(hi, T + x * q_c); /* T1 at the head */
+}

@@ -376,7 +376,7 @@ void belt_derived(const cst_model *m, double *out)
     out[CST_D_BELT_LIFT_RESISTANCE] = b->F_grav;
     out[CST_D_BELT_BREAKAWAY_RESISTANCE] = b->kb * b->F_run;
     out[CST_D_BELT_TAKEUP_TENSION] = b->T0;
-    out[CST_D_BELT_STEADY_TENSION] = b->T_steady;
+    out[CST_D_BELT_STEADY_TENSION] = drives_steady_tension(m); /* of the drive arrangement */
     out[CST_D_BELT_NOMINAL_SPEED] = b->v_nominal;
     out[CST_D_BELT_SLIP_LIMIT] = b->slip_limit;
     out[CST_D_BELT_SAG_CARRY] = b->sag_carry;

@@ -54,7 +54,9 @@ typedef struct belt_line {
     double slip_limit;            /* e^(mu theta) */
     double sag_carry, sag_return; /* minimum tensions for the admissible sag [N] */
     double v_nominal;             /* belt speed at lockup [m/s] */
-    double T_steady;              /* largest tension in steady running at v_nominal [N] */
+    double T_steady;              /* largest tension in steady running at v_nominal, all the drive
+                                   * force at the head [N] (the elongations' error scale; with
+                                   * followers the arrangement's is drives_steady_tension's) */
     double wave_carry, wave_return; /* sqrt(EA / m') of each strand [m/s] */
 } belt_line;
 
@@ -105,5 +107,7 @@ void belt_rigid_tensions(const belt_line *b, double drive_force, double v, int m
                          double *t1, double *t2);
 double belt_slip_margin(const belt_line *b, double t1, double t2);
 double belt_capstan_margin(double limit, double t1, double t2);
+double belt_steady_max_tension(const belt_line *b, double head_share, int count, const int *node,
+                               const double *share);
 
 #endif

@@ -281,6 +281,7 @@ double drives_follower_torque(const cst_model *f, const double *y, double wC);
 double drives_share_error(const cst_model *f, double t, const double *y, const alg *a);
 void drives_pulley_tensions(const cst_model *f, const double *y, double *t1, double *t2);
 double drives_slip_limit(const cst_model *f);
+double drives_steady_tension(const cst_model *m);
 int drives_initialize(cst_model *m, double t0);
 void drives_run_begin(cst_model *m, double t);
 void drives_run_end(cst_model *m, int rc);

@@ -84,6 +84,23 @@ double drives_slip_limit(const cst_model *f)
     return exp(P(f, BELT_PULLEY_FRICTION) * P(f, BELT_WRAP_ANGLE));
 }
 
+/* The largest tension of steady running for the master's belt with its followers at
+ * their set shares (belt_steady_max_tension, (D8)); without followers the head's T1
+ * of docs/model.md section 12.1. */
+double drives_steady_tension(const cst_model *m)
+{
+    const belt_line *b = &m->belt;
+    if (m->n_drives == 0)
+        return b->T_steady;
+    int node[CST_MAX_DRIVES];
+    double share[CST_MAX_DRIVES];
+    for (int i = 0; i < m->n_drives; i++) {
+        node[i] = m->drive[i]->drive_node;
+        share[i] = P(m->drive[i], DRIVE_SHARE);
+    }
+    return belt_steady_max_tension(b, b->drives, m->n_drives, node, share);
+}
+
 /* The carrier torque a drive's clutch gives [N m]: (1 + alpha) times the
  * clutch torque (the planetary's lever, Eq. 3.9 at rest).  A follower's own is
  * read from its state: the slip torque at its pressure, or, with the ring
