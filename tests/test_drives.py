@@ -5,6 +5,8 @@ own tensions."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -288,3 +290,175 @@ def test_a_distance_between_nodes_is_taken_at_the_nearest_and_said(tmp_path):
     assert res.summary["drives"][1]["distance"] == pytest.approx(1500.0, rel=1e-12)
     said = [w for w in res.summary["warnings"] if "drive.distance 1450 m" in w]
     assert said and "node at 1500 m" in said[0]
+
+
+# ---- the follower's pulley: its tensions and slip check --------------------------------
+
+
+def _pulley_sides(result):
+    """The test's own pick of the elements either side of the follower's pulley in the belt
+    profile (return strand r_0..r_N-1, then carry c_N-1..c_0: T(c_j) at 2N-1-j): arriving,
+    leaving."""
+    d = result.drives[0]
+    n = result.belt.n // 2
+    tension = result.belt.tension
+    if d.spec.position == "tail":  # r_N-1 arrives at the tail pulley, c_N-1 leaves it
+        return tension[:, n - 1], tension[:, n]
+    v = d.params.resolved()
+    k = round(v["drive.distance"] / (v["belt.length"] / n))
+    return tension[:, 2 * n - 1 - k], tension[:, 2 * n - k]  # c_k arrives, c_k-1 leaves
+
+
+@pytest.mark.parametrize("which", ["head_tail", "booster"])
+def test_a_followers_pulley_has_its_tensions_and_slip_margin(which, request):
+    """T1 and T2 at a follower's pulley are the elements either side of its node, the tight
+    side the arriving one while the pulley drives the belt forward (Euler-Eytelwein as at
+    the head: margin T2 e^(mu theta) - T1), and its summary row has their extremes."""
+    res = request.getfixturevalue(which)
+    d = res.drives[0]
+    t_in, t_out = _pulley_sides(res)
+    t1, t2 = d.pulley_channel("t1"), d.pulley_channel("t2")
+    scale = float(np.max(np.abs(res.belt.tension)))
+    # the same elements' tensions, evaluated by two routines of the core: rounding
+    np.testing.assert_allclose(t1, np.maximum(t_in, t_out), rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(t2, np.minimum(t_in, t_out), rtol=0, atol=1e-9 * scale)
+    moving = res.outputs["time"] > 100.0  # driving at speed: the arriving side is tight
+    assert np.all(t_in[moving] > t_out[moving])
+    np.testing.assert_allclose(t1[moving], t_in[moving], rtol=0, atol=1e-9 * scale)
+    v = d.params.resolved()
+    limit = math.exp(v["belt.pulley_friction"] * v["belt.wrap_angle"])
+    margin = t2 * limit - t1
+    np.testing.assert_allclose(d.pulley_channel("slip_margin"), margin, rtol=0, atol=1e-8 * scale)
+    row = res.summary["drives"][1]
+    assert row["slip_limit"] == pytest.approx(limit, rel=1e-12)
+    # the core's extremes are taken at the solver's accepted steps, the rows every 0.1 s:
+    # near an extreme the quantity is flat, so both samplings agree to well within 1e-3
+    # (measured: 2e-7 at the tail, 2e-4 at the booster); a wrong element or side is off by
+    # tens of per cent
+    assert row["min_slip_margin"] == pytest.approx(np.min(margin), rel=1e-3)
+    assert row["peak_t1"] == pytest.approx(np.max(t1), rel=1e-3)
+    assert row["max_tension_ratio"] == pytest.approx(np.max(t1 / t2), rel=1e-3)
+    assert row["min_t2"] == pytest.approx(np.min(t2), rel=1e-3)
+    assert row["slip_duration"] == 0.0 and row["min_slip_margin"] > 0
+    # the head row carries the head pulley's, the belt summary's
+    head, belt = res.summary["drives"][0], res.summary["belt"]
+    for key in ("peak_t1", "min_t2", "max_tension_ratio", "min_slip_margin", "slip_limit"):
+        assert head[key] == belt[key], key
+    assert not any("slips" in w for w in res.summary["warnings"])
+
+
+def _head_tail_with(tmp_path, extra: str):
+    from cstsim.files import builtin_path
+
+    text = builtin_path("scenarios", "belt-3km-head-tail").read_text() + extra
+    path = tmp_path / "head-tail.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_followers_pulley_slips_with_its_own_wrap(tmp_path):
+    """A tail pulley with 60 degrees of wrap (its own belt.wrap_angle, in the drive's
+    overrides): e^(0.3 pi/3) = 1.37, below the T1/T2 of about 1.6 the tail drive reaches
+    during the ramp, so the run warns, naming the drive; the head pulley keeps its 420
+    degrees."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.belt]\nwrap_angle = "60 deg"\n')
+    res = cstsim.simulate(path, duration=20.0, output_interval=0.5)
+    head, tail = res.summary["drives"]
+    assert tail["slip_limit"] == pytest.approx(math.exp(0.3 * math.pi / 3), rel=1e-12)
+    assert head["slip_limit"] == pytest.approx(math.exp(0.3 * 420 * math.pi / 180), rel=1e-12)
+    assert tail["min_slip_margin"] < 0 < tail["slip_duration"]
+    assert tail["max_tension_ratio"] > tail["slip_limit"]
+    said = [w for w in res.summary["warnings"] if "slips on its pulley" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail:")
+    assert not any("slips on the drive pulley" in w for w in res.summary["warnings"])
+
+
+def test_a_followers_belt_overrides_other_than_its_pulleys_are_refused(tmp_path):
+    """The belt is the master's: a drive's override of belt.takeup_force would be ignored,
+    so it is refused, naming the drive and the parameter."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.belt]\ntakeup_force = "150 kN"\n')
+    with pytest.raises(SolverError, match="drive tail: belt.takeup_force is the master's belt"):
+        cstsim.simulate(path, duration=1.0)
+
+
+# ---- the steady running tension of the drive arrangement ------------------------------
+
+
+def _steady_by_hand(v: dict, followers: list[tuple[str, float, float]]) -> float:
+    """The largest tension of steady running, the belt as a continuum (DIN 22101's
+    resistances spread along the strands), the drives sharing the whole resistance in the
+    ratio of their set shares (each head drive 1), the take-up holding the tail tensions'
+    sum at 2 T0. followers: (position, distance from the head, share)."""
+    g = 9.80665
+    L, H = v["belt.length"], v["belt.lift"]
+    sin_d = H / L
+    cos_d = math.sqrt(1 - sin_d**2)
+    mB = v["belt.mass_per_metre"]
+    mG = v["belt.load_per_metre"] * v["belt.load_factor"]
+    cf = v["belt.length_coefficient"] * v["belt.friction_factor"]
+    assert v["belt.speed_resistance"] == 0.0  # the sets here: no speed term
+    q_carry = cf * g * (v["belt.carry_idler_mass"] + (mB + mG) * cos_d) + (mB + mG) * g * sin_d
+    q_return = cf * g * (v["belt.return_idler_mass"] + mB * cos_d) - mB * g * sin_d
+    total = L * (q_carry + q_return)
+    unit = total / (v["belt.drives"] + sum(s for _, _, s in followers))
+    t0 = v["belt.takeup_force"] / 2
+    f_tail = sum(s * unit for p, _, s in followers if p == "tail")
+    candidates = [t0 + f_tail / 2, t0 + f_tail / 2 - L * q_return]  # return strand's ends
+    t, x = t0 - f_tail / 2, L  # the carry strand leaves the tail
+    candidates.append(t)
+    for _, at, s in sorted((f for f in followers if f[0] == "carry"), key=lambda f: -f[1]):
+        t += (x - at) * q_carry
+        candidates += [t, t - s * unit]
+        t, x = t - s * unit, at
+    candidates.append(t + x * q_carry)  # T1 at the head
+    return max(candidates)
+
+
+@pytest.mark.parametrize("which", ["head_tail", "booster"])
+def test_steady_running_tension_is_the_drive_arrangements(which, request):
+    """belt.steady_running_tension (and peak_dynamic_ratio) for the drives as they are
+    arranged: the tail drive takes 0.5 / 2.5 of the resistance at the tail pulley, the
+    booster half of it 1500 m from the head. Against the hand computation, and against
+    the belt's own tensions at the end of the run (300 s, steady running)."""
+    res = request.getfixturevalue(which)
+    v = res.params.resolved()
+    row = res.summary["drives"][1]
+    follower = (row["position"], row.get("distance", v["belt.length"]), row["share_set"])
+    expected = _steady_by_hand(v, [follower])
+    steady = res.summary["derived"]["belt.steady_running_tension"]
+    # the same continuum sums in another order: rounding
+    assert steady == pytest.approx(expected, rel=1e-12)
+    belt = res.summary["belt"]
+    assert belt["steady_running_tension"] == steady
+    assert belt["peak_dynamic_ratio"] == pytest.approx(belt["peak_tension"] / steady, rel=1e-12)
+    # the head drives alone would give T0 + L q_carry (section 12.1): the arrangement's is
+    # several per cent below it, so the test tells the two apart
+    alone = _steady_by_hand(v, [])
+    assert steady < 0.95 * alone
+    # the lumped belt puts each element's resistance at its nodes, so its tensions near a
+    # pulley differ from the continuum's by up to one carry element's resistance l q_carry
+    # (the tail node's and the booster's node's resistance are its pulley's force); the
+    # share after the ramp is within 1e-4 of the set one
+    g = 9.80665
+    n = int(v["belt.elements"])
+    m_bg = v["belt.mass_per_metre"] + v["belt.load_per_metre"] * v["belt.load_factor"]
+    sin_d = v["belt.lift"] / v["belt.length"]
+    q_carry = (
+        v["belt.length_coefficient"]
+        * v["belt.friction_factor"]
+        * g
+        * (v["belt.carry_idler_mass"] + m_bg * math.sqrt(1 - sin_d**2))
+        + m_bg * g * sin_d
+    )
+    assert abs(np.max(res.belt.tension[-1]) - steady) <= v["belt.length"] / n * q_carry
+
+
+def test_steady_running_tension_of_the_head_drives_alone_is_unchanged():
+    """Without followers it is still T1 = T0 + L (R'_c + G'_c) of section 12.1."""
+    scn, pset = prepare("belt-3km-start", None, None)
+    m = build_model(scn, pset, 1e-6)
+    m.initialize(0.0)
+    v = pset.resolved()
+    assert m.derived()["belt.steady_running_tension"] == pytest.approx(
+        _steady_by_hand(v, []), rel=1e-12
+    )
