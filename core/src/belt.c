@@ -20,6 +20,8 @@
  */
 #include "internal.h"
 
+#include <string.h>
+
 static const double GRAVITY = 9.80665; /* standard gravity [m/s^2] */
 
 /* Elastic belt states: 4N - 1, and the carriage speed of a gravity take-up. */
@@ -401,6 +403,68 @@ void belt_band_jacobian(const belt_line *b, const double *yb, double *bj, int ml
             bj[(size_t)ix * (size_t)wd + (size_t)ml] -=
                 b->F_f * (1.0 - th * th) / b->v_creep / b->m_c;
         }
+    }
+}
+
+/* The gradients of the belt's powers (belt_rhs's out->p_res, p_damp, p_fric)
+ * for a free tail (no pins), the rows of their quadratures in the Jacobian:
+ * with respect to the belt's states into g[0], g[1], g[2] (belt_state_count
+ * entries each, zeroed here) and to the head node's speed into head[0 .. 2].
+ *   p_res  = sum over the nodes of R(v) v:   d/dv = R(v) + v dR/dv
+ *   p_damp = sum over the elements of c dv^2: d = 2 dv d(dv), dv the element's
+ *            speed difference, a linear form of the node speeds (and the carriage's)
+ *   p_fric = F_f tanh(x'/v_creep) x':        d/dx' = F_f [tanh + x' (1 - tanh^2)/v_creep] */
+void belt_power_gradients(const belt_line *b, const double *yb, double v_head, double *const g[3],
+                          double head[3])
+{
+    const int n = b->n, ns = belt_state_count(b);
+    const double l = b->l, kvl = b->kv * l;
+    for (int q = 0; q < 3; q++) {
+        memset(g[q], 0, (size_t)ns * sizeof(double));
+        head[q] = 0.0;
+    }
+    /* p_res: each node's R(v) + v R'(v) */
+    for (int k = 1; k < n; k++) {
+        const double vr = yb[ix_vr(k)], vc = yb[ix_vc(k)];
+        g[0][ix_vr(k)] =
+            belt_node_resistance(b, b->R_return * l, kvl, b->G_return * l, vr) +
+            vr * node_resistance_slope(b, b->R_return * l, kvl, vr);
+        g[0][ix_vc(k)] = belt_node_resistance(b, b->R_carry * l, kvl, b->G_carry * l, vc) +
+                         vc * node_resistance_slope(b, b->R_carry * l, kvl, vc);
+    }
+    const double R_end = 0.5 * (b->R_carry + b->R_return) * l;
+    const double G_end = 0.5 * (b->G_carry + b->G_return) * l;
+    const double vt = yb[ix_tail(b)];
+    g[0][ix_tail(b)] = belt_node_resistance(b, R_end, kvl, G_end, vt) +
+                       vt * node_resistance_slope(b, R_end, kvl, vt);
+    head[0] = belt_node_resistance(b, R_end, kvl, G_end, v_head) +
+              v_head * node_resistance_slope(b, R_end, kvl, v_head);
+    /* p_damp: 2 dv times the form of dv (the element's tension form without its
+     * k e term, over c) */
+    const double xd = b->gravity ? yb[ix_xdot(b)] : 0.0;
+    for (int k = 0; k < n; k++) {
+        const double grow = k == n - 1 ? xd : 0.0;
+        const double dv[2] = {
+            speed_r(b, yb, v_head, NULL, k + 1) - speed_r(b, yb, v_head, NULL, k) + grow,
+            speed_c(b, yb, v_head, NULL, k) - speed_c(b, yb, v_head, NULL, k + 1) + grow};
+        for (int carry = 0; carry < 2; carry++) {
+            const lin t = element_tension(b, k, carry);
+            const int e_ix = carry ? ix_ec(k) : ix_er(k);
+            for (int q = 0; q < t.n; q++) {
+                if (t.ix[q] == e_ix)
+                    continue;
+                const double d = 2.0 * dv[carry] * t.c[q];
+                if (t.ix[q] == HEAD)
+                    head[1] += d;
+                else
+                    g[1][t.ix[q]] += d;
+            }
+        }
+    }
+    /* p_fric */
+    if (b->gravity && b->F_f > 0.0) {
+        const double th = tanh(xd / b->v_creep);
+        g[2][ix_xdot(b)] = b->F_f * (th + xd * (1.0 - th * th) / b->v_creep);
     }
 }
 

@@ -99,6 +99,11 @@ int belt_rhs(const belt_line *b, const double *yb, double v_head, const belt_pin
  * bj[i (ml + mu + 1) + j - i + ml], added into) and d/dv_head of rows 0 .. 3 */
 void belt_band_jacobian(const belt_line *b, const double *yb, double *bj, int ml, int mu,
                         double *head);
+/* The gradients of belt_rhs's p_res, p_damp and p_fric by the belt's states
+ * (into g[0..2], belt_state_count each) and the head node's speed (head[0..2]);
+ * a free tail. */
+void belt_power_gradients(const belt_line *b, const double *yb, double v_head, double *const g[3],
+                          double head[3]);
 double belt_strain_energy(const belt_line *b, const double *yb);
 double belt_kinetic_energy(const belt_line *b, const double *yb, const belt_pins *pin);
 double belt_speed_at(const belt_line *b, const double *yb, double v_head, const belt_pins *pin,

@@ -41,7 +41,17 @@ typedef struct ros_callbacks {
      * with rhs_border alone. */
     int (*rhs_border)(void *ctx, double t, const double *y, double *f);
     int (*band_jacobian)(void *ctx, double t, const double *y, double *bj, double *F);
+    /* Optional, with band_jacobian: the rows of the quadratures that rhs_border
+     * does not give (at most ROS_QUAD_ROWS), analytically: their indices into
+     * qi and each row's derivatives by the n_dyn leading states into jq (row q
+     * at jq[q n_dyn], zeroed on entry); returns their count.  The quadratures'
+     * rows then enter each stage as these rows' products and a directional
+     * difference of rhs_border (which must give every other quadrature's rate),
+     * not of the whole rhs. */
+    int (*quad_jacobian)(void *ctx, double t, const double *y, double *jq, int *qi);
 } ros_callbacks;
+
+#define ROS_QUAD_ROWS 4
 
 struct ros_work {
     int n;
@@ -70,6 +80,9 @@ struct ros_work {
     int *reach;           /* border columns whose F may be nonzero (all, unless the
                            * caller says which; the others share the band's colours) */
     double *yq, *fq;      /* the state and rates of a directional derivative */
+    double *jq;           /* quad_jacobian's rows (ROS_QUAD_ROWS x n_dyn) */
+    int qi[ROS_QUAD_ROWS], nqa; /* their quadratures, how many (-1: none asked) */
+    int q0[ROS_QUAD_ROWS], q1[ROS_QUAD_ROWS]; /* each row's nonzeros: columns q0 .. q1 - 1 */
     int n_dyn;      /* leading states that are not quadratures */
     double hgamma;  /* h * gamma of the current iteration matrix */
     double t_step0, h_step; /* the last accepted piece, for ros_dense */

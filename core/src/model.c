@@ -465,6 +465,31 @@ static int band_jacobian(void *ctx, double t, const double *y, double *bj, doubl
     return 0;
 }
 
+/* The rows of the belt's quadratures (its resistances', dampers' and take-up
+ * friction's work, the take-up's travel) in the Jacobian: the gradients of
+ * their powers by the belt's states and, through the head node's speed
+ * -r omega_C, by the carrier's. */
+static int quad_jacobian(void *ctx, double t, const double *y, double *jq, int *qi)
+{
+    (void)t;
+    const cst_model *m = ctx;
+    const belt_line *b = &m->belt;
+    const int nd = m->w->n_dyn, ns = belt_state_count(b);
+    double *g[3] = {jq + m->ix_belt, jq + nd + m->ix_belt, jq + 2 * nd + m->ix_belt}, head[3];
+    belt_power_gradients(b, y + m->ix_belt, -b->r * y[m->ix_wC], g, head);
+    qi[0] = m->ix_Wres;
+    qi[1] = m->ix_Wdamp;
+    for (int q = 0; q < 2; q++)
+        jq[q * nd + m->ix_wC] = -b->r * head[q];
+    if (m->ix_x < 0)
+        return 2;
+    qi[2] = m->ix_Wfric;
+    jq[2 * nd + m->ix_wC] = -b->r * head[2];
+    qi[3] = m->ix_x; /* x' = the carriage's speed, the belt's last state */
+    jq[3 * nd + m->ix_belt + ns - 1] = 1.0;
+    return 4;
+}
+
 int model_rhs(void *ctx, double t, const double *y, double *f)
 {
     cst_model *m = ctx;
@@ -761,10 +786,12 @@ int model_advance(cst_model *m, double t_target)
     cb.set_anchor = set_anchor;
     cb.state_name = state_name;
     cb.event_name = event_name;
-    if (m->ix_belt >= 0 && m->w->ml >= 0 && m->ix_Td < 0 && m->ix_Tpo < 0 && m->ix_Ts < 0) {
-        /* the band is the belt's alone: its Jacobian from belt.c */
+    if (m->ix_belt >= 0 && m->w->ml >= 0) {
+        /* the band is the belt's alone (the cooling's states are in the border):
+         * its Jacobian from belt.c, and its quadratures' rows */
         cb.rhs_border = rhs_border;
         cb.band_jacobian = band_jacobian;
+        cb.quad_jacobian = quad_jacobian;
     }
     const int rc = ros_advance(m->w, &cb, t_target);
     if (rc && m->err[0] == '\0')

@@ -222,7 +222,8 @@ static ros_work *create(int n, int n_events, int nb, int kc, int ml, int mu)
         w->piv_s = calloc(b + 1, sizeof(int));
         w->znz = calloc(b + 1, sizeof(int));
         w->reach = malloc((b + 1) * sizeof(int));
-        if (!w->bj || !w->bl || !w->piv_s || !w->znz || !w->reach) {
+        w->jq = calloc((size_t)ROS_QUAD_ROWS * (size_t)n + 1, sizeof(double));
+        if (!w->bj || !w->bl || !w->piv_s || !w->znz || !w->reach || !w->jq) {
             ros_destroy(w);
             return NULL;
         }
@@ -293,6 +294,7 @@ void ros_destroy(ros_work *w)
     free(w->piv_s);
     free(w->znz);
     free(w->reach);
+    free(w->jq);
     free(w);
 }
 
@@ -442,6 +444,22 @@ static int analytic_banded_jacobian(ros_work *w, const ros_callbacks *cb)
     int rc = cb->band_jacobian(cb->ctx, w->t, w->y, w->bj, w->F);
     if (rc)
         return rc;
+    if (cb->quad_jacobian) {
+        memset(w->jq, 0, (size_t)ROS_QUAD_ROWS * (size_t)w->n_dyn * sizeof(double));
+        w->nqa = cb->quad_jacobian(cb->ctx, w->t, w->y, w->jq, w->qi);
+        if (w->nqa < 0 || w->nqa > ROS_QUAD_ROWS)
+            return fail(w, CST_E_SOLVER, "quadrature rows: a bad count");
+        for (int q = 0; q < w->nqa; q++) { /* the stretch of each row that is not zero */
+            const double *row = w->jq + (size_t)q * (size_t)w->n_dyn;
+            int j0 = 0, j1 = w->n_dyn;
+            while (j0 < j1 && row[j0] == 0.0)
+                j0++;
+            while (j1 > j0 && row[j1 - 1] == 0.0)
+                j1--;
+            w->q0[q] = j0;
+            w->q1[q] = j1;
+        }
+    }
     double *f0 = w->fq, *fs = w->fs; /* the border's rates at y, and perturbed */
     if ((rc = cb->rhs_border(cb->ctx, w->t, w->y, f0)))
         return rc;
@@ -469,6 +487,7 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
 {
     const int n = w->n;
     const double sq = sqrt(DBL_EPSILON);
+    w->nqa = -1; /* no analytic quadrature rows unless quad_jacobian gives them */
     int rc = eval(w, cb, w->t, w->y, w->f0);
     if (rc)
         return rc;
@@ -567,11 +586,20 @@ static int solve_banded(ros_work *w, const ros_callbacks *cb, double *r)
         const double delta = sqrt(DBL_EPSILON) / knorm;
         for (int i = 0; i < n; i++)
             w->yq[i] = i < nd ? w->y[i] + delta * r[i] : w->y[i];
-        const int rc = eval(w, cb, w->t, w->yq, jv);
+        /* with quad_jacobian's rows, the others' from the border's rates alone */
+        const int rc = w->nqa >= 0 ? cb->rhs_border(cb->ctx, w->t, w->yq, jv)
+                                   : eval(w, cb, w->t, w->yq, jv);
         if (rc)
             return rc;
         for (int i = nd; i < n; i++)
             jv[i] = (jv[i] - w->f0[i]) / delta;
+        for (int q = 0; q < w->nqa; q++) {
+            const double *row = w->jq + (size_t)q * (size_t)nd;
+            double s = 0.0;
+            for (int j = w->q0[q]; j < w->q1[q]; j++)
+                s += row[j] * r[j];
+            jv[w->qi[q]] = s;
+        }
     } else {
         for (int i = nd; i < n; i++)
             jv[i] = 0.0;

@@ -18,6 +18,7 @@
 #include "test_support.h"
 #include "internal.h" /* the belt: its Jacobian against its rates */
 
+#include <float.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -686,7 +687,7 @@ static void test_belt_jacobian(void)
 {
     const int ml = BELT_BAND_LOWER, mu = BELT_BAND_UPPER, wd = ml + mu + 1;
     const double speeds[] = {0.0, 5e-5, -3e-4, 2e-3, 0.05, 1.3, -0.4, 4.9};
-    double worst = 0.0;
+    double worst = 0.0, perr = 0.0;
     int cases = 0, head_ok = 1;
     for (int el = 1; el <= 7; el += el == 1 ? 1 : 5) {
         for (int grav = 0; grav < 2; grav++) {
@@ -711,7 +712,13 @@ static void test_belt_jacobian(void)
             const double v_head = 0.7;
             double head[BELT_COUPLING];
             belt_band_jacobian(b, y, bj, ml, mu, head);
-            belt_forces bf;
+            /* the gradients of the powers (the quadratures' rows) */
+            double *gp = calloc((size_t)(3 * nb), sizeof(double)), ghead[3];
+            if (!gp)
+                die("out of memory");
+            double *const g3[3] = {gp, gp + nb, gp + 2 * nb};
+            belt_power_gradients(b, y, v_head, g3, ghead);
+            belt_forces bf, bf1;
             double err = 0.0;
             for (int j = -1; j < nb; j++) { /* j = -1: the head node's speed */
                 const int elong = j >= 0 && (j % 4) < 2 && j < 4 * el - 2;
@@ -719,12 +726,22 @@ static void test_belt_jacobian(void)
                 const double d = elong ? 1e-6 * fabs(x) + 1e-12 : 1e-9;
                 if (j >= 0)
                     y[j] = x + d;
-                belt_rhs(b, y, j < 0 ? v_head + d : v_head, NULL, f1, T, T + el, &bf);
+                belt_rhs(b, y, j < 0 ? v_head + d : v_head, NULL, f1, T, T + el, &bf1);
                 if (j >= 0)
                     y[j] = x - d;
                 belt_rhs(b, y, j < 0 ? v_head - d : v_head, NULL, f2, T, T + el, &bf);
                 if (j >= 0)
                     y[j] = x;
+                const double p1[3] = {bf1.p_res, bf1.p_damp, bf1.p_fric};
+                const double p2[3] = {bf.p_res, bf.p_damp, bf.p_fric};
+                for (int q = 0; q < 3; q++) {
+                    const double pd = (p1[q] - p2[q]) / (2.0 * d);
+                    const double an = j < 0 ? ghead[q] : g3[q][j];
+                    /* a power sums all nodes: the difference's rounding, a few eps |p| / d,
+                     * is the difference quotient's own error and is allowed for */
+                    const double round = 4.0 * DBL_EPSILON * fmax(fabs(p1[q]), fabs(p2[q])) / d;
+                    perr = fmax(perr, fmax(0.0, fabs(pd - an) - round) / (1.0 + fabs(pd)));
+                }
                 for (int i = 0; i < nb; i++) {
                     const double fd = (f1[i] - f2[i]) / (2.0 * d);
                     double an = 0.0;
@@ -739,6 +756,7 @@ static void test_belt_jacobian(void)
             }
             worst = fmax(worst, err);
             cases++;
+            free(gp);
             free(y);
             free(f1);
             free(f2);
@@ -754,6 +772,11 @@ static void test_belt_jacobian(void)
           "belt: the analytic Jacobian matches central differences of the rates (%d belts, "
           "worst %.1e)",
           cases, worst);
+    /* the same for the powers' gradients, the quadratures' rows (belt_power_gradients) */
+    check(perr < 1e-5,
+          "belt: the powers' gradients match central differences of p_res, p_damp and "
+          "p_fric (worst %.1e beyond the differences' rounding)",
+          perr);
 }
 
 /* A tail drive on the belt: a second model attached as a follower, run with its
