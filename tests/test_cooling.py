@@ -454,3 +454,24 @@ def test_cooling_on_an_elastic_belt_closes_its_balances():
     assert abs(res.summary["energy"]["relative_residual"]) <= 1e-6
     assert abs(res.summary["belt"]["energy"]["relative_residual"]) <= 1e-6
     assert res.summary["cooling"]["peak_sump_temperature"] > 45.0  # the sump did heat
+
+
+def test_duty_options_take_units_and_the_lining_line_names_its_limit(cli, tmp_path):
+    """--interval and the limits take units as the [duty] table does; the lining line
+    counts the time above thermal.separator_limit (150 degC), not the --separator-limit
+    of the allowed-rate search, and says so."""
+    from cstsim.cli.duty import quantity
+
+    assert quantity("s")("6 min") == pytest.approx(360.0, rel=1e-15)
+    assert quantity("degC")("300 K") == pytest.approx(26.85, rel=1e-12)
+    assert quantity("degC")("150") == 150.0
+    r = cli(
+        *("duty", "--params", "cst-example-cooled", "--starts", "1", "--interval", "6 min"),
+        *("--separator-limit", "125 degC", "--no-plot", "--out", str(tmp_path / "d")),
+    )
+    assert r.returncode == 0, r.stderr
+    assert "every 360 s" in r.stdout
+    # the start peaks at 128.96 degC: above 125, never above 150
+    assert "0.0 s above thermal.separator_limit = 150 degC" in r.stdout
+    bad = cli("duty", "--interval", "6 apples", "--starts", "1")
+    assert bad.returncode != 0 and "6 apples" in bad.stderr

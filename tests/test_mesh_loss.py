@@ -179,3 +179,20 @@ def test_replay_gives_the_meshes_their_share_of_the_input_torque():
 def test_an_implausible_loss_is_refused_by_name(value, why):
     with pytest.raises((ParameterError, ValueError), match="gearbox.mesh_loss"):
         run(**{"gearbox.mesh_loss": value})
+
+
+def test_no_rate_is_allowed_when_the_running_alone_breaks_the_sump_limit():
+    """With the meshes' 11 kW heating the sump through the running between starts, even
+    one start in 20 h has its sump at ~58.7 degC in its periodic state, although a first
+    start from cold peaks at 52.8 degC: a 56 degC sump limit allows no rate (the search
+    used to judge its lowest rate by that first start and allowed 0.05 per hour)."""
+    from cstsim.analysis.duty import allowed_starts_per_hour, periodic_steady_state
+
+    scn, pset = prepare("cst-start", "cst-example-cooled", {"gearbox.mesh_loss": ZETA})
+    runner = DutyRunner(scn, pset)
+    res = allowed_starts_per_hour(runner, 150.0, 56.0, n_tol=0.5)
+    assert res.starts_per_hour == 0.0 and res.whole_starts == 0
+    assert res.binding.startswith("sump")
+    slow = periodic_steady_state(runner, 3600.0 / 0.05).report
+    first = runner.duty(1, 360.0).starts[0]
+    assert first.peak_sump_temperature < 56.0 < slow.peak_sump_temperature

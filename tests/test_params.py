@@ -8,6 +8,7 @@ import pytest
 import cstsim
 from cstsim.errors import ParameterError
 from cstsim.files import builtin_path, resolve_builtin
+from cstsim.model import simulation
 from cstsim.model.params import load_parameter_set
 from cstsim.model.units import UnitError, to_unit
 
@@ -277,3 +278,22 @@ def test_an_implausible_plain_number_names_the_unit_meant(key, plain, meant):
 def test_a_plausible_plain_number_and_a_written_unit_pass():
     cstsim.simulate("cst-start", overrides={"motor.speed": 156.0}, duration=5.0)
     cstsim.simulate("cst-start", overrides={"motor.speed": "14228 rpm"}, duration=5.0)
+
+
+def test_belt_settings_on_a_set_without_a_belt_are_refused():
+    """belt-3km-start's own belt.elements = 50 on cst-example-cooled (a rigid conveyor)
+    would have been ignored and the run shown as the belt's."""
+    with pytest.raises(ParameterError, match="has no belt .*belt-3km"):
+        simulation.prepare("belt-3km-start", "cst-example-cooled", {})
+    with pytest.raises(ParameterError, match="--set: belt.load_factor"):
+        simulation.prepare("cst-start", "cst-example", {"belt.load_factor": 1.2}, "--set")
+
+
+def test_a_plain_wrap_angle_beyond_any_pulley_names_the_unit():
+    """A plain 180 is read as 180 rad (29 turns) and gave slip limits of 1e23; a wrap
+    beyond 720 deg (a tandem's lumped 420 deg is the most a set has) names the unit."""
+    with pytest.raises(ParameterError, match="did you mean '180 deg'"):
+        simulation.prepare("belt-3km-start", None, {"belt.wrap_angle": 180}, "--set")
+    simulation.prepare(
+        "belt-3km-start", None, {"belt.wrap_angle": "180 deg"}, "--set"
+    )  # as written

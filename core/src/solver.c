@@ -112,11 +112,34 @@ void lu_solve(int n, const double *lu, const int *piv, double *b)
     }
 }
 
+/* The banded LU's factorisation and solve are inlined with constant bandwidths for
+ * the belt's band (cst_belt.h), whose loops the compiler then unrolls: the same
+ * operations in the same order. */
+#if defined(__clang__)
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#define UNROLL _Pragma("unroll")
+#elif defined(__GNUC__)
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#define UNROLL _Pragma("GCC unroll 16")
+#else
+#define ALWAYS_INLINE inline
+#define UNROLL
+#endif
+
+/* b[q] -= l[q] c for q = 1 .. count: a column's elimination in the solve, a row's
+ * in the factorisation. */
+static ALWAYS_INLINE void eliminate(double *b, const double *l, double c, const int count)
+{
+    UNROLL
+    for (int q = 1; q <= count; q++)
+        b[q] -= l[q] * c;
+}
+
 /* Banded LU with partial pivoting (the row interchanges of LINPACK's dgbfa):
  * the pivot of column k is sought in rows k .. k + ml, the interchange reaches
  * columns up to k + ml + mu, and the multipliers stay in the rows they were
  * computed in, so that the solve interleaves interchanges and elimination. */
-int band_lu_factor(int n, int ml, int mu, double *a, int *piv)
+static ALWAYS_INLINE int band_factor_body(int n, const int ml, const int mu, double *a, int *piv)
 {
     const int wd = 2 * ml + mu + 1;
 #define AB(i, j) a[(size_t)(i) * (size_t)wd + (size_t)((j) - (i) + ml)]
@@ -148,15 +171,46 @@ int band_lu_factor(int n, int ml, int mu, double *a, int *piv)
             AB(i, k) = l;
             if (l == 0.0)
                 continue;
-            for (int j = k + 1; j <= jmax; j++)
-                AB(i, j) -= l * AB(k, j);
+            /* row i's (i, k + q) -= l (k, k + q), q = 1 .. jmax - k */
+            if (jmax == k + ml + mu)
+                eliminate(&AB(i, k), &AB(k, k), l, ml + mu);
+            else
+                eliminate(&AB(i, k), &AB(k, k), l, jmax - k);
         }
     }
     return 0;
+#undef AB
 }
 
-void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, const int *piv,
-                   double *b)
+int band_lu_factor(int n, int ml, int mu, double *a, int *piv)
+{
+    if (ml == BELT_BAND_LOWER && mu == BELT_BAND_UPPER)
+        return band_factor_body(n, BELT_BAND_LOWER, BELT_BAND_UPPER, a, piv);
+    return band_factor_body(n, ml, mu, a, piv);
+}
+
+/* One row of the back substitution, u[q] the row's entry (i, i + q) and x = b + i:
+ * the terms of x[2 ..] first, in two partial sums, and that of x[1], solved just
+ * before, last: from one row to the next the chain is one multiply-add and the
+ * division (30 -> 18 us for n = 800, ml = mu = 5). */
+static ALWAYS_INLINE double back_row(const double *u, const double *x, const int len)
+{
+    double s0 = 0.0, s1 = 0.0;
+    int q = 2;
+    UNROLL
+    for (; q + 1 <= len; q += 2) {
+        s0 += u[q] * x[q];
+        s1 += u[q + 1] * x[q + 1];
+    }
+    if (q <= len)
+        s0 += u[q] * x[q];
+    const double rest = x[0] - (s0 + s1);
+    return (len >= 1 ? rest - u[1] * x[1] : rest) / u[0];
+}
+
+/* band_lu_solve's body (see band_factor_body) */
+static ALWAYS_INLINE void band_solve_body(int n, const int ml, const int mu, const double *a,
+                                          const double *lm, const int *piv, double *b)
 {
     const int wd = 2 * ml + mu + 1;
     for (int k = 0; k < n; k++) {
@@ -164,38 +218,34 @@ void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, con
         const double bk = b[p];
         b[p] = b[k];
         b[k] = bk;
-        const int imax = k + ml < n - 1 ? k + ml : n - 1;
         /* the multipliers of column k, (i, k) at row i's offset k - i + ml, or
          * side by side in lm[k ml + i - k - 1] */
         if (lm) {
-            const double *l = lm + (size_t)k * (size_t)ml - (size_t)(k + 1);
-            for (int i = k + 1; i <= imax; i++)
-                b[i] -= l[i] * bk;
+            const double *l = lm + (size_t)k * (size_t)ml - 1;
+            if (k + ml < n)
+                eliminate(b + k, l, bk, ml);
+            else
+                eliminate(b + k, l, bk, n - 1 - k);
         } else {
+            const int imax = k + ml < n - 1 ? k + ml : n - 1;
             const double *l = a + (size_t)k * (size_t)wd + (size_t)ml;
             for (int i = k + 1; i <= imax; i++)
                 b[i] -= l[(size_t)(i - k) * (size_t)(wd - 1)] * bk;
         }
     }
     for (int i = n - 1; i >= 0; i--) {
-        const int len = i + ml + mu < n - 1 ? ml + mu : n - 1 - i;
         const double *u = a + (size_t)i * (size_t)wd + (size_t)ml; /* (i, i + q) at u[q] */
-        const double *x = b + i;
-        /* the terms of x[i + 2 ..] first, in two partial sums, and that of x[i + 1],
-         * solved just before, last: from one row to the next the chain is one
-         * multiply-add and the division (30 -> 18 us for n = 800, ml = mu = 5) */
-        double s0 = 0.0, s1 = 0.0;
-        int q = 2;
-        for (; q + 1 <= len; q += 2) {
-            s0 += u[q] * x[q];
-            s1 += u[q + 1] * x[q + 1];
-        }
-        if (q <= len)
-            s0 += u[q] * x[q];
-        const double rest = b[i] - (s0 + s1);
-        b[i] = (len >= 1 ? rest - u[1] * x[1] : rest) / u[0];
+        b[i] = i + ml + mu < n - 1 ? back_row(u, b + i, ml + mu) : back_row(u, b + i, n - 1 - i);
     }
-#undef AB
+}
+
+void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, const int *piv,
+                   double *b)
+{
+    if (ml == BELT_BAND_LOWER && mu == BELT_BAND_UPPER)
+        band_solve_body(n, BELT_BAND_LOWER, BELT_BAND_UPPER, a, lm, piv, b);
+    else
+        band_solve_body(n, ml, mu, a, lm, piv, b);
 }
 
 /* ---- workspace -------------------------------------------------------- */

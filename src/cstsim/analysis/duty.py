@@ -311,7 +311,9 @@ class AllowedStarts:
 
     starts_per_hour: float  # the largest real rate within the limits
     whole_starts: int  # floor of it: the allowed whole starts per hour
-    binding: str  # "separator", "sump", "a single start" or "the start's duration"
+    # "separator", "sump", "the start's duration", or when no rate is allowed the one
+    # that binds "even at 0.05 starts per hour"
+    binding: str
     separator_limit: float
     sump_limit: float
     state: PeriodicState | None  # the periodic state at starts_per_hour
@@ -358,11 +360,11 @@ def allowed_starts_per_hour(
 
     t_start is the first start's duration (its lockup time, or the time of its last
     clutch power with a prescribed slip), rounded up to the next 0.1 s and 0.1 s more so
-    that every interval ends with the start over. The lower end, one start in 20 h, is a
-    start from the idle equilibrium; it is taken as the first start from the initial
-    state, which is that equilibrium when the oil, the air and the coolant start at one
-    temperature (the cooler and the case then have nothing to shed). Each fixed point
-    starts from the nearest rate's state and Jacobian."""
+    that every interval ends with the start over. The lower end, one start in 20 h, is
+    judged by its own periodic state too: the running between starts holds the oil above
+    its initial temperature when the gearbox has losses (gearbox.mesh_loss), so that a
+    first start from cold would be too kind. When even that rate breaks a limit, none
+    is allowed. Each fixed point starts from the nearest rate's state and Jacobian."""
     _, s0, rows0 = runner.start(runner.rest(), _first_interval(runner), dt_out=0.1)
     t_start = math.ceil(_start_duration(runner, s0, rows0) / 0.1 - 1e-9) * 0.1 + 0.1
     n_hi = 3600.0 / t_start
@@ -406,9 +408,9 @@ def allowed_starts_per_hour(
             evaluations=evaluations,
         )
 
-    m_lo, _ = judge(n_lo, runner.report(1, 0.0, s0))
+    m_lo, b_lo = margin(n_lo)
     if m_lo > 0.0:
-        return result(0.0, "a single start")
+        return result(0.0, f"{b_lo}, even at {n_lo:g} starts per hour")
     m_hi, binding = margin(n_hi)
     if m_hi <= 0.0:
         return result(n_hi, "the start's duration")

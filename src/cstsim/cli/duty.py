@@ -19,6 +19,24 @@ from .common import (
 )
 
 
+def quantity(unit: str):
+    """An option's value in ``unit``: a plain number is in it, a number with a unit is
+    converted (as the [duty] table's values are)."""
+    from ..model.units import UnitError, to_unit
+
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            pass
+        try:
+            return to_unit(text, unit)
+        except (UnitError, ValueError) as exc:
+            raise argparse.ArgumentTypeError(f"{text!r}: {exc}") from None
+
+    return parse
+
+
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
     d = sub.add_parser(
         "duty",
@@ -42,12 +60,20 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     add_set_option(d, ", e.g. oil.lube_flow='400 L/min'")
     d.add_argument("--starts", type=int, help="number of starts (default 10, or the [duty])")
     d.add_argument(
-        "--interval", type=float, help="seconds from one start to the next (default 360)"
+        "--interval",
+        type=quantity("s"),
+        help="time from one start to the next: seconds, or with a unit ('6 min'; default 360)",
     )
     d.add_argument(
-        "--separator-limit", type=float, help="separator temperature limit in degC (150)"
+        "--separator-limit",
+        type=quantity("degC"),
+        help="separator temperature limit: degC, or with a unit (150)",
     )
-    d.add_argument("--sump-limit", type=float, help="sump temperature limit in degC (80)")
+    d.add_argument(
+        "--sump-limit",
+        type=quantity("degC"),
+        help="sump temperature limit: degC, or with a unit (80)",
+    )
     d.add_argument(
         "--allowed",
         action="store_true",
@@ -63,7 +89,7 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     d.set_defaults(func=cmd_duty)
 
 
-def print_duty(result, limits: tuple[float, float]) -> None:
+def print_duty(result, lining_limit: float) -> None:
     print(
         f"cstsim duty: {result.scenario} on {result.parameter_set}, {len(result.starts)} starts "
         f"every {result.interval:g} s ({3600.0 / result.interval:.3g} per hour)"
@@ -78,7 +104,8 @@ def print_duty(result, limits: tuple[float, float]) -> None:
         )
     above = sum(s.time_above_limit for s in result.starts)
     print(
-        f"  lining: {above:.1f} s above {limits[0]:g} degC in all; heat balance relative "
+        f"  lining: {above:.1f} s above thermal.separator_limit = {lining_limit:g} degC in all; "
+        f"heat balance relative "
         f"residual {result.relative_heat_residual:.1e}"
     )
 
@@ -98,7 +125,7 @@ def cmd_duty(args) -> int:
     sep = args.separator_limit if args.separator_limit is not None else spec.separator_limit
     sump = args.sump_limit if args.sump_limit is not None else spec.sump_limit
     result = runner.duty(starts, interval, dt_out=args.output_interval)
-    print_duty(result, (sep, sump))
+    print_duty(result, runner.params.resolved()["thermal.separator_limit"])
     summary = result.summary()
     verdicts = judge_starts(limits, result)
     if limits:

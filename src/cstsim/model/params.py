@@ -743,6 +743,9 @@ PLAUSIBLE: dict[str, tuple[float, float, str, float]] = {
     "gearbox.ring_radius": (0.01, 5.0, "mm", 1e3),
     "thermal.separator_thickness": (1e-4, 0.05, "mm", 1e3),
     "clutch.plate_clearance": (1e-6, 0.01, "mm", 1e3),
+    # a drive pulley's wrap, or the lumped wrap of a tandem of two (420 deg), is at most
+    # 720 deg: a plain 180 is degrees, not 29 turns
+    "belt.wrap_angle": (0.1, 4.0 * math.pi, "deg", 180.0 / math.pi),
 }
 
 

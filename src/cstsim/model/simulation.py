@@ -254,6 +254,27 @@ def check_grid(t_end: float, dt: float) -> None:
         raise ParameterError(problems)
 
 
+def belt_without_belt(pset, sources) -> list[str]:
+    """A belt's settings (belt.*) given to a set without a belt would be ignored: say so,
+    with the way to a set that has one. ``sources``: (where, overrides) pairs."""
+    model = pset.display("load.model")
+    if model == "belt":
+        return []
+    out = []
+    for where, given in sources:
+        keys = sorted(k for k in given if k.startswith("belt."))
+        if not keys:
+            continue
+        more = f" and {len(keys) - 1} more" if len(keys) > 1 else ""
+        out.append(
+            f"{where}: {keys[0]}{more}: parameter set {pset.name} has no belt (load.model = "
+            f"{model!r}), so the belt's settings would be ignored; run it with a set that "
+            'has one (load.model = "belt" and the belt\'s data, e.g. --params belt-3km, or '
+            'a set of your own with base = "belt-3km" and the sections you change)'
+        )
+    return out
+
+
 def prepare(
     scenario,
     params,
@@ -290,6 +311,7 @@ def prepare(
     plain = {k: v for k, v in overrides.items() if not k.startswith("scenario.")}
     pset, from_caller = pset.try_overrides(plain, origin)
     problems += from_scenario + from_caller
+    problems += belt_without_belt(pset, [(scn.path or scn.name, scn.overrides), (origin, plain)])
     if not allow_implausible:
         problems += implausible(pset)
     if problems:
