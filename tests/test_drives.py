@@ -462,3 +462,66 @@ def test_steady_running_tension_of_the_head_drives_alone_is_unchanged():
     assert m.derived()["belt.steady_running_tension"] == pytest.approx(
         _steady_by_hand(v, []), rel=1e-12
     )
+
+
+# ---- every drive judged: limits, warnings, plausibility --------------------------------
+
+# the tail drive at the head's share with half the friction surfaces (12 of 24): it takes
+# about the head's heat in half the steel, so its separators run far hotter than the head's
+HOT_TAIL = "[drives.overrides.clutch]\nfriction_surfaces = 12\nseparator_discs = 6\n"
+
+
+def _hot_tail(tmp_path, extra: str = ""):
+    path = _head_tail_with(tmp_path, HOT_TAIL + extra)
+    path.write_text(path.read_text().replace("share = 0.5\n", "share = 1.0\n"))
+    return path
+
+
+def test_a_limit_judges_every_drive_and_names_the_one_that_fails(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    from cstsim.cli import main
+
+    path, out = _hot_tail(tmp_path), tmp_path / "run"
+    args = ["run", str(path), "--duration", "30", "--output-interval", "0.5", "--no-plot"]
+    rc = main([*args, "--out", str(out), "--limit", "disc_temperature<=120degC"])
+    text = capsys.readouterr().out
+    head = pd.read_csv(out / "timeseries.csv")["disc_temperature [degC]"].max()
+    tail = pd.read_csv(out / "drive-tail.csv")["disc_temperature [degC]"].max()
+    assert head < 120.0 < tail  # the head alone would pass
+    assert rc == 3
+    line = next(x for x in text.splitlines() if "disc_temperature =" in x)
+    assert line.strip().startswith("FAIL") and line.endswith("at drive tail")
+    limit = json.loads((out / "summary.json").read_text())["limits"][0]
+    assert limit["drive"] == "tail" and not limit["passed"]
+    # judged by the tail's located peak, at or above the peak of its rows
+    assert tail <= limit["value"] < tail + 1.0
+    assert [d["drive"] for d in limit["drives"]] == ["head", "tail"]
+    assert [d["passed"] for d in limit["drives"]] == [True, False]
+    # a limit every drive keeps passes, naming the drive nearest to it
+    rc = main([*args, "--out", str(out), "--overwrite", "--limit", "disc_temperature<=200degC"])
+    assert rc == 0
+    assert "PASS  disc_temperature" in capsys.readouterr().out
+
+
+def test_a_followers_separator_warnings_are_its_own(tmp_path):
+    """thermal.separator_limit at 130 degC: the head's separators (below 100 degC) stay
+    under it, the hot tail's go above it, and the run says so, naming the drive."""
+    res = cstsim.simulate(
+        _hot_tail(tmp_path),
+        overrides={"thermal.separator_limit": "130 degC"},
+        duration=30.0,
+        output_interval=0.5,
+    )
+    assert np.max(res.outputs["disc_temperature"]) < 130.0
+    tail = res.drives[0].outputs
+    above = tail["disc_temperature"] > 130.0
+    assert above.any()
+    said = [w for w in res.summary["warnings"] if "thermal.separator_limit" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail: the separators were above")
+    # the time it names is the tail's own, about that of its rows above the limit
+    seconds = float(said[0].split(" for ")[1].split(" s ")[0])
+    assert seconds == pytest.approx(above.sum() * 0.5, abs=1.0)
+

@@ -115,13 +115,17 @@ def _spaced(raw: str) -> str:
 class Verdict:
     limit: Limit
     value: float  # SI, NaN if the run has none
+    # with several drives (judge_drives): the drive whose value is judged, the worst,
+    # and each drive's value (name, SI value), the head first
+    drive: str | None = None
+    by_drive: tuple[tuple[str, float], ...] = ()
 
     @property
     def passed(self) -> bool:
         return self.limit.judge(self.value)
 
     def describe(self) -> dict:
-        return {
+        out = {
             "limit": self.limit.text,
             "name": self.limit.name,
             "operator": self.limit.op,
@@ -130,9 +134,17 @@ class Verdict:
             "unit": self.limit.unit,
             "passed": self.passed,
         }
+        if self.drive is not None:
+            out["drive"] = self.drive
+            out["drives"] = [
+                {"drive": name, "value": v, "passed": self.limit.judge(v)}
+                for name, v in self.by_drive
+            ]
+        return out
 
     def __str__(self) -> str:
-        return f"{'PASS' if self.passed else 'FAIL'}  {self.limit.shown(self.value)}"
+        at = f" at drive {self.drive}" if self.drive is not None else ""
+        return f"{'PASS' if self.passed else 'FAIL'}  {self.limit.shown(self.value)}{at}"
 
 
 def judge(limits: Sequence[Limit], results: Mapping[str, float], series=None) -> list[Verdict]:
@@ -149,6 +161,24 @@ def judge(limits: Sequence[Limit], results: Mapping[str, float], series=None) ->
         else:
             value = math.nan
         out.append(Verdict(lim, value))
+    return out
+
+
+def judge_drives(
+    limits: Sequence[Limit], drives: Sequence[tuple[str, Mapping[str, float], object]]
+) -> list[Verdict]:
+    """The verdict of each limit on a run of several drives: ``drives`` (name, results,
+    series) each judged as by :func:`judge`, the verdict the worst drive's (the largest
+    value for an upper limit, the smallest for a lower one, a missing one worst of all),
+    which fails if any drive fails, naming that drive and keeping every drive's value."""
+    each = [(name, judge(limits, results, series)) for name, results, series in drives]
+    out = []
+    for k, lim in enumerate(limits):
+        values = tuple((name, v[k].value) for name, v in each)
+        sign = 1.0 if lim.upper else -1.0
+        # the first of equals: the head's
+        name, value = max(values, key=lambda x: sign * x[1] if math.isfinite(x[1]) else math.inf)
+        out.append(Verdict(lim, value, name, values))
     return out
 
 

@@ -117,7 +117,7 @@ def print_summary(result, files) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..analysis.limits import judge, parse_limits, run_results
+    from ..analysis.limits import judge, judge_drives, parse_limits, run_results
     from ..model.params import parse_assignments
     from ..model.simulation import simulate
 
@@ -142,7 +142,14 @@ def cmd_run(args) -> int:
         if args.params:
             name += f"-{result.params.name}"
         out = Path("out") / out_name(name)
-    verdicts = judge(limits, run_results(result.summary), result.outputs)
+    if result.drives:  # every drive judged, the followers by their own runs
+        verdicts = judge_drives(
+            limits,
+            [("head", run_results(result.summary), result.outputs)]
+            + [(d.spec.name, run_results(d.summary), d.outputs) for d in result.drives],
+        )
+    else:
+        verdicts = judge(limits, run_results(result.summary), result.outputs)
     if limits:
         result.summary["limits"] = [v.describe() for v in verdicts]
         result.summary["limits_passed"] = all(v.passed for v in verdicts)

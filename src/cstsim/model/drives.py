@@ -50,6 +50,9 @@ class DriveRun:
     # its pulley (belt_speed, drive_force, t1, t2, slip_margin; the others NaN)
     pulley: dict = field(default_factory=dict)
     pulley_rows: np.ndarray | None = None
+    # its run's summary as the master's (make_summary of its model): what its warnings
+    # and a run's --limit judge it by
+    summary: dict = field(default_factory=dict)
 
     def pulley_channel(self, name: str) -> np.ndarray:
         """One of the belt's channels at this drive's pulley, per output row."""

@@ -319,13 +319,35 @@ def _creep_warning(out: Outputs, summary: dict, values: dict) -> list[str]:
     ]
 
 
-def _accuracy(summary: dict, values: dict, fixed_step: float) -> list[str]:
-    warnings = []
+def assess_drive(
+    scn: Scenario, pset: ParameterSet, out: Outputs, summary: dict, head: list[str]
+) -> list[str]:
+    """The warnings of :func:`assess` about a follower drive's own run (docs/model.md
+    section 14): its start, its separator's peak and limit, its HTC table's edge, and its
+    inputs where they are not the head drive's (``head``: the head's warnings). Its
+    ``summary`` is :func:`make_summary` of its model; the solver and the energy balance
+    are the master's."""
+    values = pset.resolved()
+    return [
+        *[w for w in _unusual_inputs(scn, values, summary) if w not in head],
+        *_start_outcome(scn, pset, out, summary, values),
+        *_disc_peak(summary),
+        *_table_edge(pset, summary, values),
+        *_cooling(out, summary, values),
+    ]
+
+
+def _disc_peak(summary: dict) -> list[str]:
     if summary["peak_disc_temperature"] > 200.0:
-        warnings.append(
+        return [
             f"the separator disc reached {summary['peak_disc_temperature']:.0f} degC, far "
             "beyond the usual range of wet clutches"
-        )
+        ]
+    return []
+
+
+def _accuracy(summary: dict, values: dict, fixed_step: float) -> list[str]:
+    warnings = _disc_peak(summary)
     res = summary["energy"].get("relative_residual")
     if res is not None and abs(res) > 1e-4:
         warnings.append(
@@ -468,4 +490,4 @@ def make_summary(
     }
 
 
-__all__ = ["Result", "Outputs", "make_summary", "assess", "check_finite_rows"]
+__all__ = ["Result", "Outputs", "make_summary", "assess", "assess_drive", "check_finite_rows"]

@@ -27,6 +27,7 @@ from .result import (
     Outputs,
     Result,
     assess,
+    assess_drive,
     check_finite_rows,
     first_nonfinite,
     make_summary,
@@ -156,6 +157,7 @@ def simulate(
                 follower.events(),
                 pulley,
                 follower.pulley_rows,
+                make_summary(scn, sub, follower, rtol, fixed_step),
             )
         )
     belt = None
@@ -181,6 +183,10 @@ def simulate(
             pulley_summary(head, head["slip_limit"]) if head else None,
         )
         summary["warnings"] += drives_warnings(summary["drives"], runs)
+        head_warnings = list(summary["warnings"])
+        for d in runs:  # each follower's own start, separator and inputs
+            own = assess_drive(scn, d.params, d.outputs, d.summary, head_warnings)
+            summary["warnings"] += [f"drive {d.spec.name}: {w}" for w in own]
     return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
 
 
