@@ -525,3 +525,17 @@ def test_a_followers_separator_warnings_are_its_own(tmp_path):
     seconds = float(said[0].split(" for ")[1].split(" s ")[0])
     assert seconds == pytest.approx(above.sum() * 0.5, abs=1.0)
 
+
+def test_a_followers_plain_numbers_are_checked_as_the_main_ones(tmp_path):
+    """motor.speed = 1490 (rad/s) in a drive's overrides is refused as --set
+    motor.speed=1490 is, naming the file and the drive, unless --allow-implausible."""
+    path = _head_tail_with(tmp_path, "[drives.overrides.motor]\nspeed = 1490\n")
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(path, duration=1.0)
+    text = str(err.value)
+    assert "head-tail.toml: drives[0] (tail): motor.speed: the plain number 1490" in text
+    assert "did you mean '1490 rpm'?" in text and "--allow-implausible" in text
+    assert text.count("drive") == text.count("drives[0]")  # named once
+    # let through, it runs into the induction motor's own rule instead
+    with pytest.raises(ParameterError, match="motor.synchronous_speed: must be above"):
+        cstsim.simulate(path, duration=1.0, allow_implausible=True)

@@ -14,7 +14,7 @@ import numpy as np
 from ..core import BELT_OUTPUTS, CoreModel
 from ..errors import ParameterError
 from ..files import json_number
-from .params import ParameterSet
+from .params import ParameterSet, implausible
 from .result import Outputs
 from .scenario import DriveSpec, Scenario
 
@@ -67,24 +67,35 @@ class DriveRun:
 
 
 def build_followers(
-    scn: Scenario, pset: ParameterSet, build, caller: dict | None = None
+    scn: Scenario,
+    pset: ParameterSet,
+    build,
+    caller: dict | None = None,
+    caller_origin: str = "override",
+    allow_implausible: bool = False,
 ) -> list[tuple[DriveSpec, ParameterSet, CoreModel]]:
     """A model per ``[[drives]]`` entry of ``scn``, on ``pset`` with the entry's
-    overrides, set up by ``build(scn, pset)``; every problem at once. The ``caller``'s
-    overrides (``--set``), already in ``pset``, win over the entry's, as they win over
-    the scenario's, except the drive's position."""
+    overrides, set up by ``build(scn, pset)``; every problem at once, each naming the
+    scenario file and the drive. The ``caller``'s overrides (``--set``, named
+    ``caller_origin``), already in ``pset``, win over the entry's, as they win over the
+    scenario's, except the drive's position. A plain number of an entry's overrides no
+    CST could have is refused as the main parameters' are, unless ``allow_implausible``."""
     out, problems = [], []
     label = scn.path or scn.name
     again = {k: v for k, v in (caller or {}).items() if k != "drive.position"}
     for i, spec in enumerate(scn.drives):
         origin = f"{label}: drives[{i}] ({spec.name})"
         try:
-            sub = pset.with_overrides(spec.settings(), origin)
+            sub, found = pset.try_overrides(spec.settings(), origin)
+            if not found and not allow_implausible:  # the entry's own plain numbers
+                found = [p for p in implausible(sub) if p.startswith(f"{origin}: ")]
+            if found:
+                raise ParameterError(found)
             if again:
-                sub = sub.with_overrides(again, "override")
+                sub = sub.with_overrides(again, caller_origin)
             out.append((spec, sub, build(scn, sub)))
-        except ParameterError as exc:
-            problems += [f"drive {spec.name}: {p}" for p in exc.problems]
+        except ParameterError as exc:  # named by the drive unless they are already
+            problems += [p if p.startswith(origin) else f"{origin}: {p}" for p in exc.problems]
     if problems:
         raise ParameterError(problems)
     return out

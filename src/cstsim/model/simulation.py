@@ -111,7 +111,12 @@ def simulate(
     model = build_model(scn, pset, rtol, max_step, fixed_step)
     caller = {k: v for k, v in (overrides or {}).items() if not k.startswith("scenario.")}
     followers = build_followers(
-        scn, pset, lambda s, p: build_model(s, p, rtol, max_step, fixed_step), caller
+        scn,
+        pset,
+        lambda s, p: build_model(s, p, rtol, max_step, fixed_step),
+        caller,
+        overrides_origin,
+        allow_implausible,
     )
     for _, _, follower in followers:
         model.add_drive(follower)
