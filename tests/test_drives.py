@@ -130,10 +130,8 @@ def test_one_drive_per_pulley_and_no_saved_states():
 
 
 def _second_tail() -> CoreModel:
-    scn, pset = prepare(
-        "belt-3km-head-tail", None, {"drive.position": "tail"}, "test", False, several_drives=True
-    )
-    return build_model(scn, pset, 1e-6)
+    scn, pset = prepare("belt-3km-head-tail", None, None, "test", False, several_drives=True)
+    return build_model(scn, pset.with_overrides({"drive.position": "tail"}, "test"), 1e-6)
 
 
 def test_bad_drives_tables_are_named(tmp_path):
@@ -193,10 +191,19 @@ def test_staggered_motor_starts(tmp_path):
 
 def test_the_command_line_wins_over_the_drive_entry():
     res = cstsim.simulate(
-        "belt-3km-head-tail", overrides={"drive.share": 0.3}, duration=10.0, output_interval=1.0
+        "belt-3km-head-tail",
+        overrides={"drive.share": 0.3, "clutch.friction_surfaces": 20},
+        duration=10.0,
+        output_interval=1.0,
     )
     assert res.drives[0].params.resolved()["drive.share"] == 0.3
-    assert res.summary["drives"][1]["share_set"] == 0.3
+    row = res.summary["drives"][1]
+    assert row["share_set"] == 0.3
+    # the summary says so: the drive's row has what it ran with, and a note names the
+    # entry's share it replaced
+    assert row["overrides"] == {"drive.share": "0.3", "clutch.friction_surfaces": "20"}
+    said = [w for w in res.summary["warnings"] if "drive.share=0.3" in w]
+    assert len(said) == 1 and "every follower" in said[0] and "(tail: 0.5)" in said[0]
     with pytest.raises(SolverError, match="drive tail: actuator.time_constant"):
         cstsim.simulate("belt-3km-head-tail", overrides={"actuator.time_constant": 0.0})
 
@@ -539,3 +546,25 @@ def test_a_followers_plain_numbers_are_checked_as_the_main_ones(tmp_path):
     # let through, it runs into the induction motor's own rule instead
     with pytest.raises(ParameterError, match="motor.synchronous_speed: must be above"):
         cstsim.simulate(path, duration=1.0, allow_implausible=True)
+
+
+def test_drive_settings_that_would_do_nothing_are_refused(tmp_path):
+    """drive.position, drive.distance and drive.share are a [[drives]] entry's: given on a
+    scenario without followers, in its [overrides] or a drive's overrides, or --set
+    drive.position with followers, they would be ignored, so they are refused, saying
+    where they go."""
+    for key, value in (("drive.share", 0.3), ("drive.position", "tail")):
+        with pytest.raises(ParameterError, match=f"--set: {key}: .* has no follower drives"):
+            cstsim.simulate("belt-3km-start", overrides={key: value}, overrides_origin="--set")
+    with pytest.raises(ParameterError, match="position is the `position` of its"):
+        cstsim.simulate("belt-3km-head-tail", overrides={"drive.position": "carry"})
+    path = _head_tail_with(tmp_path, "[drives.overrides.drive]\nshare = 0.3\n")
+    with pytest.raises(CstError, match=r"drives\[0\]\.overrides\.drive\.share: .*give share"):
+        cstsim.simulate(path, duration=1.0)
+    path.write_text(path.read_text().replace("[drives.overrides.drive]", "[overrides.drive]"))
+    with pytest.raises(ParameterError, match="head-tail.toml: drive.share: each follower's"):
+        cstsim.simulate(path, duration=1.0)
+    # a drive's own share-controller settings are its to give
+    path.write_text(path.read_text().replace("share = 0.3", "share_gain = 0.4"))
+    res = cstsim.simulate(path, duration=1.0, output_interval=0.5)
+    assert res.drives[0].params.resolved()["drive.share_gain"] == 0.4

@@ -126,11 +126,14 @@ def drives_summary(
     followers: list[DriveRun],
     values: dict,
     head_pulley: dict | None = None,
+    caller: dict | None = None,
 ) -> list[dict]:
     """Per drive: position, set and measured share, mean carrier torque after the ramp,
     clutch heat, peak separator temperature and its time, lockup, and its pulley's
     tensions and slip margin (``head_pulley`` the head pulley's, a :func:`pulley_summary`);
-    the master first (one of its ``heads`` identical drives on the head pulley)."""
+    the master first (one of its ``heads`` identical drives on the head pulley). A
+    follower's ``overrides`` are its entry's with the ``caller``'s (``--set``), which win
+    over them, as it ran with them."""
     t = master["time"]
     t0 = ramp_end(values)
     t_from = t0 + SETTLE_FRACTION * (t[-1] - t0)
@@ -164,7 +167,9 @@ def drives_summary(
         if d.spec.position == "carry":  # the node its pulley turns, nearest its distance
             step = length / n
             row["distance"] = round(d.params.resolved()["drive.distance"] / step) * step
-        row["overrides"] = {k: str(v) for k, v in d.spec.overrides.items()}
+        given = {**d.spec.overrides, **(caller or {})}
+        given.pop("drive.position", None)  # a --set drive.position is refused (prepare)
+        row["overrides"] = {k: str(v) for k, v in given.items()}
         rows.append(row)
     for r in rows:
         r["window"] = [json_number(t_from), float(t[-1])] if window.any() else None

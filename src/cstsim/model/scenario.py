@@ -89,6 +89,12 @@ class DriveSpec:
 
 DRIVE_KEYS = {"name", "position", "distance", "share", "overrides"}
 DRIVE_POSITIONS = ("tail", "carry")
+# the parameters a [[drives]] entry sets for its drive from its own keys
+ENTRY_PARAMETERS = {
+    "drive.position": "position",
+    "drive.distance": "distance",
+    "drive.share": "share",
+}
 
 
 def _positive(value: object, unit: str, where: str, what: str, problems: list[str]):
@@ -134,6 +140,12 @@ def _read_drive(entry: Mapping, where: str, default_name: str, problems: list[st
                 problems.append(f"{where}.overrides: must be a table of parameter sections")
             else:
                 spec.overrides = flatten(value)
+                for param, own in ENTRY_PARAMETERS.items():
+                    if param in spec.overrides:
+                        problems.append(
+                            f"{where}.overrides.{param}: the entry's own `{own}` sets it: "
+                            f"give {own} = ... in the [[drives]] entry, not in its overrides"
+                        )
     if spec.position == "tail" and "distance" in entry:
         problems.append(
             f"{where}.distance: a drive on the tail pulley has no distance (give position = "

@@ -33,7 +33,7 @@ from .result import (
     make_summary,
     nonfinite_error,
 )
-from .scenario import Scenario, load_scenario
+from .scenario import ENTRY_PARAMETERS, Scenario, load_scenario
 
 
 def build_model(
@@ -186,8 +186,15 @@ def simulate(
             runs,
             values,
             pulley_summary(head, head["slip_limit"]) if head else None,
+            caller,
         )
         summary["warnings"] += drives_warnings(summary["drives"], runs)
+        if "drive.share" in caller:
+            entries = ", ".join(f"{d.name}: {d.share:g}" for d in scn.drives)
+            summary["warnings"].append(
+                f"{overrides_origin} drive.share={caller['drive.share']} sets the share of "
+                f"every follower, over their [[drives]] entries' share ({entries})"
+            )
         head_warnings = list(summary["warnings"])
         for d in runs:  # each follower's own start, separator and inputs
             own = assess_drive(scn, d.params, d.outputs, d.summary, head_warnings)
@@ -303,9 +310,39 @@ def prepare(
     problems += from_scenario + from_caller
     if not allow_implausible:
         problems += implausible(pset)
+    problems += entry_settings(scn, pset, origin)
     if problems:
         raise ParameterError(problems)
     return scn, pset
+
+
+def entry_settings(scn: Scenario, pset: ParameterSet, caller: str) -> list[str]:
+    """The drive.position, drive.distance and drive.share given anywhere but in a
+    ``[[drives]]`` entry (a parameter set, the scenario's [overrides], ``--set``), where
+    they would do nothing: the master's drive is at the head with its own torque, and each
+    follower's are its entry's. Only ``--set drive.share`` (from ``caller``) on a scenario
+    with followers is taken: it sets every follower's share."""
+    label = scn.path or scn.name
+    out = []
+    for key, own in ENTRY_PARAMETERS.items():
+        where = pset.origin.get(key)
+        if where is None or (key == "drive.share" and scn.drives and where == caller):
+            continue
+        if not scn.drives:
+            out.append(
+                f"{where}: {key}: {label} has no follower drives ([[drives]] tables), so "
+                f"{key} would do nothing: the scenario's own drive is the master at the head "
+                "pulley; a follower is a [[drives]] entry with its own position, distance "
+                "and share (docs/model.md section 14)"
+            )
+        else:
+            also = " (or --set drive.share=... for every follower)" if own == "share" else ""
+            out.append(
+                f"{where}: {key}: each follower's {own} is the `{own}` of its [[drives]] "
+                f"entry in {label} ({', '.join(d.name for d in scn.drives)}), which wins "
+                f"over this: give it there{also}"
+            )
+    return out
 
 
 __all__ = ["simulate", "prepare", "build_model", "sample_outputs", "Result"]
