@@ -568,3 +568,45 @@ def test_drive_settings_that_would_do_nothing_are_refused(tmp_path):
     path.write_text(path.read_text().replace("share = 0.3", "share_gain = 0.4"))
     res = cstsim.simulate(path, duration=1.0, output_interval=0.5)
     assert res.drives[0].params.resolved()["drive.share_gain"] == 0.4
+
+
+def _pi_motors(tmp_path, extra: str = ""):
+    """belt-3km-head-tail with PI speed-controlled motors limited to 20 kN m, far above the
+    torque of a start (under 4 kN m at the motor shaft)."""
+    path = _head_tail_with(tmp_path, extra)
+    text = path.read_text().replace(
+        'model = "induction"\n', 'model = "pi"\ntorque_limit = "20 kN*m"\n', 1
+    )
+    path.write_text(text)
+    return path
+
+
+def _share_warning(res) -> str:
+    said = [w for w in res.summary["warnings"] if "of the master's torque after the ramp" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail:")
+    return said[0]
+
+
+def test_a_share_frozen_by_speed_held_motors_is_explained_as_such(tmp_path):
+    """PI motors hold their speeds far below their limit: the share stays what it was at
+    lockup (D6), which the warning says, without blaming the motor's torque."""
+    res = cstsim.simulate(_pi_motors(tmp_path), duration=150.0, output_interval=0.5)
+    tail = res.drives[0].outputs
+    assert np.max(np.abs(tail["tau_motor"])) < 0.5 * 20e3  # far from its limit
+    assert abs(res.summary["drives"][1]["share_after_ramp"] - 0.5) > 0.05 * 0.5
+    said = _share_warning(res)
+    assert "motor.model = pi" in said and "(D6)" in said and "at lockup" in said
+    assert "check drive.share against the motors" not in said
+
+
+def test_a_share_short_for_the_motors_torque_limit_says_so(tmp_path):
+    """The tail's motor limited to 800 N m: it runs into its limit and the tail falls short
+    of its share; the warning names the limit."""
+    extra = '[drives.overrides.motor]\ntorque_limit = "800 N*m"\n'
+    res = cstsim.simulate(_pi_motors(tmp_path, extra), duration=150.0, output_interval=0.5)
+    tail = res.drives[0].outputs
+    assert np.max(np.abs(tail["tau_motor"])) == pytest.approx(800.0, rel=1e-6)
+    assert res.summary["drives"][1]["share_after_ramp"] < 0.95 * 0.5
+    said = _share_warning(res)
+    assert "reached its largest torque (motor.torque_limit, 0.8 kN m)" in said
+    assert "check drive.share against the motors" in said and "(D6)" not in said

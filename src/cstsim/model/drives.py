@@ -205,20 +205,72 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
                 "ramp is measured (lengthen scenario.duration)"
             )
         elif abs(got - want) > 0.05 * want:
-            why = (
-                "with speed-source motors a held clutch keeps the share it locked with (give "
-                "the motors' curves, motor.model = induction)"
-                if d.params.display("motor.model") == "speed-source"
-                else "a clutch can trim its drive's torque only down by slip, so a follower "
-                "whose motor cannot carry the share stays below it (check drive.share against "
-                "the motors), and the controller may need other drive.share_gain or "
-                "drive.share_reset_time"
-            )
+            why = _share_reason(d, got < want)
             w.append(
                 f"drive {r['name']}: it carries {got:.3f} of the master's torque after the ramp "
                 f"against the set {want:.3f}; {why}"
             )
     return w
+
+
+def motor_limit(d: DriveRun) -> tuple[float, str]:
+    """The largest torque a follower's motor can give [N m] and what sets it: a PI
+    motor's motor.torque_limit, an induction motor's breakdown torque (its curve's
+    largest); inf for a speed source, NaN for a motor driven by its torque input."""
+    model = d.params.display("motor.model")
+    if model == "pi":
+        return d.params.resolved()["motor.torque_limit"], "motor.torque_limit"
+    if model == "induction":
+        top = (d.summary.get("derived") or {}).get("motor.breakdown_torque")
+        return (math.nan if top is None else top), "the breakdown torque of its curve"
+    return (math.inf if model == "speed-source" else math.nan), ""
+
+
+# a motor within this fraction of its largest torque is at its limit
+AT_LIMIT = 1e-3
+
+
+def _share_reason(d: DriveRun, below: bool) -> str:
+    """Why a follower's share after the ramp is off the set one: its motor at its
+    torque limit (below the share), a motor that holds its speed (the share frozen at
+    lockup, (D6)), or else the share controller."""
+    model = d.params.display("motor.model")
+    limit, what = motor_limit(d)
+    tau = np.abs(d.outputs["tau_motor"])
+    top = (1.0 - AT_LIMIT) * limit if math.isfinite(limit) else math.inf
+    reached = np.flatnonzero(tau >= top)
+    if below and reached.size:
+        t = float(d.outputs["time"][reached[0]])
+        return (
+            f"its motor reached its largest torque ({what}, {limit / 1e3:.4g} kN m) at "
+            f"{t:.1f} s, and a clutch can trim its drive's torque only down by slip, so it "
+            "cannot carry the share: check drive.share against the motors"
+        )
+    if model == "speed-source" or (model == "pi" and not reached.size):
+        peak = float(np.max(tau)) / 1e3
+        held = (
+            f"holds its speed ({peak:.3g} kN m at most)"
+            if model == "speed-source"
+            else f"holds its speed below its torque limit ({peak:.3g} of {limit / 1e3:.3g} "
+            "kN m at most)"
+        )
+        return (
+            f"its motor (motor.model = {model}) {held}, so once the clutches hold the "
+            "pulleys turn at fixed speeds, the belt's strains are frozen and the share "
+            "stays what it was at lockup (docs/model.md section 14, (D6)): give the "
+            "motors' curves (motor.model = induction) for a share the controller keeps"
+        )
+    motor = (
+        "its motor's torque is its motor_torque input"
+        if model == "torque"
+        else "it carries more than the share"
+        if reached.size
+        else "its motor stayed below its largest torque"
+    )
+    return (
+        f"{motor}, so the share controller may need other drive.share_gain or "
+        "drive.share_reset_time (or a longer run to settle)"
+    )
 
 
 __all__ = ["DriveRun", "build_followers", "drives_summary", "drives_warnings", "pulley_summary"]
