@@ -204,8 +204,12 @@ def test_the_command_line_wins_over_the_drive_entry():
     assert row["overrides"] == {"drive.share": "0.3", "clutch.friction_surfaces": "20"}
     said = [w for w in res.summary["warnings"] if "drive.share=0.3" in w]
     assert len(said) == 1 and "every follower" in said[0] and "(tail: 0.5)" in said[0]
-    with pytest.raises(SolverError, match="drive tail: actuator.time_constant"):
+    with pytest.raises(ParameterError) as err:
         cstsim.simulate("belt-3km-head-tail", overrides={"actuator.time_constant": 0.0})
+    assert "head-tail.toml: drives[0] (tail): actuator.time_constant: a follower's" in str(
+        err.value
+    )
+    assert str(err.value).endswith("(actuator.time_constant from override)")
 
 
 @pytest.fixture(scope="module")
@@ -259,8 +263,13 @@ def test_an_intermediate_drive_needs_a_node(tmp_path):
     text = (Path(__file__).resolve().parents[1] / "examples" / "belt-3km-booster.toml").read_text()
     off = tmp_path / "off.toml"
     off.write_text(text.replace('distance = "1500 m"', 'distance = "40 m"'))
-    with pytest.raises(SolverError, match="drive booster: drive.distance 40 m from the head"):
+    with pytest.raises(ParameterError) as err:
         cstsim.simulate(off)
+    # in the usual form (file: entry: key: reason), with the belt's length
+    assert str(err.value).startswith(
+        f"{off}: drives[0] (booster): drive.distance: 40 m from the head is not at a node"
+    )
+    assert str(err.value).endswith("the belt (belt.length) is 3000 m long")
     none = tmp_path / "none.toml"
     none.write_text(text.replace('distance = "1500 m"\n', ""))
     with pytest.raises(CstError, match="drives\\[0\\].distance: an intermediate drive"):
@@ -384,7 +393,7 @@ def test_a_followers_belt_overrides_other_than_its_pulleys_are_refused(tmp_path)
     """The belt is the master's: a drive's override of belt.takeup_force would be ignored,
     so it is refused, naming the drive and the parameter."""
     path = _head_tail_with(tmp_path, '[drives.overrides.belt]\ntakeup_force = "150 kN"\n')
-    with pytest.raises(SolverError, match="drive tail: belt.takeup_force is the master's belt"):
+    with pytest.raises(ParameterError, match=r"drives\[0\] \(tail\): belt.takeup_force: is the"):
         cstsim.simulate(path, duration=1.0)
 
 
@@ -610,3 +619,39 @@ def test_a_share_short_for_the_motors_torque_limit_says_so(tmp_path):
     said = _share_warning(res)
     assert "reached its largest torque (motor.torque_limit, 0.8 kN m)" in said
     assert "check drive.share against the motors" in said and "(D6)" not in said
+
+
+def test_drive_rule_messages_name_the_file_and_the_entry(tmp_path):
+    """The core's rules of several drives in the usual form, file: drives[i] (name): key:
+    reason; the count of followers as the file has them; two entries on one pulley by the
+    file's names."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.load]\nmodel = "conveyor"\n')
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(path, duration=1.0)
+    assert str(err.value).startswith(f"{path}: drives[0] (tail): load.model: a follower")
+    base = _head_tail_with(tmp_path, "").read_text()
+    four = "".join(
+        f'[[drives]]\nname = "c{k}"\nposition = "carry"\ndistance = "{600 * k} m"\n'
+        for k in (1, 2, 3)
+    )
+    path.write_text(base + four)
+    with pytest.raises(ParameterError, match=r"at most 3 follower drives .* \(got 4 \[\[drives"):
+        cstsim.simulate(path, duration=1.0)
+    path.write_text(base + '[[drives]]\nname = "t2"\nposition = "tail"\n')
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(path, duration=1.0)
+    assert str(err.value).startswith(
+        f"{path}: drives[1] (t2): position: drives[0] (tail) turns the same pulley "
+        "(the tail pulley)"
+    )
+    path.write_text(
+        base.replace('position = "tail"', 'position = "carry"\ndistance = "1500 m"')
+        + '[[drives]]\nname = "b2"\nposition = "carry"\ndistance = "1460 m"\n'
+    )
+    with pytest.raises(
+        ParameterError, match=r"drives\[0\] \(tail\) turns the same pulley \(the carry"
+    ):
+        cstsim.simulate(path, duration=1.0)
+    # the scenario's own drive is in the same form: its rules with followers
+    with pytest.raises(ParameterError, match="--set: belt.elements: several drives need the"):
+        cstsim.simulate(path, overrides={"belt.elements": 0}, overrides_origin="--set")

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..core import CoreModel
+from ..core import CoreModel, lib
 from ..errors import ParameterError, SolverError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
@@ -33,7 +33,7 @@ from .result import (
     make_summary,
     nonfinite_error,
 )
-from .scenario import ENTRY_PARAMETERS, Scenario, load_scenario
+from .scenario import ENTRY_PARAMETERS, DriveSpec, Scenario, load_scenario
 
 
 def build_model(
@@ -118,14 +118,14 @@ def simulate(
         overrides_origin,
         allow_implausible,
     )
-    for _, _, follower in followers:
-        model.add_drive(follower)
+    attach_followers(scn, pset, model, followers)
     try:
         model.initialize(0.0)
     except SolverError as exc:  # the core numbers the followers from 2: name them
         text = str(exc)
+        label = scn.path or scn.name
         for k, (spec, _, _) in enumerate(followers):
-            text = text.replace(f"drive {k + 2}:", f"drive {spec.name}:")
+            text = text.replace(f"drive {k + 2}:", f"{label}: drives[{k}] ({spec.name}):")
         raise SolverError(text) from None
     with_belt = has_belt(scn, pset)
     if with_belt:
@@ -200,6 +200,73 @@ def simulate(
             own = assess_drive(scn, d.params, d.outputs, d.summary, head_warnings)
             summary["warnings"] += [f"drive {d.spec.name}: {w}" for w in own]
     return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
+
+
+# followers on one belt besides the master's drive (CST_MAX_DRIVES in cstsim.h)
+MAX_FOLLOWERS = int(lib.CST_MAX_DRIVES) - 1
+
+
+def attach_followers(
+    scn: Scenario,
+    pset: ParameterSet,
+    master: CoreModel,
+    followers: list[tuple[DriveSpec, ParameterSet, CoreModel]],
+) -> None:
+    """Attach the ``followers`` (:func:`~cstsim.model.drives.build_followers`) to
+    ``master``, refusing, with every problem at once in the usual form (file: drives[i]
+    (name): key: reason), more followers than the core takes, the core's rules of a
+    follower (docs/model.md section 14) and two followers on one pulley."""
+    label = scn.path or scn.name
+    if len(followers) > MAX_FOLLOWERS:
+        raise ParameterError(
+            f"{label}: drives: at most {MAX_FOLLOWERS} follower drives on one belt, one per "
+            f"pulley besides the head's (got {len(followers)} [[drives]] tables)"
+        )
+    for _, _, follower in followers:
+        master.add_drive(follower)
+    problems = [  # the master's rules with followers: the elastic belt, pressure-pi
+        f"{label if key.startswith('scenario.') else pset.origin.get(key, label)}: {key}: "
+        f"{reason} (with the followers of {label})"
+        for key, reason in master.validate()
+    ]
+    if problems:
+        raise ParameterError(problems)
+    values = pset.resolved()
+    n, length = int(values["belt.elements"]), values["belt.length"]
+    for i, (spec, sub, follower) in enumerate(followers):
+        origin = f"{label}: drives[{i}] ({spec.name})"
+        for key, reason in follower.validate():  # with its master: the follower's rules
+            note = ""
+            if key == "drive.distance" and "not at a node" in reason:
+                note = f"; the belt (belt.length) is {length:g} m long"
+            elif key in sub.origin and sub.origin[key] != origin:
+                note = f" ({key} from {sub.origin[key]})"
+            problems.append(f"{origin}: {key}: {reason}{note}")
+    if problems:
+        raise ParameterError(problems)
+    # the pulley each turns, as the core picks it (drives_node): the tail's node N, a
+    # carry drive's the node nearest its distance
+    taken: dict[int, int] = {}
+    for i, (spec, sub, _) in enumerate(followers):
+        node = n
+        if spec.position == "carry":
+            node = int(math.floor(sub.resolved()["drive.distance"] / (length / n) + 0.5))
+        if node in taken:
+            j = taken[node]
+            place = (
+                "the tail pulley"
+                if node == n
+                else f"the carry strand's node {node}, {node * length / n:g} m from the head"
+            )
+            problems.append(
+                f"{label}: drives[{i}] ({spec.name}): position: drives[{j}] "
+                f"({followers[j][0].name}) turns the same pulley ({place}): one drive per "
+                "pulley (a second drive on the head pulley is belt.drives)"
+            )
+        else:
+            taken[node] = i
+    if problems:
+        raise ParameterError(problems)
 
 
 MAX_ROWS = 5_000_000
