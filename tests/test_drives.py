@@ -130,10 +130,8 @@ def test_one_drive_per_pulley_and_no_saved_states():
 
 
 def _second_tail() -> CoreModel:
-    scn, pset = prepare(
-        "belt-3km-head-tail", None, {"drive.position": "tail"}, "test", False, several_drives=True
-    )
-    return build_model(scn, pset, 1e-6)
+    scn, pset = prepare("belt-3km-head-tail", None, None, "test", False, several_drives=True)
+    return build_model(scn, pset.with_overrides({"drive.position": "tail"}, "test"), 1e-6)
 
 
 def test_bad_drives_tables_are_named(tmp_path):
@@ -193,12 +191,25 @@ def test_staggered_motor_starts(tmp_path):
 
 def test_the_command_line_wins_over_the_drive_entry():
     res = cstsim.simulate(
-        "belt-3km-head-tail", overrides={"drive.share": 0.3}, duration=10.0, output_interval=1.0
+        "belt-3km-head-tail",
+        overrides={"drive.share": 0.3, "clutch.friction_surfaces": 20},
+        duration=10.0,
+        output_interval=1.0,
     )
     assert res.drives[0].params.resolved()["drive.share"] == 0.3
-    assert res.summary["drives"][1]["share_set"] == 0.3
-    with pytest.raises(SolverError, match="drive tail: actuator.time_constant"):
+    row = res.summary["drives"][1]
+    assert row["share_set"] == 0.3
+    # the summary says so: the drive's row has what it ran with, and a note names the
+    # entry's share it replaced
+    assert row["overrides"] == {"drive.share": "0.3", "clutch.friction_surfaces": "20"}
+    said = [w for w in res.summary["warnings"] if "drive.share=0.3" in w]
+    assert len(said) == 1 and "every follower" in said[0] and "(tail: 0.5)" in said[0]
+    with pytest.raises(ParameterError) as err:
         cstsim.simulate("belt-3km-head-tail", overrides={"actuator.time_constant": 0.0})
+    assert "head-tail.toml: drives[0] (tail): actuator.time_constant: a follower's" in str(
+        err.value
+    )
+    assert str(err.value).endswith("(actuator.time_constant from override)")
 
 
 @pytest.fixture(scope="module")
@@ -252,8 +263,13 @@ def test_an_intermediate_drive_needs_a_node(tmp_path):
     text = (Path(__file__).resolve().parents[1] / "examples" / "belt-3km-booster.toml").read_text()
     off = tmp_path / "off.toml"
     off.write_text(text.replace('distance = "1500 m"', 'distance = "40 m"'))
-    with pytest.raises(SolverError, match="drive booster: drive.distance 40 m from the head"):
+    with pytest.raises(ParameterError) as err:
         cstsim.simulate(off)
+    # in the usual form (file: entry: key: reason), with the belt's length
+    assert str(err.value).startswith(
+        f"{off}: drives[0] (booster): drive.distance: 40 m from the head is not at a node"
+    )
+    assert str(err.value).endswith("the belt (belt.length) is 3000 m long")
     none = tmp_path / "none.toml"
     none.write_text(text.replace('distance = "1500 m"\n', ""))
     with pytest.raises(CstError, match="drives\\[0\\].distance: an intermediate drive"):
@@ -377,7 +393,7 @@ def test_a_followers_belt_overrides_other_than_its_pulleys_are_refused(tmp_path)
     """The belt is the master's: a drive's override of belt.takeup_force would be ignored,
     so it is refused, naming the drive and the parameter."""
     path = _head_tail_with(tmp_path, '[drives.overrides.belt]\ntakeup_force = "150 kN"\n')
-    with pytest.raises(SolverError, match="drive tail: belt.takeup_force is the master's belt"):
+    with pytest.raises(ParameterError, match=r"drives\[0\] \(tail\): belt.takeup_force: is the"):
         cstsim.simulate(path, duration=1.0)
 
 
@@ -462,3 +478,180 @@ def test_steady_running_tension_of_the_head_drives_alone_is_unchanged():
     assert m.derived()["belt.steady_running_tension"] == pytest.approx(
         _steady_by_hand(v, []), rel=1e-12
     )
+
+
+# ---- every drive judged: limits, warnings, plausibility --------------------------------
+
+# the tail drive at the head's share with half the friction surfaces (12 of 24): it takes
+# about the head's heat in half the steel, so its separators run far hotter than the head's
+HOT_TAIL = "[drives.overrides.clutch]\nfriction_surfaces = 12\nseparator_discs = 6\n"
+
+
+def _hot_tail(tmp_path, extra: str = ""):
+    path = _head_tail_with(tmp_path, HOT_TAIL + extra)
+    path.write_text(path.read_text().replace("share = 0.5\n", "share = 1.0\n"))
+    return path
+
+
+def test_a_limit_judges_every_drive_and_names_the_one_that_fails(tmp_path, capsys):
+    import json
+
+    import pandas as pd
+
+    from cstsim.cli import main
+
+    path, out = _hot_tail(tmp_path), tmp_path / "run"
+    args = ["run", str(path), "--duration", "30", "--output-interval", "0.5", "--no-plot"]
+    rc = main([*args, "--out", str(out), "--limit", "disc_temperature<=120degC"])
+    text = capsys.readouterr().out
+    head = pd.read_csv(out / "timeseries.csv")["disc_temperature [degC]"].max()
+    tail = pd.read_csv(out / "drive-tail.csv")["disc_temperature [degC]"].max()
+    assert head < 120.0 < tail  # the head alone would pass
+    assert rc == 3
+    line = next(x for x in text.splitlines() if "disc_temperature =" in x)
+    assert line.strip().startswith("FAIL") and line.endswith("at drive tail")
+    limit = json.loads((out / "summary.json").read_text())["limits"][0]
+    assert limit["drive"] == "tail" and not limit["passed"]
+    # judged by the tail's located peak, at or above the peak of its rows
+    assert tail <= limit["value"] < tail + 1.0
+    assert [d["drive"] for d in limit["drives"]] == ["head", "tail"]
+    assert [d["passed"] for d in limit["drives"]] == [True, False]
+    # a limit every drive keeps passes, naming the drive nearest to it
+    rc = main([*args, "--out", str(out), "--overwrite", "--limit", "disc_temperature<=200degC"])
+    assert rc == 0
+    assert "PASS  disc_temperature" in capsys.readouterr().out
+
+
+def test_a_followers_separator_warnings_are_its_own(tmp_path):
+    """thermal.separator_limit at 130 degC: the head's separators (below 100 degC) stay
+    under it, the hot tail's go above it, and the run says so, naming the drive."""
+    res = cstsim.simulate(
+        _hot_tail(tmp_path),
+        overrides={"thermal.separator_limit": "130 degC"},
+        duration=30.0,
+        output_interval=0.5,
+    )
+    assert np.max(res.outputs["disc_temperature"]) < 130.0
+    tail = res.drives[0].outputs
+    above = tail["disc_temperature"] > 130.0
+    assert above.any()
+    said = [w for w in res.summary["warnings"] if "thermal.separator_limit" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail: the separators were above")
+    # the time it names is the tail's own, about that of its rows above the limit
+    seconds = float(said[0].split(" for ")[1].split(" s ")[0])
+    assert seconds == pytest.approx(above.sum() * 0.5, abs=1.0)
+
+
+def test_a_followers_plain_numbers_are_checked_as_the_main_ones(tmp_path):
+    """motor.speed = 1490 (rad/s) in a drive's overrides is refused as --set
+    motor.speed=1490 is, naming the file and the drive, unless --allow-implausible."""
+    path = _head_tail_with(tmp_path, "[drives.overrides.motor]\nspeed = 1490\n")
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(path, duration=1.0)
+    text = str(err.value)
+    assert "head-tail.toml: drives[0] (tail): motor.speed: the plain number 1490" in text
+    assert "did you mean '1490 rpm'?" in text and "--allow-implausible" in text
+    assert text.count("drive") == text.count("drives[0]")  # named once
+    # let through, it runs into the induction motor's own rule instead
+    with pytest.raises(ParameterError, match="motor.synchronous_speed: must be above"):
+        cstsim.simulate(path, duration=1.0, allow_implausible=True)
+
+
+def test_drive_settings_that_would_do_nothing_are_refused(tmp_path):
+    """drive.position, drive.distance and drive.share are a [[drives]] entry's: given on a
+    scenario without followers, in its [overrides] or a drive's overrides, or --set
+    drive.position with followers, they would be ignored, so they are refused, saying
+    where they go."""
+    for key, value in (("drive.share", 0.3), ("drive.position", "tail")):
+        with pytest.raises(ParameterError, match=f"--set: {key}: .* has no follower drives"):
+            cstsim.simulate("belt-3km-start", overrides={key: value}, overrides_origin="--set")
+    with pytest.raises(ParameterError, match="position is the `position` of its"):
+        cstsim.simulate("belt-3km-head-tail", overrides={"drive.position": "carry"})
+    path = _head_tail_with(tmp_path, "[drives.overrides.drive]\nshare = 0.3\n")
+    with pytest.raises(CstError, match=r"drives\[0\]\.overrides\.drive\.share: .*give share"):
+        cstsim.simulate(path, duration=1.0)
+    path.write_text(path.read_text().replace("[drives.overrides.drive]", "[overrides.drive]"))
+    with pytest.raises(ParameterError, match="head-tail.toml: drive.share: each follower's"):
+        cstsim.simulate(path, duration=1.0)
+    # a drive's own share-controller settings are its to give
+    path.write_text(path.read_text().replace("share = 0.3", "share_gain = 0.4"))
+    res = cstsim.simulate(path, duration=1.0, output_interval=0.5)
+    assert res.drives[0].params.resolved()["drive.share_gain"] == 0.4
+
+
+def _pi_motors(tmp_path, extra: str = ""):
+    """belt-3km-head-tail with PI speed-controlled motors limited to 20 kN m, far above the
+    torque of a start (under 4 kN m at the motor shaft)."""
+    path = _head_tail_with(tmp_path, extra)
+    text = path.read_text().replace(
+        'model = "induction"\n', 'model = "pi"\ntorque_limit = "20 kN*m"\n', 1
+    )
+    path.write_text(text)
+    return path
+
+
+def _share_warning(res) -> str:
+    said = [w for w in res.summary["warnings"] if "of the master's torque after the ramp" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail:")
+    return said[0]
+
+
+def test_a_share_frozen_by_speed_held_motors_is_explained_as_such(tmp_path):
+    """PI motors hold their speeds far below their limit: the share stays what it was at
+    lockup (D6), which the warning says, without blaming the motor's torque."""
+    res = cstsim.simulate(_pi_motors(tmp_path), duration=150.0, output_interval=0.5)
+    tail = res.drives[0].outputs
+    assert np.max(np.abs(tail["tau_motor"])) < 0.5 * 20e3  # far from its limit
+    assert abs(res.summary["drives"][1]["share_after_ramp"] - 0.5) > 0.05 * 0.5
+    said = _share_warning(res)
+    assert "motor.model = pi" in said and "(D6)" in said and "at lockup" in said
+    assert "check drive.share against the motors" not in said
+
+
+def test_a_share_short_for_the_motors_torque_limit_says_so(tmp_path):
+    """The tail's motor limited to 800 N m: it runs into its limit and the tail falls short
+    of its share; the warning names the limit."""
+    extra = '[drives.overrides.motor]\ntorque_limit = "800 N*m"\n'
+    res = cstsim.simulate(_pi_motors(tmp_path, extra), duration=150.0, output_interval=0.5)
+    tail = res.drives[0].outputs
+    assert np.max(np.abs(tail["tau_motor"])) == pytest.approx(800.0, rel=1e-6)
+    assert res.summary["drives"][1]["share_after_ramp"] < 0.95 * 0.5
+    said = _share_warning(res)
+    assert "reached its largest torque (motor.torque_limit, 0.8 kN m)" in said
+    assert "check drive.share against the motors" in said and "(D6)" not in said
+
+
+def test_drive_rule_messages_name_the_file_and_the_entry(tmp_path):
+    """The core's rules of several drives in the usual form, file: drives[i] (name): key:
+    reason; the count of followers as the file has them; two entries on one pulley by the
+    file's names."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.load]\nmodel = "conveyor"\n')
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(path, duration=1.0)
+    assert str(err.value).startswith(f"{path}: drives[0] (tail): load.model: a follower")
+    base = _head_tail_with(tmp_path, "").read_text()
+    four = "".join(
+        f'[[drives]]\nname = "c{k}"\nposition = "carry"\ndistance = "{600 * k} m"\n'
+        for k in (1, 2, 3)
+    )
+    path.write_text(base + four)
+    with pytest.raises(ParameterError, match=r"at most 3 follower drives .* \(got 4 \[\[drives"):
+        cstsim.simulate(path, duration=1.0)
+    path.write_text(base + '[[drives]]\nname = "t2"\nposition = "tail"\n')
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(path, duration=1.0)
+    assert str(err.value).startswith(
+        f"{path}: drives[1] (t2): position: drives[0] (tail) turns the same pulley "
+        "(the tail pulley)"
+    )
+    path.write_text(
+        base.replace('position = "tail"', 'position = "carry"\ndistance = "1500 m"')
+        + '[[drives]]\nname = "b2"\nposition = "carry"\ndistance = "1460 m"\n'
+    )
+    with pytest.raises(
+        ParameterError, match=r"drives\[0\] \(tail\) turns the same pulley \(the carry"
+    ):
+        cstsim.simulate(path, duration=1.0)
+    # the scenario's own drive is in the same form: its rules with followers
+    with pytest.raises(ParameterError, match="--set: belt.elements: several drives need the"):
+        cstsim.simulate(path, overrides={"belt.elements": 0}, overrides_origin="--set")

@@ -14,7 +14,7 @@ import numpy as np
 from ..core import BELT_OUTPUTS, CoreModel
 from ..errors import ParameterError
 from ..files import json_number
-from .params import ParameterSet
+from .params import ParameterSet, implausible
 from .result import Outputs
 from .scenario import DriveSpec, Scenario
 
@@ -50,6 +50,9 @@ class DriveRun:
     # its pulley (belt_speed, drive_force, t1, t2, slip_margin; the others NaN)
     pulley: dict = field(default_factory=dict)
     pulley_rows: np.ndarray | None = None
+    # its run's summary as the master's (make_summary of its model): what its warnings
+    # and a run's --limit judge it by
+    summary: dict = field(default_factory=dict)
 
     def pulley_channel(self, name: str) -> np.ndarray:
         """One of the belt's channels at this drive's pulley, per output row."""
@@ -64,24 +67,35 @@ class DriveRun:
 
 
 def build_followers(
-    scn: Scenario, pset: ParameterSet, build, caller: dict | None = None
+    scn: Scenario,
+    pset: ParameterSet,
+    build,
+    caller: dict | None = None,
+    caller_origin: str = "override",
+    allow_implausible: bool = False,
 ) -> list[tuple[DriveSpec, ParameterSet, CoreModel]]:
     """A model per ``[[drives]]`` entry of ``scn``, on ``pset`` with the entry's
-    overrides, set up by ``build(scn, pset)``; every problem at once. The ``caller``'s
-    overrides (``--set``), already in ``pset``, win over the entry's, as they win over
-    the scenario's, except the drive's position."""
+    overrides, set up by ``build(scn, pset)``; every problem at once, each naming the
+    scenario file and the drive. The ``caller``'s overrides (``--set``, named
+    ``caller_origin``), already in ``pset``, win over the entry's, as they win over the
+    scenario's, except the drive's position. A plain number of an entry's overrides no
+    CST could have is refused as the main parameters' are, unless ``allow_implausible``."""
     out, problems = [], []
     label = scn.path or scn.name
     again = {k: v for k, v in (caller or {}).items() if k != "drive.position"}
     for i, spec in enumerate(scn.drives):
         origin = f"{label}: drives[{i}] ({spec.name})"
         try:
-            sub = pset.with_overrides(spec.settings(), origin)
+            sub, found = pset.try_overrides(spec.settings(), origin)
+            if not found and not allow_implausible:  # the entry's own plain numbers
+                found = [p for p in implausible(sub) if p.startswith(f"{origin}: ")]
+            if found:
+                raise ParameterError(found)
             if again:
-                sub = sub.with_overrides(again, "override")
+                sub = sub.with_overrides(again, caller_origin)
             out.append((spec, sub, build(scn, sub)))
-        except ParameterError as exc:
-            problems += [f"drive {spec.name}: {p}" for p in exc.problems]
+        except ParameterError as exc:  # named by the drive unless they are already
+            problems += [p if p.startswith(origin) else f"{origin}: {p}" for p in exc.problems]
     if problems:
         raise ParameterError(problems)
     return out
@@ -112,11 +126,14 @@ def drives_summary(
     followers: list[DriveRun],
     values: dict,
     head_pulley: dict | None = None,
+    caller: dict | None = None,
 ) -> list[dict]:
     """Per drive: position, set and measured share, mean carrier torque after the ramp,
     clutch heat, peak separator temperature and its time, lockup, and its pulley's
     tensions and slip margin (``head_pulley`` the head pulley's, a :func:`pulley_summary`);
-    the master first (one of its ``heads`` identical drives on the head pulley)."""
+    the master first (one of its ``heads`` identical drives on the head pulley). A
+    follower's ``overrides`` are its entry's with the ``caller``'s (``--set``), which win
+    over them, as it ran with them."""
     t = master["time"]
     t0 = ramp_end(values)
     t_from = t0 + SETTLE_FRACTION * (t[-1] - t0)
@@ -150,7 +167,9 @@ def drives_summary(
         if d.spec.position == "carry":  # the node its pulley turns, nearest its distance
             step = length / n
             row["distance"] = round(d.params.resolved()["drive.distance"] / step) * step
-        row["overrides"] = {k: str(v) for k, v in d.spec.overrides.items()}
+        given = {**d.spec.overrides, **(caller or {})}
+        given.pop("drive.position", None)  # a --set drive.position is refused (prepare)
+        row["overrides"] = {k: str(v) for k, v in given.items()}
         rows.append(row)
     for r in rows:
         r["window"] = [json_number(t_from), float(t[-1])] if window.any() else None
@@ -186,20 +205,72 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
                 "ramp is measured (lengthen scenario.duration)"
             )
         elif abs(got - want) > 0.05 * want:
-            why = (
-                "with speed-source motors a held clutch keeps the share it locked with (give "
-                "the motors' curves, motor.model = induction)"
-                if d.params.display("motor.model") == "speed-source"
-                else "a clutch can trim its drive's torque only down by slip, so a follower "
-                "whose motor cannot carry the share stays below it (check drive.share against "
-                "the motors), and the controller may need other drive.share_gain or "
-                "drive.share_reset_time"
-            )
+            why = _share_reason(d, got < want)
             w.append(
                 f"drive {r['name']}: it carries {got:.3f} of the master's torque after the ramp "
                 f"against the set {want:.3f}; {why}"
             )
     return w
+
+
+def motor_limit(d: DriveRun) -> tuple[float, str]:
+    """The largest torque a follower's motor can give [N m] and what sets it: a PI
+    motor's motor.torque_limit, an induction motor's breakdown torque (its curve's
+    largest); inf for a speed source, NaN for a motor driven by its torque input."""
+    model = d.params.display("motor.model")
+    if model == "pi":
+        return d.params.resolved()["motor.torque_limit"], "motor.torque_limit"
+    if model == "induction":
+        top = (d.summary.get("derived") or {}).get("motor.breakdown_torque")
+        return (math.nan if top is None else top), "the breakdown torque of its curve"
+    return (math.inf if model == "speed-source" else math.nan), ""
+
+
+# a motor within this fraction of its largest torque is at its limit
+AT_LIMIT = 1e-3
+
+
+def _share_reason(d: DriveRun, below: bool) -> str:
+    """Why a follower's share after the ramp is off the set one: its motor at its
+    torque limit (below the share), a motor that holds its speed (the share frozen at
+    lockup, (D6)), or else the share controller."""
+    model = d.params.display("motor.model")
+    limit, what = motor_limit(d)
+    tau = np.abs(d.outputs["tau_motor"])
+    top = (1.0 - AT_LIMIT) * limit if math.isfinite(limit) else math.inf
+    reached = np.flatnonzero(tau >= top)
+    if below and reached.size:
+        t = float(d.outputs["time"][reached[0]])
+        return (
+            f"its motor reached its largest torque ({what}, {limit / 1e3:.4g} kN m) at "
+            f"{t:.1f} s, and a clutch can trim its drive's torque only down by slip, so it "
+            "cannot carry the share: check drive.share against the motors"
+        )
+    if model == "speed-source" or (model == "pi" and not reached.size):
+        peak = float(np.max(tau)) / 1e3
+        held = (
+            f"holds its speed ({peak:.3g} kN m at most)"
+            if model == "speed-source"
+            else f"holds its speed below its torque limit ({peak:.3g} of {limit / 1e3:.3g} "
+            "kN m at most)"
+        )
+        return (
+            f"its motor (motor.model = {model}) {held}, so once the clutches hold the "
+            "pulleys turn at fixed speeds, the belt's strains are frozen and the share "
+            "stays what it was at lockup (docs/model.md section 14, (D6)): give the "
+            "motors' curves (motor.model = induction) for a share the controller keeps"
+        )
+    motor = (
+        "its motor's torque is its motor_torque input"
+        if model == "torque"
+        else "it carries more than the share"
+        if reached.size
+        else "its motor stayed below its largest torque"
+    )
+    return (
+        f"{motor}, so the share controller may need other drive.share_gain or "
+        "drive.share_reset_time (or a longer run to settle)"
+    )
 
 
 __all__ = ["DriveRun", "build_followers", "drives_summary", "drives_warnings", "pulley_summary"]

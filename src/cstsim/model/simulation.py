@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..core import CoreModel
+from ..core import CoreModel, lib
 from ..errors import ParameterError, SolverError
 from . import DEFAULT_RTOL
 from .belt import BELT_INDEX, belt_energy, belt_summary, belt_warnings, collect, has_belt
@@ -27,12 +27,13 @@ from .result import (
     Outputs,
     Result,
     assess,
+    assess_drive,
     check_finite_rows,
     first_nonfinite,
     make_summary,
     nonfinite_error,
 )
-from .scenario import Scenario, load_scenario
+from .scenario import ENTRY_PARAMETERS, DriveSpec, Scenario, load_scenario
 
 
 def build_model(
@@ -110,16 +111,21 @@ def simulate(
     model = build_model(scn, pset, rtol, max_step, fixed_step)
     caller = {k: v for k, v in (overrides or {}).items() if not k.startswith("scenario.")}
     followers = build_followers(
-        scn, pset, lambda s, p: build_model(s, p, rtol, max_step, fixed_step), caller
+        scn,
+        pset,
+        lambda s, p: build_model(s, p, rtol, max_step, fixed_step),
+        caller,
+        overrides_origin,
+        allow_implausible,
     )
-    for _, _, follower in followers:
-        model.add_drive(follower)
+    attach_followers(scn, pset, model, followers)
     try:
         model.initialize(0.0)
     except SolverError as exc:  # the core numbers the followers from 2: name them
         text = str(exc)
+        label = scn.path or scn.name
         for k, (spec, _, _) in enumerate(followers):
-            text = text.replace(f"drive {k + 2}:", f"drive {spec.name}:")
+            text = text.replace(f"drive {k + 2}:", f"{label}: drives[{k}] ({spec.name}):")
         raise SolverError(text) from None
     with_belt = has_belt(scn, pset)
     if with_belt:
@@ -156,6 +162,7 @@ def simulate(
                 follower.events(),
                 pulley,
                 follower.pulley_rows,
+                make_summary(scn, sub, follower, rtol, fixed_step),
             )
         )
     belt = None
@@ -179,9 +186,87 @@ def simulate(
             runs,
             values,
             pulley_summary(head, head["slip_limit"]) if head else None,
+            caller,
         )
         summary["warnings"] += drives_warnings(summary["drives"], runs)
+        if "drive.share" in caller:
+            entries = ", ".join(f"{d.name}: {d.share:g}" for d in scn.drives)
+            summary["warnings"].append(
+                f"{overrides_origin} drive.share={caller['drive.share']} sets the share of "
+                f"every follower, over their [[drives]] entries' share ({entries})"
+            )
+        head_warnings = list(summary["warnings"])
+        for d in runs:  # each follower's own start, separator and inputs
+            own = assess_drive(scn, d.params, d.outputs, d.summary, head_warnings)
+            summary["warnings"] += [f"drive {d.spec.name}: {w}" for w in own]
     return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
+
+
+# followers on one belt besides the master's drive (CST_MAX_DRIVES in cstsim.h)
+MAX_FOLLOWERS = int(lib.CST_MAX_DRIVES) - 1
+
+
+def attach_followers(
+    scn: Scenario,
+    pset: ParameterSet,
+    master: CoreModel,
+    followers: list[tuple[DriveSpec, ParameterSet, CoreModel]],
+) -> None:
+    """Attach the ``followers`` (:func:`~cstsim.model.drives.build_followers`) to
+    ``master``, refusing, with every problem at once in the usual form (file: drives[i]
+    (name): key: reason), more followers than the core takes, the core's rules of a
+    follower (docs/model.md section 14) and two followers on one pulley."""
+    label = scn.path or scn.name
+    if len(followers) > MAX_FOLLOWERS:
+        raise ParameterError(
+            f"{label}: drives: at most {MAX_FOLLOWERS} follower drives on one belt, one per "
+            f"pulley besides the head's (got {len(followers)} [[drives]] tables)"
+        )
+    for _, _, follower in followers:
+        master.add_drive(follower)
+    problems = [  # the master's rules with followers: the elastic belt, pressure-pi
+        f"{label if key.startswith('scenario.') else pset.origin.get(key, label)}: {key}: "
+        f"{reason} (with the followers of {label})"
+        for key, reason in master.validate()
+    ]
+    if problems:
+        raise ParameterError(problems)
+    values = pset.resolved()
+    n, length = int(values["belt.elements"]), values["belt.length"]
+    for i, (spec, sub, follower) in enumerate(followers):
+        origin = f"{label}: drives[{i}] ({spec.name})"
+        for key, reason in follower.validate():  # with its master: the follower's rules
+            note = ""
+            if key == "drive.distance" and "not at a node" in reason:
+                note = f"; the belt (belt.length) is {length:g} m long"
+            elif key in sub.origin and sub.origin[key] != origin:
+                note = f" ({key} from {sub.origin[key]})"
+            problems.append(f"{origin}: {key}: {reason}{note}")
+    if problems:
+        raise ParameterError(problems)
+    # the pulley each turns, as the core picks it (drives_node): the tail's node N, a
+    # carry drive's the node nearest its distance
+    taken: dict[int, int] = {}
+    for i, (spec, sub, _) in enumerate(followers):
+        node = n
+        if spec.position == "carry":
+            node = int(math.floor(sub.resolved()["drive.distance"] / (length / n) + 0.5))
+        if node in taken:
+            j = taken[node]
+            place = (
+                "the tail pulley"
+                if node == n
+                else f"the carry strand's node {node}, {node * length / n:g} m from the head"
+            )
+            problems.append(
+                f"{label}: drives[{i}] ({spec.name}): position: drives[{j}] "
+                f"({followers[j][0].name}) turns the same pulley ({place}): one drive per "
+                "pulley (a second drive on the head pulley is belt.drives)"
+            )
+        else:
+            taken[node] = i
+    if problems:
+        raise ParameterError(problems)
 
 
 MAX_ROWS = 5_000_000
@@ -314,9 +399,39 @@ def prepare(
     problems += belt_without_belt(pset, [(scn.path or scn.name, scn.overrides), (origin, plain)])
     if not allow_implausible:
         problems += implausible(pset)
+    problems += entry_settings(scn, pset, origin)
     if problems:
         raise ParameterError(problems)
     return scn, pset
+
+
+def entry_settings(scn: Scenario, pset: ParameterSet, caller: str) -> list[str]:
+    """The drive.position, drive.distance and drive.share given anywhere but in a
+    ``[[drives]]`` entry (a parameter set, the scenario's [overrides], ``--set``), where
+    they would do nothing: the master's drive is at the head with its own torque, and each
+    follower's are its entry's. Only ``--set drive.share`` (from ``caller``) on a scenario
+    with followers is taken: it sets every follower's share."""
+    label = scn.path or scn.name
+    out = []
+    for key, own in ENTRY_PARAMETERS.items():
+        where = pset.origin.get(key)
+        if where is None or (key == "drive.share" and scn.drives and where == caller):
+            continue
+        if not scn.drives:
+            out.append(
+                f"{where}: {key}: {label} has no follower drives ([[drives]] tables), so "
+                f"{key} would do nothing: the scenario's own drive is the master at the head "
+                "pulley; a follower is a [[drives]] entry with its own position, distance "
+                "and share (docs/model.md section 14)"
+            )
+        else:
+            also = " (or --set drive.share=... for every follower)" if own == "share" else ""
+            out.append(
+                f"{where}: {key}: each follower's {own} is the `{own}` of its [[drives]] "
+                f"entry in {label} ({', '.join(d.name for d in scn.drives)}), which wins "
+                f"over this: give it there{also}"
+            )
+    return out
 
 
 __all__ = ["simulate", "prepare", "build_model", "sample_outputs", "Result"]
