@@ -155,3 +155,25 @@ def test_each_sensitivity_method_has_its_own_help():
         # the help names every setting the method reads, and only those
         named = text.split(f"Study settings: [{method}] ", 1)[1].rstrip(".").split(", ")
         assert set(named) == SECTION_KEYS[method], method
+
+
+def test_run_prints_the_belt_and_the_oil(cli, tmp_path):
+    """The numbers of a rating check are on the terminal, not only in summary.json: the
+    belt's peak tension and the head pulley's slip margin, the oil's peaks and the mesh
+    loss; each line's numbers are the summary's."""
+    r = cli(
+        *("run", "belt-3km-start", "--duration", "20", "--no-plot", "--out"),
+        str(tmp_path / "b"),
+    )
+    assert r.returncode == 0, r.stderr
+    belt = json.loads((tmp_path / "b" / "summary.json").read_text())["belt"]
+    assert f"belt peak tension      {belt['peak_tension'] / 1e3:.0f} kN" in r.stdout
+    assert f"slip margin {belt['min_slip_margin'] / 1e3:.0f} kN" in r.stdout
+    r = cli(
+        *("run", "--params", "cst-example-cooled", "--set", "gearbox.mesh_loss=2.5 %"),
+        *("--duration", "100", "--no-plot", "--out", str(tmp_path / "c")),
+    )
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "c" / "summary.json").read_text())
+    assert f"sump peak {s['cooling']['peak_sump_temperature']:.2f} degC" in r.stdout
+    assert f"mesh and bearing loss  {s['energy']['mesh_heat'] / 1e6:.4g} MJ" in r.stdout

@@ -79,7 +79,30 @@ def print_summary(result, files) -> None:
         print(f"  lockup                 {fmt_time(s['lockup_time'])}")
         if s["peak_motor_current"] is not None:
             print(f"  peak motor current     {s['peak_motor_current']:.0f} A")
+        if "mesh_heat" in e:
+            print(f"  mesh and bearing loss  {e['mesh_heat'] / 1e6:.4g} MJ into the oil")
         print(f"  energy balance         relative residual {e['relative_residual']:.1e}")
+    c = s["cooling"]
+    if c["peak_outlet_temperature"] is not None:
+        sump = c["peak_sump_temperature"]
+        print(
+            f"  oil                    pack outlet peak {c['peak_outlet_temperature']:.2f} degC"
+            + ("" if sump is None else f", sump peak {sump:.2f} degC")
+        )
+    b = s.get("belt", {})
+    if b.get("peak_tension") is not None:  # an elastic belt
+        ratio = b.get("peak_dynamic_ratio")
+        print(
+            f"  belt peak tension      {b['peak_tension'] / 1e3:.0f} kN at "
+            f"{b['peak_tension_time']:.1f} s"
+            + ("" if ratio is None else f" ({ratio:.2f} x steady running)")
+            + f", sag margin {min(b['sag_margin_carry'], b['sag_margin_return']) / 1e3:.0f} kN"
+        )
+        print(
+            f"  head pulley            T1/T2 up to {b['max_tension_ratio']:.2f} of "
+            f"{b['slip_limit']:.2f} (slip margin {b['min_slip_margin'] / 1e3:.0f} kN at "
+            f"{b['min_slip_margin_time']:.1f} s)"
+        )
     for d in s.get("drives", [])[1:]:  # the followers; the lines above are the head drive's
         share = d["share_after_ramp"]
         got = "no share after the ramp" if share is None else f"share {share:.4f}"
