@@ -688,15 +688,19 @@ static int factor_bordered(ros_work *w, double fac)
     const int nb = w->nb, kc = w->kc, ml = w->ml, mu = w->mu, m = w->n_dyn - nb;
     const int wj = ml + mu + 1, wl = 2 * ml + mu + 1;
     const double *d = w->scale, *db = w->scale + nb;
-    memset(w->bl, 0, (size_t)m * (size_t)wl * sizeof(double));
     for (int i = 0; i < m; i++) {
-        /* row i's entries (i, j) at offset q = j - i + ml of its storage */
+        /* row i's entries (i, j) at offset q = j - i + ml of its storage; the
+         * offsets outside the matrix and the ml of the fill-in zero */
         const int q0 = i - ml > 0 ? 0 : ml - i, q1 = i + mu < m - 1 ? ml + mu : m - 1 - i + ml;
         const double *ji = w->bj + (size_t)i * (size_t)wj;
         double *li = w->bl + (size_t)i * (size_t)wl;
         const double inv = 1.0 / db[i], *dq = db + i - ml + q0;
+        for (int q = 0; q < q0; q++)
+            li[q] = 0.0;
         for (int q = q0; q <= q1; q++)
             li[q] = -ji[q] * dq[q - q0] * inv;
+        for (int q = q1 + 1; q < wl; q++)
+            li[q] = 0.0;
         li[ml] += fac;
     }
     w->stats.lu_decomps++;
@@ -718,14 +722,14 @@ static int factor_bordered(ros_work *w, double fac)
     for (int j = 0; j < nb; j++) {
         double *z = w->Z + (size_t)j * (size_t)m;
         int any = 0;
-        memset(z, 0, (size_t)m * sizeof(double));
-        for (int i = 0; i < kc && i < m; i++) {
-            z[i] = -w->F[i * nb + j] * d[j] / db[i];
-            any |= z[i] != 0.0;
-        }
+        for (int i = 0; i < kc && i < m; i++)
+            any |= w->F[i * nb + j] != 0.0;
         w->znz[j] = any;
-        if (!any)
+        if (!any) /* Z's column is zero, and not read (znz) */
             continue;
+        memset(z, 0, (size_t)m * sizeof(double));
+        for (int i = 0; i < kc && i < m; i++)
+            z[i] = -w->F[i * nb + j] * d[j] / db[i];
         band_lu_solve(m, ml, mu, w->bl, w->lm, w->piv, z);
         for (int i = 0; i < nb; i++) {
             double s = 0.0;
