@@ -201,7 +201,11 @@ def test_the_command_line_wins_over_the_drive_entry():
     assert row["share_set"] == 0.3
     # the summary says so: the drive's row has what it ran with, and a note names the
     # entry's share it replaced
-    assert row["overrides"] == {"drive.share": "0.3", "clutch.friction_surfaces": "20"}
+    assert row["overrides"] == {
+        "belt.wrap_angle": "180 deg",  # the entry's own: its tail pulley
+        "drive.share": "0.3",
+        "clutch.friction_surfaces": "20",
+    }
     said = [w for w in res.summary["warnings"] if "drive.share=0.3" in w]
     assert len(said) == 1 and "every follower" in said[0] and "(tail: 0.5)" in said[0]
     with pytest.raises(ParameterError) as err:
@@ -350,8 +354,9 @@ def test_a_followers_pulley_has_its_tensions_and_slip_margin(which, request):
     # the core's extremes are taken at the solver's accepted steps, the rows every 0.1 s:
     # near an extreme the quantity is flat, so both samplings agree to well within 1e-3
     # (measured: 2e-7 at the tail, 2e-4 at the booster); a wrong element or side is off by
-    # tens of per cent
-    assert row["min_slip_margin"] == pytest.approx(np.min(margin), rel=1e-3)
+    # tens of per cent. The margin is a difference of tensions, so its sampling error is
+    # a fraction of them, not of the margin (4e-3 of the booster's 42 kN, 1e-3 of T1)
+    assert row["min_slip_margin"] == pytest.approx(np.min(margin), abs=1e-3 * np.max(t1))
     assert row["peak_t1"] == pytest.approx(np.max(t1), rel=1e-3)
     assert row["max_tension_ratio"] == pytest.approx(np.max(t1 / t2), rel=1e-3)
     assert row["min_t2"] == pytest.approx(np.min(t2), rel=1e-3)
@@ -366,7 +371,9 @@ def test_a_followers_pulley_has_its_tensions_and_slip_margin(which, request):
 def _head_tail_with(tmp_path, extra: str):
     from cstsim.files import builtin_path
 
-    text = builtin_path("scenarios", "belt-3km-head-tail").read_text() + extra
+    text = builtin_path("scenarios", "belt-3km-head-tail").read_text()
+    # without the scenario's own wrap of the tail pulley, which extra may give anew
+    text = text.split("\n[drives.overrides.belt]")[0] + "\n" + extra
     path = tmp_path / "head-tail.toml"
     path.write_text(text)
     return path

@@ -35,6 +35,9 @@ PULLEY_KEYS = (
 # the time between the ramp's end and the run's end: the first half leaves the belt's
 # waves after lockup and a follower's share controller time to settle
 SETTLE_FRACTION = 0.5
+# the most one drive pulley is wrapped, with a snub pulley (about 210-240 deg); a set's
+# larger wrap is a tandem's, the head's
+SINGLE_PULLEY_WRAP = math.radians(240.0)
 
 
 @dataclass
@@ -191,6 +194,16 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
                 "raise the take-up tension, its pulley's wrap or lagging friction "
                 "(belt.wrap_angle, belt.pulley_friction in its overrides), or lower its "
                 "drive.share)"
+            )
+        wrap = d.params.resolved()["belt.wrap_angle"]
+        own = "drives[" in d.params.origin.get("belt.wrap_angle", "")
+        if not own and wrap > SINGLE_PULLEY_WRAP:
+            # the set's wrap is the head's, often two pulleys in tandem lumped together
+            w.append(
+                f"drive {r['name']}: its pulley's slip check uses the belt's wrap angle, "
+                f"{math.degrees(wrap):.0f} deg (the head's), more than one pulley takes; "
+                "give its own in its overrides ([drives.overrides.belt] wrap_angle = "
+                '"180 deg")'
             )
         asked = d.params.resolved().get("drive.distance", math.nan)
         if "distance" in r and abs(r["distance"] - asked) > 1e-6 * max(abs(asked), 1.0):
