@@ -662,3 +662,18 @@ def test_drive_rule_messages_name_the_file_and_the_entry(tmp_path):
     # the scenario's own drive is in the same form: its rules with followers
     with pytest.raises(ParameterError, match="--set: belt.elements: several drives need the"):
         cstsim.simulate(path, overrides={"belt.elements": 0}, overrides_origin="--set")
+
+
+def test_a_follower_whose_motor_comes_after_its_engagement_is_warned_about(tmp_path):
+    """A staggered start with the tail motor on the line at 10 s, after the ramp has begun
+    (5 s): the tail clutch takes force on a motor at standstill, which the start sequence
+    (motor, then fill) is meant to avoid; the shipped stagger-free run says nothing."""
+    path = _head_tail_with(tmp_path, '[drives.overrides.motor]\nstart_time = "10 s"\n')
+    res = cstsim.simulate(path, duration=15.0, output_interval=0.05)
+    said = [w for w in res.summary["warnings"] if "took force" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail:"), res.summary["warnings"]
+    ts = res.drives[0].outputs
+    first = int(np.flatnonzero(np.asarray(ts["applied_force"]) > 0.0)[0])
+    assert abs(ts["omega_motor"][first]) < 0.95 * res.drives[0].params.resolved()["motor.speed"]
+    base = cstsim.simulate(_head_tail_with(tmp_path, ""), duration=15.0, output_interval=0.5)
+    assert not any("took force" in w for w in base.summary["warnings"])

@@ -266,6 +266,9 @@ def _unusual_inputs(scn: Scenario, values: dict, summary: dict) -> list[str]:
     return warnings
 
 
+RUN_UP_SPEED = 0.95  # of the rated speed: an induction motor is up to speed beyond it
+
+
 def _start_outcome(
     scn: Scenario, pset: ParameterSet, out: Outputs, summary: dict, values: dict
 ) -> list[str]:
@@ -289,6 +292,7 @@ def _start_outcome(
     if switch and summary["lockup_time"]:
         warnings += _creep_warning(out, summary, values)
     w_nom = values["motor.speed"]
+    warnings += _engaged_during_run_up(pset, out, w_nom)
     w_end = abs(float(out["omega_motor"][-1]))
     if w_end < 0.5 * w_nom:
         warnings.append(
@@ -300,6 +304,26 @@ def _start_outcome(
         t_back = float(out["time"][back[0]])
         warnings.append(f"the belt ran backwards (from t = {t_back:.2f} s)")
     return warnings
+
+
+def _engaged_during_run_up(pset: ParameterSet, out: Outputs, w_nom: float) -> list[str]:
+    """An induction motor on the line whose clutch takes force before the motor is up
+    to speed (a staggered start whose motor comes after its fill): the run-up and the
+    engagement overlap, which a CST's start sequence (pump, motor, fill) avoids."""
+    if pset.display("motor.model") != "induction":
+        return []
+    engaged = np.flatnonzero(np.asarray(out["applied_force"]) > 0.0)
+    if engaged.size == 0:
+        return []
+    k = int(engaged[0])
+    w = abs(float(out["omega_motor"][k]))
+    if w >= RUN_UP_SPEED * w_nom:
+        return []
+    return [
+        f"the clutch took force at {float(out['time'][k]):.2f} s with the motor at "
+        f"{w / w_nom:.0%} of its speed: its run-up and the engagement overlap (start the "
+        "motor earlier, motor.start_time, or fill later, controller.fill_time)"
+    ]
 
 
 def _creep_warning(out: Outputs, summary: dict, values: dict) -> list[str]:
