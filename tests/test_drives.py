@@ -677,3 +677,24 @@ def test_a_follower_whose_motor_comes_after_its_engagement_is_warned_about(tmp_p
     assert abs(ts["omega_motor"][first]) < 0.95 * res.drives[0].params.resolved()["motor.speed"]
     base = cstsim.simulate(_head_tail_with(tmp_path, ""), duration=15.0, output_interval=0.5)
     assert not any("took force" in w for w in base.summary["warnings"])
+
+
+def test_a_followers_file_carries_its_pulley_tensions(tmp_path):
+    """drive-NAME.csv has the tensions at the follower's pulley beside its time series,
+    the API's pulley channels, converted with the file's units (kN in engineering)."""
+    from cstsim.files import read_table
+    from cstsim.model.output import OutputOptions
+
+    res = cstsim.simulate("belt-3km-head-tail", duration=10.0, output_interval=0.5)
+    res.save(tmp_path / "si", plot=False)
+    res.save(tmp_path / "eng", output=OutputOptions(units="engineering"), plot=False)
+    d = res.drives[0]
+    si = read_table(tmp_path / "si" / "drive-tail.csv")
+    eng = read_table(tmp_path / "eng" / "drive-tail.csv")
+    for channel in ("t1", "t2", "slip_margin"):
+        # the file's decimal text of a double: to its printed digits
+        np.testing.assert_allclose(si[f"pulley_{channel}"], d.pulley_channel(channel), rtol=1e-12)
+        np.testing.assert_allclose(
+            eng[f"pulley_{channel}"] * 1e3, si[f"pulley_{channel}"], rtol=1e-12
+        )
+    assert eng.attrs["units"]["pulley_t1"] == "kN"

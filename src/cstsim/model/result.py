@@ -68,6 +68,8 @@ class Outputs:
 
 
 OUTPUT_INDEX = {name: i for i, name in enumerate(OUTPUT_NAMES)}
+# a follower's pulley channels in its drive-NAME file, as pulley_<channel> [N]
+PULLEY_COLUMNS = ("t1", "t2", "slip_margin")
 
 
 @dataclass
@@ -140,6 +142,11 @@ class Result:
                 self._save_belt(run, output, plot)
             for d in self.drives:  # each follower drive's time series beside the master's
                 t = d.outputs.table(output.units, output.forward_positive)
+                if d.pulley_rows is not None:  # and the tensions at its pulley
+                    unit, factor = display_unit("N", output.units)
+                    for channel in PULLEY_COLUMNS:
+                        t[f"pulley_{channel}"] = d.pulley_channel(channel) * factor + 0.0
+                        t.attrs["units"][f"pulley_{channel}"] = unit
                 name = f"drive-{d.spec.name}.{output.format}"  # a file name (read_drives)
                 write_table(run.path(name), t, output.format, output.decimal_comma, run.run_id)
             if plot and self.drives:
