@@ -698,3 +698,22 @@ def test_a_followers_file_carries_its_pulley_tensions(tmp_path):
             eng[f"pulley_{channel}"] * 1e3, si[f"pulley_{channel}"], rtol=1e-12
         )
     assert eng.attrs["units"]["pulley_t1"] == "kN"
+
+
+def test_a_set_value_over_a_followers_own_override_is_said(tmp_path):
+    """--set belt.wrap_angle is every drive's and replaces the tail entry's own 180 deg:
+    the run says so, naming both, and does not blame the set's head wrap for it."""
+    res = cstsim.simulate(
+        "belt-3km-head-tail",
+        overrides={"belt.wrap_angle": "300 deg"},
+        overrides_origin="--set",
+        duration=5.0,
+        output_interval=0.5,
+    )
+    said = [w for w in res.summary["warnings"] if "replaces its entry's own" in w]
+    assert len(said) == 1 and said[0].startswith("drive tail: --set belt.wrap_angle=300 deg")
+    assert "180 deg" in said[0]
+    assert not any("(the head's)" in w for w in res.summary["warnings"])
+    assert res.summary["drives"][1]["slip_limit"] == pytest.approx(
+        math.exp(0.3 * math.radians(300.0)), rel=1e-12
+    )

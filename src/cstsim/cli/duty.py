@@ -37,6 +37,29 @@ def quantity(unit: str):
     return parse
 
 
+def check_duty_options(interval, starts, dt_out, sep, sump) -> None:
+    """The duty's options, refused as the [duty] table's are: a time > 0, a table of
+    rows the machine can hold, temperatures above absolute zero."""
+    from ..errors import ParameterError
+    from ..model.simulation import check_grid
+
+    problems = []
+    if not (math.isfinite(interval) and interval > 0.0):
+        problems.append(f"--interval: must be a time > 0 (got {interval:g} s)")
+    else:
+        try:
+            check_grid(interval * starts, dt_out)
+        except ParameterError as exc:
+            problems += [f"--interval {interval:g} s x {starts} starts: {p}" for p in exc.problems]
+    for name, value in (("--separator-limit", sep), ("--sump-limit", sump)):
+        if not (math.isfinite(value) and value > -273.15):
+            problems.append(
+                f"{name}: must be a temperature above absolute zero (got {value:g} degC)"
+            )
+    if problems:
+        raise ParameterError(problems)
+
+
 def add_commands(sub, common: argparse.ArgumentParser) -> None:
     d = sub.add_parser(
         "duty",
@@ -124,6 +147,7 @@ def cmd_duty(args) -> int:
     interval = args.interval if args.interval is not None else spec.interval
     sep = args.separator_limit if args.separator_limit is not None else spec.separator_limit
     sump = args.sump_limit if args.sump_limit is not None else spec.sump_limit
+    check_duty_options(interval, starts, args.output_interval, sep, sump)
     result = runner.duty(starts, interval, dt_out=args.output_interval)
     print_duty(result, runner.params.resolved()["thermal.separator_limit"])
     summary = result.summary()

@@ -195,8 +195,16 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
                 "(belt.wrap_angle, belt.pulley_friction in its overrides), or lower its "
                 "drive.share)"
             )
+        for key, text in d.spec.overrides.items():  # the caller's value over the entry's
+            given = d.params.origin.get(key, "")
+            if "drives[" not in given and given:
+                w.append(
+                    f"drive {r['name']}: {given} {key}={d.params.text.get(key)} replaces its "
+                    f"entry's own {key} = {text} (a --set value is every drive's)"
+                )
         wrap = d.params.resolved()["belt.wrap_angle"]
-        own = "drives[" in d.params.origin.get("belt.wrap_angle", "")
+        where = d.params.origin.get("belt.wrap_angle", "")
+        own = "drives[" in where or where.startswith("--set")  # its own, or given for all
         if not own and wrap > SINGLE_PULLEY_WRAP:
             # the set's wrap is the head's, often two pulleys in tandem lumped together
             w.append(

@@ -764,7 +764,7 @@ def implausible(pset: ParameterSet) -> list[str]:
         shown = unit if meant == "K" else meant  # a temperature's range stays in degC
         out.append(
             f"{pset.origin.get(key, '?')}: {key}: the plain number {text:g} is read as "
-            f"{v:g} {unit}, beyond any CST (plausible: {lo * factor:g} to {hi * factor:g} "
+            f"{v:g} {unit}, beyond any CST (plausible: {lo * factor:.3g} to {hi * factor:.3g} "
             f"{shown}); did you mean '{text:g} {meant}'? Write the unit, or pass "
             "--allow-implausible"
         )
