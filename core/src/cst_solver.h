@@ -115,8 +115,8 @@ void lu_solve(int n, const double *lu, const int *piv, double *b);
 /* banded LU: a holds row i's columns i - ml .. i + mu + ml at
  * a[i * (2 ml + mu + 1) + (j - i + ml)], the last ml of them zero on entry */
 int band_lu_factor(int n, int ml, int mu, double *a, int *piv);
-/* lm: the multipliers side by side (lm[k ml + i - k - 1] = (i, k)), or NULL to
- * read them from a */
+/* lm: the multipliers side by side (lm[k ml + i - k - 1] = (i, k)), as
+ * factor_bordered copies them from a */
 void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, const int *piv,
                    double *b);
 

@@ -218,20 +218,12 @@ static ALWAYS_INLINE void band_solve_body(int n, const int ml, const int mu, con
         const double bk = b[p];
         b[p] = b[k];
         b[k] = bk;
-        /* the multipliers of column k, (i, k) at row i's offset k - i + ml, or
-         * side by side in lm[k ml + i - k - 1] */
-        if (lm) {
-            const double *l = lm + (size_t)k * (size_t)ml - 1;
-            if (k + ml < n)
-                eliminate(b + k, l, bk, ml);
-            else
-                eliminate(b + k, l, bk, n - 1 - k);
-        } else {
-            const int imax = k + ml < n - 1 ? k + ml : n - 1;
-            const double *l = a + (size_t)k * (size_t)wd + (size_t)ml;
-            for (int i = k + 1; i <= imax; i++)
-                b[i] -= l[(size_t)(i - k) * (size_t)(wd - 1)] * bk;
-        }
+        /* the multipliers of column k, (i, k), side by side in lm[k ml + i - k - 1] */
+        const double *l = lm + (size_t)k * (size_t)ml - 1;
+        if (k + ml < n)
+            eliminate(b + k, l, bk, ml);
+        else
+            eliminate(b + k, l, bk, n - 1 - k);
     }
     for (int i = n - 1; i >= 0; i--) {
         const double *u = a + (size_t)i * (size_t)wd + (size_t)ml; /* (i, i + q) at u[q] */
