@@ -163,7 +163,7 @@ class DutyRunner:
     def report(self, index: int, t0: float, s: Mapping) -> StartReport:
         gone = s["cooler_heat"] + s["case_heat"] + s["reservoir_heat"]
         mesh = s["mesh_heat"]
-        resid = (s["clutch_heat"] + mesh if mesh else s["clutch_heat"]) - s["stored_heat"] - gone
+        resid = s["clutch_heat"] - s["stored_heat"] - gone + mesh
         return StartReport(
             index=index,
             start_time=t0,

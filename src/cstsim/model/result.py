@@ -445,9 +445,7 @@ def make_summary(
     mesh = s["mesh_heat"]
     if gear:
         w_in, w_load, q = s["input_work"], s["load_work"], s["clutch_heat"]
-        resid = w_in - w_load - q - dke
-        if mesh:
-            resid -= mesh
+        resid = w_in - w_load - q - dke - mesh  # - 0.0 changes no bit without losses
         scale = max(abs(w_in), abs(w_load), abs(q), abs(dke), abs(mesh), 1e-300)
         energy = {
             "input_work": w_in,
@@ -473,7 +471,7 @@ def make_summary(
     # constant-temperature oil; without a sump and a pack oil node the last is cooling_heat
     # itself, and 0.0 + 0.0 + x = x, so the thesis's balance is unchanged bit for bit
     gone = s["cooler_heat"] + s["case_heat"] + s["reservoir_heat"]
-    th_res = (q + mesh if mesh else q) - st - gone
+    th_res = q - st - gone + mesh
     thermal = {
         "clutch_heat": q,
         **({"mesh_heat": mesh} if mesh else {}),
