@@ -41,21 +41,20 @@ def check_duty_options(interval, starts, dt_out, sep, sump) -> None:
     """The duty's options, refused as the [duty] table's are: a time > 0, a table of
     rows the machine can hold, temperatures above absolute zero."""
     from ..errors import ParameterError
+    from ..model.scenario import DUTY_UNITS, duty_value_problem
     from ..model.simulation import check_grid
 
     problems = []
-    if not (math.isfinite(interval) and interval > 0.0):
-        problems.append(f"--interval: must be a time > 0 (got {interval:g} s)")
-    else:
+    for key, value in (("interval", interval), ("separator_limit", sep), ("sump_limit", sump)):
+        bad = duty_value_problem(key, value)
+        if bad:
+            option = "--" + key.replace("_", "-")
+            problems.append(f"{option}: {bad} (got {value:g} {DUTY_UNITS[key]})")
+    if not problems:
         try:
             check_grid(interval * starts, dt_out)
         except ParameterError as exc:
             problems += [f"--interval {interval:g} s x {starts} starts: {p}" for p in exc.problems]
-    for name, value in (("--separator-limit", sep), ("--sump-limit", sump)):
-        if not (math.isfinite(value) and value > -273.15):
-            problems.append(
-                f"{name}: must be a temperature above absolute zero (got {value:g} degC)"
-            )
     if problems:
         raise ParameterError(problems)
 

@@ -174,6 +174,19 @@ def read_drives(entries: object, label: str, problems: list[str]) -> list[DriveS
     return drives
 
 
+DUTY_UNITS = {"interval": "s", "separator_limit": "degC", "sump_limit": "degC"}
+
+
+def duty_value_problem(key: str, number: float) -> str | None:
+    """What is wrong with a duty setting's value in its unit (DUTY_UNITS), or None: the
+    [duty] table's and cstsim duty's options' one rule."""
+    if key == "interval" and not (math.isfinite(number) and number > 0.0):
+        return "must be a time > 0"
+    if key != "interval" and not (math.isfinite(number) and number > -273.15):
+        return "must be a temperature above absolute zero"
+    return None
+
+
 def read_duty(table: Mapping, label: str, problems: list[str]) -> DutySpec:
     """The ``[duty]`` table of a scenario file; its problems are added to ``problems``."""
     duty = DutySpec()
@@ -184,15 +197,11 @@ def read_duty(table: Mapping, label: str, problems: list[str]) -> DutySpec:
                 if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                     raise ValueError(f"must be a whole number >= 1 (got {value!r})")
                 duty.starts = value
-            elif key == "interval":
-                number = to_unit(value, "s")
-                if not (math.isfinite(number) and number > 0):
-                    raise ValueError(f"must be a time > 0 (got {value!r})")
-                duty.interval = number
-            elif key in ("separator_limit", "sump_limit"):
-                number = to_unit(value, "degC")
-                if not math.isfinite(number):
-                    raise ValueError(f"must be a temperature (got {value!r})")
+            elif key in DUTY_UNITS:
+                number = to_unit(value, DUTY_UNITS[key])
+                bad = duty_value_problem(key, number)
+                if bad:
+                    raise ValueError(f"{bad} (got {value!r})")
                 setattr(duty, key, number)
             else:
                 problems.append(f"{where}: unknown duty setting{suggest(key, DUTY_KEYS)}")
