@@ -216,9 +216,9 @@ static inline int model_is_pressure(const cst_model *m)
 
 /* model.c */
 int model_eval(cst_model *m, double t, const double *y, alg *a);
-/* model_eval without the heat (the HTC, the pack and the oil path): the speeds,
- * torques, mesh force and applied force only */
-int model_eval_mechanics(cst_model *m, double t, const double *y, alg *a);
+/* the HTC's undelayed drivers alone (a->h_now, or groove flow's a->n_lk and
+ * a->F_lk), with no more of the model than they need */
+int model_htc_drivers(cst_model *m, double t, const double *y, alg *a);
 
 /* groove flow's delayed drivers (C8): |omega_slip| and the applied force */
 static inline void model_groove_drivers(alg *a)

@@ -358,7 +358,11 @@ static void eval_heat(const cst_model *m, double t, const double *y, alg *a)
     eval_oil_outlet(m, y, a);
 }
 
-int model_eval_mechanics(cst_model *m, double t, const double *y, alg *a)
+/* The speeds, torques, mesh force and applied force.  With `htc_only` the
+ * motor, the load and the planetary stage are left out unless the applied
+ * force comes from a torque only they give (a held ring's reaction): the HTC's
+ * drivers are F_app and omega_R alone, and the values they get are the same. */
+static int eval_mechanics(cst_model *m, double t, const double *y, alg *a, int htc_only)
 {
     memset(a, 0, sizeof *a);
     const int gear = m->kin == CST_KIN_GEARBOX;
@@ -368,12 +372,14 @@ int model_eval_mechanics(cst_model *m, double t, const double *y, alg *a)
     eval_temperatures(m, t, y, a);
     eval_ring_reference(m, t, y, a);
     eval_actuation(m, t, y, locked, a);
-    if (gear) {
+    const int force_known = !isnan(a->F_app) || model_has_signal(m, CST_SIG_APPLIED_FORCE);
+    const int torques = gear && !(htc_only && (force_known || !locked));
+    if (torques) {
         eval_motor(m, t, y, a, fixed);
         eval_load(m, t, y, a, fixed);
     }
     eval_clutch(m, t, y, locked, a, fixed);
-    if (gear) {
+    if (torques) {
         const int rc = eval_gearbox(m, t, a, fixed);
         if (rc)
             return rc;
@@ -387,9 +393,24 @@ int model_eval_mechanics(cst_model *m, double t, const double *y, alg *a)
     return 0;
 }
 
+/* The HTC's undelayed drivers: h_now (the table or the constant), or groove
+ * flow's |omega_slip| and F_app (C8), as eval_htc finds them. */
+int model_htc_drivers(cst_model *m, double t, const double *y, alg *a)
+{
+    const int rc = eval_mechanics(m, t, y, a, 1);
+    if (rc)
+        return rc;
+    if (m->groove)
+        model_groove_drivers(a);
+    else
+        a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR,
+                                   &a->F_lk, &a->n_lk);
+    return 0;
+}
+
 int model_eval(cst_model *m, double t, const double *y, alg *a)
 {
-    const int rc = model_eval_mechanics(m, t, y, a);
+    const int rc = eval_mechanics(m, t, y, a, 0);
     if (rc)
         return rc;
     eval_heat(m, t, y, a);

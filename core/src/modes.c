@@ -271,12 +271,10 @@ int model_record_htc(cst_model *m, double t, const double *y, int force)
     if (!m->has_delay || !history_wants(&m->hist, t, force))
         return 0;
     alg a;
-    /* groove flow's history needs the drivers alone, not the heat transfer */
-    const int rc = m->groove ? model_eval_mechanics(m, t, y, &a) : model_eval(m, t, y, &a);
+    /* the history needs the drivers alone, not the heat transfer */
+    const int rc = model_htc_drivers(m, t, y, &a);
     if (rc)
         return rc;
-    if (m->groove)
-        model_groove_drivers(&a);
     const double oldest = t - m->delay - m->hist.min_spacing;
     /* groove flow delays its drivers, |omega_slip| and F_app (C8); the table its value */
     if (history_append(&m->hist, t, m->groove ? a.n_lk : a.h_now, oldest, force) ||
