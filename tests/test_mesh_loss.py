@@ -196,3 +196,18 @@ def test_no_rate_is_allowed_when_the_running_alone_breaks_the_sump_limit():
     slow = periodic_steady_state(runner, 3600.0 / 0.05).report
     first = runner.duty(1, 360.0).starts[0]
     assert first.peak_sump_temperature < 56.0 < slow.peak_sump_temperature
+
+
+def test_a_batch_reports_each_runs_mesh_heat():
+    """A sweep's table has the meshes' heat of each run, as a single run's summary
+    gives it (the same core run, so to the last bit), and 0 without the loss."""
+    from cstsim.analysis.batch import RunSpec, run_batch
+
+    spec = RunSpec.create("cst-start", "cst-example-cooled", duration=60.0)
+    res = run_batch(spec, ["gearbox.mesh_loss"], [[0.0], [ZETA]], progress=False)
+    heat = res.table["mesh_heat"].tolist()
+    single = cstsim.simulate(
+        "cst-start", "cst-example-cooled", overrides={"gearbox.mesh_loss": ZETA}, duration=60.0
+    )
+    assert heat[0] == 0.0
+    assert heat[1] == single.summary["energy"]["mesh_heat"]

@@ -61,6 +61,7 @@ static void fill_results(const cst_model *m, double *r)
     r[CST_BATCH_PEAK_BELT_TENSION] = b[CST_BS_PEAK_TENSION];
     r[CST_BATCH_MIN_BELT_TENSION] = fmin(b[CST_BS_MIN_TENSION_CARRY], b[CST_BS_MIN_TENSION_RETURN]);
     r[CST_BATCH_MIN_SLIP_MARGIN] = b[CST_BS_MIN_SLIP_MARGIN];
+    r[CST_BATCH_MESH_HEAT] = s.mesh_heat;
 }
 
 /* A spec the batch can run: sizes, ids and the buffers they need. */
