@@ -76,3 +76,19 @@ def test_a_huge_grid_is_refused_before_running():
     axes = [parse_axis("controller.ramp_time=10..90:1000"), parse_axis("load.scale=0.5..2:1000")]
     with pytest.raises(ParameterError, match="at most 100,000"):
         run_sweep(spec, axes)
+
+
+def test_a_failed_point_is_named_with_its_reason_on_the_terminal(tmp_path, capsys):
+    """A point the core refuses fails alone; the terminal names its values and the
+    core's reason, as the table's error column has it."""
+    out = tmp_path / "f"
+    args = ["sweep", "gear-ramp", "--vary", "clutch.separator_discs=-1,12", "--out", str(out),
+            "--no-plot"]  # fmt: skip
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "2 runs (1 failed)" in text
+    assert (
+        "failed: clutch.separator_discs = -1: clutch.separator_discs must be a whole number" in text
+    )
+    table = read_table(out / "sweep.csv")
+    assert table["error"].iloc[0].startswith("clutch.separator_discs must be a whole number")

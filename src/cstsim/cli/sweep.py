@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..files import out_name
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
+from ..model.units import display_unit
 from .common import (
     LIMIT_FAILED,
     add_implausible_option,
@@ -96,8 +97,26 @@ def cmd_sweep(args) -> int:
     )
     shown = sweep.shown_table(res)
     print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print_failures(res)
     if res.limits:
         which = ", ".join(a.text for a in res.limits)
         print(f"  limits: {sum(res.passed)} of {len(res.passed)} runs pass {which}")
     print(f"  wrote {', '.join(f.name for f in files)} to {out}/")
     return LIMIT_FAILED if res.limits and not all(res.passed) else 0
+
+
+def print_failures(res, most: int = 5) -> None:
+    """Each failed run's point and the core's reason (the first ``most`` of them; all
+    are in the table's ``error`` column)."""
+    failed = res.table[res.table["status"] != 0]
+    for _, row in failed.head(most).iterrows():
+        point = ", ".join(f"{a.name} = {_shown(a, row[a.name])}" for a in res.axes)
+        print(f"  failed: {point}: {row['error'] or 'status ' + str(row['status'])}")
+    if len(failed) > most:
+        print(f"  ... and {len(failed) - most} more failed runs (see the error column)")
+
+
+def _shown(axis, value: float) -> str:
+    """An axis value in engineering units, with its unit."""
+    unit, f = display_unit(axis.unit, "engineering")
+    return f"{value * f:.6g} {unit}".rstrip()
