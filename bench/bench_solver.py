@@ -14,8 +14,13 @@ difference of the peak disc temperature and of the clutch heat to a Radau run of
 reference at rtol = 1e-10. "Per 100 s" scales the wall time to 100 s of simulated time
 (the scenario's whole duration: 60 s for gear-ramp, 300 s for cst-start).
 
-Targets (reported, not asserted): cstsim <= 0.5 ms per 100 s at rtol 1e-6, and >= 25x
-faster than scipy's LSODA in the same run.
+The C solve is timed twice, with the analytic Jacobian (the default where the
+configuration has one, docs/numerics.md) and with the solver's finite
+differences (``set_jacobian("differences")``), the two runs interleaved.
+
+Targets (reported, not asserted): cstsim <= 0.5 ms per 100 s at rtol 1e-6, >= 25x
+faster than scipy's LSODA in the same run, and the analytic Jacobian's solve at most
+0.57 of the differenced one's (0.2 against 0.35 ms per 100 s on gear-ramp).
 
     python bench/bench_solver.py [--repeats N] [--scipy-repeats M]
 """
@@ -42,6 +47,11 @@ RTOL = 1e-6
 TIGHT = 1e-10
 TARGET_MS_PER_100S = 0.5
 TARGET_SPEEDUP = 25.0
+# the analytic Jacobian against the differenced one, same machine, same run: gear-ramp
+# at <= 0.2 ms per 100 s where it took 0.35 ms when that target was set
+TARGET_JACOBIAN_RATIO = 0.2 / 0.35
+C_SOLVE = "cstsim C solve (Rodas4)"
+C_SOLVE_FD = "  same, differenced Jacobian"
 
 
 def timed(fn, repeats):
@@ -74,21 +84,29 @@ def bench_scenario(name, repeats, scipy_repeats):
         )
 
     # cstsim, lowest overhead: the model is built once, each repetition re-initialises it
-    # and integrates to the end with a single output row
-    model = build_model(scn, pset, RTOL)
-
-    wall, c_times = [], []
+    # and integrates to the end with a single output row; with the analytic Jacobian
+    # (the default) and, as the baseline, with the solver's finite differences,
+    # interleaved so that the machine's drifts fall on both alike
+    models = {}
+    for how in ("auto", "differences"):
+        models[how] = build_model(scn, pset, RTOL)
+        models[how].set_jacobian(how)
+    wall = {how: [] for how in models}
+    c_times = {how: [] for how in models}
     for _ in range(repeats):
-        gc.collect()
-        t0 = time.perf_counter()
-        model.initialize(0.0)
-        model.run(duration, duration)
-        wall.append(time.perf_counter() - t0)
-        c_times.append(model.stats()["wall_time"])  # the C solver's own clock
-    summ = model.summary()
-    rhs = model.stats()["rhs_evaluations"]
-    add("cstsim C solve (Rodas4)", c_times, summ["peak_disc_temperature"], summ["clutch_heat"], rhs)
-    add("cstsim core initialize+run", wall, summ["peak_disc_temperature"], summ["clutch_heat"], rhs)
+        for how, model in models.items():
+            gc.collect()
+            t0 = time.perf_counter()
+            model.initialize(0.0)
+            model.run(duration, duration)
+            wall[how].append(time.perf_counter() - t0)
+            c_times[how].append(model.stats()["wall_time"])  # the C solver's own clock
+    for how, label in (("auto", C_SOLVE), ("differences", C_SOLVE_FD)):
+        summ, st = models[how].summary(), models[how].stats()
+        peak, heat = summ["peak_disc_temperature"], summ["clutch_heat"]
+        add(label, c_times[how], peak, heat, st["rhs_evaluations"])
+        if how == "auto":
+            add("cstsim core initialize+run", wall[how], peak, heat, st["rhs_evaluations"])
 
     # cstsim through the public API, end to end (files read, model built, summary made)
     wall, res = timed(lambda: cstsim.simulate(name, rtol=RTOL, output_interval=duration), repeats)
@@ -141,7 +159,9 @@ def report_targets(results):
     print("\nTargets (x cstsim is against the C solve time; in parentheses against simulate())")
     for name, (duration, _, rows) in results.items():
         by = {r["method"]: r for r in rows}
-        c = by["cstsim C solve (Rodas4)"]["median"]
+        c = by[C_SOLVE]["median"]
+        ratio = c / by[C_SOLVE_FD]["median"]
+        ok3 = "met" if ratio <= TARGET_JACOBIAN_RATIO else "NOT met"
         e2e = by["cstsim.simulate() end to end"]["median"]
         lsoda = by["scipy LSODA (Python RHS)"]["median"]
         per100 = 1e3 * c * 100 / duration
@@ -151,6 +171,10 @@ def report_targets(results):
             f"  {name:10s} cstsim {per100:.3f} ms per 100 s (target <= {TARGET_MS_PER_100S}): "
             f"{ok1};  LSODA / cstsim = {lsoda / c:.0f}x ({lsoda / e2e:.0f}x) "
             f"(target >= {TARGET_SPEEDUP:g}x): {ok2}"
+        )
+        print(
+            f"  {'':10s} analytic / differenced Jacobian = {ratio:.2f} "
+            f"(target <= {TARGET_JACOBIAN_RATIO:.2f}): {ok3}"
         )
 
 

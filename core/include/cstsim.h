@@ -300,6 +300,14 @@ int cst_set_solver(cst_model *m, double rtol, double max_step, double fixed_step
  * reason, at once when a fixed or largest step already implies it. */
 #define CST_STEP_BUDGET_DEFAULT 1e7
 int cst_set_step_budget(cst_model *m, double max_steps);
+/* How the solver gets the Jacobian: CST_JACOBIAN_AUTO, analytically where the
+ * configuration allows (one drive, a rigid load, the thesis's heat transfer;
+ * docs/numerics.md), else by finite differences; or
+ * CST_JACOBIAN_DIFFERENCES always.  Whether a run uses the analytic one:
+ * cst_jacobian_is_analytic, after cst_initialize. */
+enum { CST_JACOBIAN_AUTO = 0, CST_JACOBIAN_DIFFERENCES = 1 };
+int cst_set_jacobian(cst_model *m, int how);
+int cst_jacobian_is_analytic(const cst_model *m);
 /* Ask every run of the process to stop: the solvers check it at each step
  * and return CST_E_STOPPED; a batch stops after the run it is in.  Safe to
  * call from a signal handler or another thread.  Holds until cleared. */
@@ -353,6 +361,10 @@ int cst_advance(cst_model *m, double t_target);
 int cst_state_count(const cst_model *m);
 int cst_get_state(const cst_model *m, double *y);
 int cst_eval_derivatives(cst_model *m, double t, const double *y, double *dydt);
+/* The analytic Jacobian df/dy at (t, y) in the current modes into jac (n x n,
+ * row i at jac[i n]); CST_E_STATE where the configuration has none
+ * (cst_jacobian_is_analytic). */
+int cst_eval_jacobian(cst_model *m, double t, const double *y, double *jac);
 /* --- Model Exchange, co-simulation inputs, tunable parameters -------------- */
 /* Event functions, >= 0 while each discrete mode is consistent; a sign change
  * to < 0 is an event (lockup, breakaway, controller limits, ...). */

@@ -84,6 +84,7 @@ cst_model *cst_clone_setup(const cst_model *src)
     m->max_step = src->max_step;
     m->fixed_step = src->fixed_step;
     m->step_budget = src->step_budget;
+    m->jac_differences = src->jac_differences;
     if (src->htc.nf > 0 &&
         cst_set_htc_table(m, src->htc.nf, src->htc.force, src->htc.nn, src->htc.speed,
                           src->htc.values) != 0) {
@@ -271,6 +272,20 @@ int cst_set_step_budget(cst_model *m, double max_steps)
     if (m->w)
         m->w->max_steps = m->step_budget;
     return 0;
+}
+
+int cst_set_jacobian(cst_model *m, int how)
+{
+    if (how != CST_JACOBIAN_AUTO && how != CST_JACOBIAN_DIFFERENCES)
+        return set_error(m, CST_E_PARAM, "the Jacobian is CST_JACOBIAN_AUTO (0) or "
+                                         "CST_JACOBIAN_DIFFERENCES (1), got %d", how);
+    m->jac_differences = how == CST_JACOBIAN_DIFFERENCES;
+    return 0;
+}
+
+int cst_jacobian_is_analytic(const cst_model *m)
+{
+    return m->initialized && !m->jac_differences && model_jacobian_covered(m);
 }
 
 int cst_initialize(cst_model *m, double t0)

@@ -52,6 +52,8 @@ struct cst_model {
     cst_signal sig[CST_NUM_SIGNALS];
     double rtol, max_step, fixed_step;
     double step_budget; /* most steps per call (cst_set_step_budget) */
+    int jac_differences; /* 1: the solver differences the Jacobian even where
+                          * model_jacobian covers it (cst_set_jacobian) */
 
     int initialized;
     /* settings, fixed by cst_initialize */
@@ -227,6 +229,13 @@ static inline void model_groove_drivers(alg *a)
     a->F_lk = dmax(a->F_app, 0.0);
 }
 int model_rhs(void *ctx, double t, const double *y, double *f);
+
+/* jacobian.c: J = df/dy (n x n, row-major, every row) analytically at the
+ * evaluation a of (t, y) in the current modes, for the configurations
+ * model_jacobian_covered accepts */
+#define JAC_MAX_STATES 16
+int model_jacobian_covered(const cst_model *m);
+int model_jacobian(cst_model *m, double t, const alg *a, double *jac);
 void model_events_from(const cst_model *m, const alg *a, double *g);
 void model_outputs(cst_model *m, double t, const double *y, double *out);
 double model_heat_stored(const cst_model *m, const double *y);

@@ -49,6 +49,10 @@ typedef struct ros_callbacks {
      * difference of rhs_border (which must give every other quadrature's rate),
      * not of the whole rhs. */
     int (*quad_jacobian)(void *ctx, double t, const double *y, double *jq, int *qi);
+    /* Optional, for the dense path: f = dy/dt, bit for bit rhs's, and J (n x n,
+     * row-major, every row, the quadratures' too) analytically, from one
+     * evaluation; the time column stays a difference */
+    int (*jacobian)(void *ctx, double t, const double *y, double *f, double *jac);
 } ros_callbacks;
 
 #define ROS_QUAD_ROWS 4

@@ -47,6 +47,25 @@ int cst_eval_derivatives(cst_model *m, double t, const double *y, double *dydt)
     return rc;
 }
 
+int cst_eval_jacobian(cst_model *m, double t, const double *y, double *jac)
+{
+    if (several_drives(m))
+        return CST_E_STATE;
+    if (!m->initialized)
+        return set_error(m, CST_E_STATE, "cst_eval_jacobian called before cst_initialize");
+    if (!model_jacobian_covered(m))
+        return set_error(m, CST_E_STATE, "this configuration has no analytic Jacobian "
+                                         "(docs/numerics.md)");
+    const double anchor = m->anchor;
+    m->anchor = t;
+    alg a;
+    int rc = model_eval(m, t, y, &a);
+    if (!rc)
+        rc = model_jacobian(m, t, &a, jac);
+    m->anchor = anchor;
+    return rc;
+}
+
 /* ---- Model Exchange ---------------------------------------------------------- */
 
 int cst_event_indicator_count(void)

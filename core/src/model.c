@@ -105,6 +105,13 @@ static void eval_ring_reference(const cst_model *m, double t, const double *y, a
         a->e_ring = drives_share_error(m, t, y, a);
 }
 
+/* The piston's force on the pack at pressure p, Eq. 4.6 with max(): none until
+ * it overcomes the return spring (the engage mode). */
+static double piston_force(const cst_model *m, double p)
+{
+    return m->m_eng ? clutch_applied_force(P(m, PISTON_AREA), p, P(m, RETURN_SPRING_FORCE)) : 0.0;
+}
+
 /* The clutch's drive: the valve command of the start sequence (or the command
  * input), the pressure, and the applied force of Eq. 4.6; or a prescribed
  * force.  F_app stays NaN where the clutch is driven by its torque. */
@@ -127,9 +134,7 @@ static void eval_actuation(const cst_model *m, double t, const double *y, int lo
     }
     if (model_is_pressure(m)) {
         a->p = m->ix_p >= 0 ? y[m->ix_p] : a->p_cmd;
-        a->F_app = m->m_eng ? clutch_applied_force(P(m, PISTON_AREA), a->p,
-                                                   P(m, RETURN_SPRING_FORCE))
-                            : 0.0;
+        a->F_app = piston_force(m, a->p);
     } else if (m->ctrl == CST_CTRL_PRESCRIBED_FORCE) {
         a->F_app = model_signal(m, CST_SIG_APPLIED_FORCE, t);
     }
@@ -397,9 +402,15 @@ static int eval_mechanics(cst_model *m, double t, const double *y, alg *a, int h
  * flow's |omega_slip| and F_app (C8), as eval_htc finds them. */
 int model_htc_drivers(cst_model *m, double t, const double *y, alg *a)
 {
-    const int rc = eval_mechanics(m, t, y, a, 1);
-    if (rc)
-        return rc;
+    if (model_is_pressure(m) && m->ix_p >= 0) {
+        /* the pressure is a state: F_app from it alone, as eval_actuation finds it */
+        eval_speeds(m, t, y, a);
+        a->F_app = piston_force(m, y[m->ix_p]);
+    } else {
+        const int rc = eval_mechanics(m, t, y, a, 1);
+        if (rc)
+            return rc;
+    }
     if (m->groove)
         model_groove_drivers(a);
     else
@@ -533,6 +544,18 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
         }
     }
     return 0;
+}
+
+/* The rates, bit for bit model_rhs's, and the Jacobian from the same evaluation. */
+static int model_jacobian_cb(void *ctx, double t, const double *y, double *f, double *jac)
+{
+    cst_model *m = ctx;
+    alg a;
+    const int rc = model_eval(m, t, y, &a);
+    if (rc)
+        return rc;
+    drive_rates(m, &a, f);
+    return model_jacobian(m, t, &a, jac);
 }
 
 /* ---- event functions ---------------------------------------------------------- */
@@ -807,6 +830,8 @@ int model_advance(cst_model *m, double t_target)
     cb.set_anchor = set_anchor;
     cb.state_name = state_name;
     cb.event_name = event_name;
+    if (!m->jac_differences && model_jacobian_covered(m))
+        cb.jacobian = model_jacobian_cb;
     if (m->ix_belt >= 0 && m->w->ml >= 0) {
         /* the band is the belt's alone (the cooling's states are in the border):
          * its Jacobian from belt.c, and its quadratures' rows */

@@ -530,7 +530,14 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
     const int n = w->n;
     const double sq = sqrt(DBL_EPSILON);
     w->nqa = -1; /* no analytic quadrature rows unless quad_jacobian gives them */
-    int rc = eval(w, cb, w->t, w->y, w->f0);
+    const int analytic = w->ml < 0 && cb->jacobian;
+    int rc;
+    if (analytic) { /* f0 and J from one evaluation */
+        w->stats.rhs_evals++;
+        rc = cb->jacobian(cb->ctx, w->t, w->y, w->f0, w->jac);
+    } else {
+        rc = eval(w, cb, w->t, w->y, w->f0);
+    }
     if (rc)
         return rc;
     if (w->ml >= 0 && cb->band_jacobian && cb->rhs_border)
@@ -539,7 +546,7 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
         rc = banded_jacobian(w, cb);
     if (rc)
         return rc;
-    for (int j = 0; j < n && w->ml < 0; j++) {
+    for (int j = 0; j < n && w->ml < 0 && !analytic; j++) {
         if (w->jac_skip[j]) {
             for (int i = 0; i < n; i++)
                 w->jac[i * n + j] = 0.0;

@@ -522,6 +522,13 @@ class CoreModel:
         lib.cst_get_state(self._m, ffi.from_buffer("double[]", y))
         return y
 
+    def state_nominals(self) -> np.ndarray:
+        """Each state's nominal magnitude (the solver's scale: atol = rtol x nominal)."""
+        out = np.empty(lib.cst_state_count(self._m))
+        if lib.cst_get_state_nominals(self._m, ffi.from_buffer("double[]", out)) != 0:
+            raise SolverError(self.error())
+        return out
+
     def derivatives(self, t: float, y) -> np.ndarray:
         """dy/dt at (t, y) in the current discrete modes."""
         yy, yp = _doubles(y)
@@ -529,6 +536,28 @@ class CoreModel:
         if lib.cst_eval_derivatives(self._m, t, yp, ffi.from_buffer("double[]", f)) != 0:
             raise SolverError(self.error())
         return f
+
+    def jacobian(self, t: float, y) -> np.ndarray:
+        """The analytic Jacobian df/dy at (t, y) in the current discrete modes (rows:
+        the rates, columns: the states), where the configuration has one
+        (:meth:`jacobian_is_analytic`)."""
+        yy, yp = _doubles(y)
+        jac = np.empty((yy.size, yy.size))
+        if lib.cst_eval_jacobian(self._m, t, yp, ffi.from_buffer("double[]", jac)) != 0:
+            raise SolverError(self.error())
+        return jac
+
+    def jacobian_is_analytic(self) -> bool:
+        """Whether the solver takes the analytic Jacobian (after :meth:`initialize`)."""
+        return bool(lib.cst_jacobian_is_analytic(self._m))
+
+    def set_jacobian(self, how: str) -> None:
+        """``"auto"``: the analytic Jacobian where the configuration has one, else finite
+        differences; ``"differences"``: finite differences always."""
+        codes = {"auto": lib.CST_JACOBIAN_AUTO, "differences": lib.CST_JACOBIAN_DIFFERENCES}
+        if how not in codes:
+            raise ParameterError(f"jacobian: 'auto' or 'differences', got {how!r}")
+        lib.cst_set_jacobian(self._m, codes[how])
 
     def outputs(self) -> np.ndarray:
         out = np.empty(len(OUTPUTS))
