@@ -20,6 +20,7 @@ from cstsim.model.simulation import build_model, prepare
 CASES = [
     ("gear-ramp", {}),  # torque PI, speed source, torque load, table, delay and lag
     ("gear-ramp", {"motor.model": "pi"}),  # the motor's speed PI on the sun
+    ("gear-ramp", {"thermal.htc_delay": 0.0}),  # the table at the force behind a torque
     ("cst-start", {}),  # pressure PI, valve, actuator lag, motor PI, conveyor
     ("cst-start", {"clutch.lockup_model": "switch"}),  # tanh friction, no held ring
     ("cst-start", {"thermal.htc": 375.0}),  # a constant HTC
