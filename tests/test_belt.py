@@ -397,3 +397,21 @@ def test_a_saved_state_carries_the_belt_summary():
         else:
             # the restored model takes the same steps from the same state: bit for bit
             assert b[key] == value, key
+
+
+def test_a_drive_holding_the_belt_back_has_the_leaving_strand_as_its_tight_side():
+    """On a 60 m decline the stuck drive holds the belt at rest: the return strand
+    leaving the head is then the tight side (D7, as on a follower's pulley), so that
+    T1 >= T2 throughout and the margin is T2 e^(mu theta) - T1 of those (at rest 80 kN
+    against 18 kN: 81 kN of margin, where the arriving side taken as tight gave 708)."""
+    over = {"belt.elements": 10, "belt.lift": "-60 m"}
+    r = cstsim.simulate("belt-3km-start", duration=20.0, overrides=over)
+    b, lim = r.belt, r.summary["derived"]["belt.slip_limit"]
+    arriving, leaving = b.tension[:, -1], b.tension[:, 0]
+    hold = b["drive_force"] < 0
+    assert hold[0] and not hold.all()  # held back at rest, driving once it starts
+    np.testing.assert_array_equal(b["t1"], np.maximum(arriving, leaving))
+    np.testing.assert_array_equal(b["t1"][hold], leaving[hold])
+    np.testing.assert_array_equal(b["t2"], np.minimum(arriving, leaving))
+    np.testing.assert_allclose(b["slip_margin"], b["t2"] * lim - b["t1"], rtol=1e-12, atol=1e-6)
+    assert b["slip_margin"][0] < 0.2 * (leaving[0] * lim - arriving[0])

@@ -114,6 +114,18 @@ static void pulley_channels(const cst_model *f, const double *y, double *out)
     out[CST_BELT_SLIP_MARGIN] = belt_capstan_margin(drives_slip_limit(f), t1, t2);
 }
 
+/* The head pulley's tight and slack sides from the strands arriving at it (the
+ * carry strand) and leaving it (D7, as on a follower's pulley: the leaving side
+ * is the tight one while the drive holds the belt back), and its margin. */
+static void head_sides(const belt_line *b, double t_in, double t_out, double *out)
+{
+    double t1, t2;
+    belt_pulley_sides(t_in, t_out, &t1, &t2);
+    out[CST_BELT_T1] = t1;
+    out[CST_BELT_T2] = t2;
+    out[CST_BELT_SLIP_MARGIN] = belt_slip_margin(b, t1, t2);
+}
+
 /* The belt channels at (t, y), and with profile the elements' tensions and
  * the nodes' speeds in travel order from the drive pulley. */
 static void belt_channels(cst_model *m, double t, const double *y, double *out, double *profile)
@@ -133,15 +145,13 @@ static void belt_channels(cst_model *m, double t, const double *y, double *out, 
     out[CST_BELT_BELT_SPEED] = v + 0.0;
     out[CST_BELT_DRIVE_FORCE] = drive;
     if (!elastic(m)) {
-        double t1, t2;
-        belt_rigid_tensions(b, drive, v, m->m_car != CAR_STUCK, &t1, &t2);
+        double t_in, t_out;
+        belt_rigid_tensions(b, drive, v, m->m_car != CAR_STUCK, &t_in, &t_out);
         out[CST_BELT_TAIL_SPEED] = v + 0.0;
-        out[CST_BELT_T1] = t1;
-        out[CST_BELT_T2] = t2;
-        out[CST_BELT_SLIP_MARGIN] = belt_slip_margin(b, t1, t2);
+        head_sides(b, t_in, t_out, out);
         out[CST_BELT_MIN_TENSION_CARRY] = b->T0;
-        out[CST_BELT_MIN_TENSION_RETURN] = dmin(t2, b->T0);
-        out[CST_BELT_MAX_TENSION] = dmax(t1, b->T0);
+        out[CST_BELT_MIN_TENSION_RETURN] = dmin(t_out, b->T0);
+        out[CST_BELT_MAX_TENSION] = dmax(t_in, b->T0);
         out[CST_BELT_TAKEUP_TENSION] = 2.0 * b->T0;
         return;
     }
@@ -160,9 +170,7 @@ static void belt_channels(cst_model *m, double t, const double *y, double *out, 
     }
     const double x = m->ix_x >= 0 ? y[m->ix_x] : 0.0;
     out[CST_BELT_TAIL_SPEED] = bf.v_tail;
-    out[CST_BELT_T1] = bf.t1;
-    out[CST_BELT_T2] = bf.t2;
-    out[CST_BELT_SLIP_MARGIN] = belt_slip_margin(b, bf.t1, bf.t2);
+    head_sides(b, bf.t1, bf.t2, out);
     out[CST_BELT_MIN_TENSION_CARRY] = lo_c;
     out[CST_BELT_MIN_TENSION_RETURN] = lo_r;
     out[CST_BELT_MAX_TENSION] = hi;
