@@ -29,6 +29,7 @@ CASES = [
     ("cst-start", {"actuator.time_constant": 0.0}),  # the pressure is the command
     ("cst-start-dol", {}),  # induction motor (Kloss) switched on the line
     ("cst-start-dol-curve", {}),  # induction motor from its datasheet table
+    ("belt-3km-start", {"belt.elements": 0}),  # the belt's data as a rigid conveyor
     ("thermal-step", {}),  # clutch rig, prescribed slip and torque
     ("torque-step", {}),  # clutch rig, prescribed force
 ]
