@@ -415,3 +415,30 @@ def test_a_drive_holding_the_belt_back_has_the_leaving_strand_as_its_tight_side(
     np.testing.assert_array_equal(b["t2"], np.minimum(arriving, leaving))
     np.testing.assert_allclose(b["slip_margin"], b["t2"] * lim - b["t1"], rtol=1e-12, atol=1e-6)
     assert b["slip_margin"][0] < 0.2 * (leaving[0] * lim - arriving[0])
+
+
+def test_the_rigid_loads_settings_on_a_belt_set_are_refused_not_ignored():
+    """A belt set derives the rigid load from the belt's data: load.inertia given to it,
+    or a sweep of load.scale, would change nothing, so they are refused with the belt's
+    own settings to use instead."""
+    from cstsim.analysis.batch import RunSpec, run_batch
+
+    with pytest.raises(ParameterError, match=r"load.inertia: parameter set belt-3km takes"):
+        cstsim.simulate("belt-3km-start", overrides={"load.inertia": 1e5}, duration=5.0)
+    spec = RunSpec.create("belt-3km-start", duration=5.0)
+    with pytest.raises(ParameterError, match=r"load.scale: .*belt.load_factor"):
+        run_batch(spec, ["load.scale"], [[0.8], [1.2]], progress=False)
+
+
+def test_the_steady_running_tension_of_a_decline_is_its_largest_not_its_t1():
+    """On a 250 m decline the drive brakes in steady running and T1 = T0 + L q_c is
+    negative (-167 kN): the steady running tension is the largest of the strands' ends,
+    here the take-up's T0, and the peak's ratio to it is positive."""
+    r = cstsim.simulate("belt-3km-start", duration=5.0, overrides={"belt.lift": "-250 m"})
+    d = r.summary["derived"]
+    t0 = d["belt.takeup_tension"]
+    assert d["belt.steady_running_tension"] == t0
+    assert r.summary["belt"]["peak_dynamic_ratio"] > 0
+    # an uphill belt keeps T1, above the take-up
+    up = cstsim.simulate("belt-3km-start", duration=5.0).summary["derived"]
+    assert up["belt.steady_running_tension"] > up["belt.takeup_tension"]

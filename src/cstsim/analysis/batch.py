@@ -36,7 +36,7 @@ from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreMod
 from ..errors import CstError, ParameterError
 from ..model.params import ParameterSet
 from ..model.scenario import Scenario
-from ..model.simulation import DEFAULT_RTOL, build_model, prepare
+from ..model.simulation import DEFAULT_RTOL, build_model, ignored_load_settings, prepare
 from .derived import SCALES, check_names, expand, to_parameters
 
 RESULT_NAMES = [c.name for c in BATCH_RESULTS]
@@ -248,6 +248,9 @@ def run_batch(
     duration. Options as :func:`run_task`."""
     names = list(names)
     check_names(names, "batch")
+    ignored = ignored_load_settings(spec.params, [("batch", names)])
+    if ignored:
+        raise ParameterError(ignored)
     bad_series = [c for c in series if c not in OUTPUT_NAMES]
     if bad_series:
         raise ParameterError([f"batch: {c}: unknown output" for c in bad_series])

@@ -339,24 +339,37 @@ def check_grid(t_end: float, dt: float) -> None:
         raise ParameterError(problems)
 
 
-def belt_without_belt(pset, sources) -> list[str]:
-    """A belt's settings (belt.*) given to a set without a belt would be ignored: say so,
-    with the way to a set that has one. ``sources``: (where, overrides) pairs."""
+def ignored_load_settings(pset, sources) -> list[str]:
+    """Load settings the set's load model would ignore, each source's once: a belt's
+    (belt.*) on a set without a belt, and the rigid load's (load.* but load.model,
+    load.scale included) on a set whose load is its belt, which derives them from the
+    belt's data. ``sources``: (where, names or overrides) pairs."""
     model = pset.display("load.model")
-    if model == "belt":
-        return []
     out = []
     for where, given in sources:
-        keys = sorted(k for k in given if k.startswith("belt."))
+        if model == "belt":
+            keys = sorted(k for k in given if k.startswith("load.") and k != "load.model")
+        else:
+            keys = sorted(k for k in given if k.startswith("belt."))
         if not keys:
             continue
         more = f" and {len(keys) - 1} more" if len(keys) > 1 else ""
-        out.append(
-            f"{where}: {keys[0]}{more}: parameter set {pset.name} has no belt (load.model = "
-            f"{model!r}), so the belt's settings would be ignored; run it with a set that "
-            'has one (load.model = "belt" and the belt\'s data, e.g. --params belt-3km, or '
-            'a set of your own with base = "belt-3km" and the sections you change)'
-        )
+        if model == "belt":
+            out.append(
+                f"{where}: {keys[0]}{more}: parameter set {pset.name} takes its load from "
+                'its belt (load.model = "belt"), which gives the rigid load\'s inertia and '
+                "torques, so these settings would be ignored; change the belt's data "
+                "instead (belt.load_factor for more or less material, belt.load_per_metre, "
+                "belt.mass_per_metre, belt.lift, belt.friction_factor)"
+            )
+        else:
+            out.append(
+                f"{where}: {keys[0]}{more}: parameter set {pset.name} has no belt (load.model "
+                f"= {model!r}), so the belt's settings would be ignored; run it with a set "
+                'that has one (load.model = "belt" and the belt\'s data, e.g. --params '
+                'belt-3km, or a set of your own with base = "belt-3km" and the sections you '
+                "change)"
+            )
     return out
 
 
@@ -396,7 +409,9 @@ def prepare(
     plain = {k: v for k, v in overrides.items() if not k.startswith("scenario.")}
     pset, from_caller = pset.try_overrides(plain, origin)
     problems += from_scenario + from_caller
-    problems += belt_without_belt(pset, [(scn.path or scn.name, scn.overrides), (origin, plain)])
+    problems += ignored_load_settings(
+        pset, [(scn.path or scn.name, scn.overrides), (origin, plain)]
+    )
     if not allow_implausible:
         problems += implausible(pset)
     problems += entry_settings(scn, pset, origin)
