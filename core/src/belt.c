@@ -102,8 +102,12 @@ void belt_setup(belt_line *b, const double *p, double w_carrier_nominal)
     b->sag_return = mB * g * p[CST_P_BELT_RETURN_SPACING] / sag;
     b->v_nominal = b->r * fabs(w_carrier_nominal);
     /* steady running with the take-up at the tail: the carry strand's tension
-     * rises from T_0 at the tail by its resistances and lift to T_1 */
-    b->T_steady = b->T0 + b->L * (b->R_carry + b->kv * b->v_nominal + b->G_carry);
+     * rises from T_0 at the tail by its resistances and lift to T_1, the return
+     * strand's falls from T_2 at the head to T_0; the largest of the ends (T_1
+     * but on a decline, where the drive brakes and it is T_2 or T_0) */
+    const double T1 = b->T0 + b->L * (b->R_carry + b->kv * b->v_nominal + b->G_carry);
+    const double T2 = b->T0 - b->L * (b->R_return + b->kv * b->v_nominal + b->G_return);
+    b->T_steady = dmax(T1, dmax(T2, b->T0));
 }
 
 /* The rigid belt at the carrier of one of the drives, as load.c's conveyor:
