@@ -484,10 +484,12 @@ def test_duty_options_take_units_and_the_lining_line_names_its_limit(cli, tmp_pa
         ("--interval=0", "--interval: must be a time > 0"),
         ("--interval=1e9", "rows; the limit is"),
         ("--separator-limit=-300", "above absolute zero"),
+        ("--starts=0", "--starts: must be a whole number >= 1 (got 0)"),
     ],
 )
 def test_duty_options_out_of_range_are_refused_not_crashed(cli, tmp_path, option, said):
     """A negative interval had ended in numpy's 'negative dimensions' traceback, a huge
-    one in a 395 GiB allocation; both are refused as the [duty] table's are."""
+    one in a 395 GiB allocation; both are refused as the [duty] table's are, and so is
+    no start at all (which had been said as a zero duration)."""
     r = cli("duty", "--starts", "2", option, "--no-plot", "--out", str(tmp_path / "d"))
     assert r.returncode == 2 and said in r.stderr and "Traceback" not in r.stderr, r.stderr

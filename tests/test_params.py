@@ -223,6 +223,14 @@ def test_builtin_names_and_paths_resolve_alike(tmp_path):
     )
     with pytest.raises(cstsim.ScenarioError, match="no such scenario; built-in scenarios are"):
         cstsim.simulate("cst-strat")
+    # a path that is not there is said to be missing, with where it was looked for
+    missing = tmp_path / "sets" / "mine.toml"
+    with pytest.raises(ParameterError) as err:
+        resolve_builtin("params", missing, "parameter set", "sets")
+    assert str(err.value).startswith(
+        f"{missing}: no such parameter set file: {missing.resolve()} does not exist; "
+        "built-in sets are belt-3km"
+    )
 
 
 def test_a_set_records_its_file(tmp_path, monkeypatch):

@@ -87,6 +87,8 @@ def test_a_failed_point_is_named_with_its_reason_on_the_terminal(tmp_path, capsy
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "2 runs (1 failed)" in text
+    # the failed run's results are empty cells, and the columns carry their units
+    assert "NaN" not in text and "peak_disc_temperature [degC]" in text
     assert (
         "failed: clutch.separator_discs = -1: clutch.separator_discs must be a whole number" in text
     )

@@ -539,8 +539,9 @@ class CoreModel:
 
     def jacobian(self, t: float, y) -> np.ndarray:
         """The analytic Jacobian df/dy at (t, y) in the current discrete modes (rows:
-        the rates, columns: the states), where the configuration has one
-        (:meth:`jacobian_is_analytic`)."""
+        the rates, columns: the states), where the configuration has one, whichever
+        Jacobian :meth:`set_jacobian` gives the solver (a configuration without one
+        raises :class:`~cstsim.errors.SolverError`)."""
         yy, yp = _doubles(y)
         jac = np.empty((yy.size, yy.size))
         if lib.cst_eval_jacobian(self._m, t, yp, ffi.from_buffer("double[]", jac)) != 0:
@@ -548,7 +549,8 @@ class CoreModel:
         return jac
 
     def jacobian_is_analytic(self) -> bool:
-        """Whether the solver takes the analytic Jacobian (after :meth:`initialize`)."""
+        """Whether the solver takes the analytic Jacobian (after :meth:`initialize`):
+        the configuration has one and :meth:`set_jacobian` did not ask for differences."""
         return bool(lib.cst_jacobian_is_analytic(self._m))
 
     def set_jacobian(self, how: str) -> None:

@@ -177,6 +177,13 @@ def resolve_builtin(
     if is_file(path):
         return path, str(path)
     names = builtin_names(kind, suffix)
+    if ref_s.endswith(suffix) or "/" in ref_s or "\\" in ref_s:  # a path, not a name
+        where = path.resolve()
+        why = "is a directory" if where.is_dir() else "does not exist"
+        raise error(
+            f"{ref_s}: no such {what} file: {where} {why}; built-in {plural} are "
+            f"{', '.join(names)}{suggest(path.stem, names)}"
+        )
     raise error(
         f"{ref_s}: no such {what}; built-in {plural} are {', '.join(names)}"
         f"{suggest(ref_s, names)}, or give a path to a {suffix} file"

@@ -183,6 +183,12 @@ def shown_table(res: SweepResult) -> pd.DataFrame:
     return frame
 
 
+def with_units(shown: pd.DataFrame) -> pd.DataFrame:
+    """``shown_table``'s frame with each column's unit in its name, ``name [unit]``."""
+    header = [f"{c} [{u}]" if u else c for c, u in shown.attrs["units"].items()]
+    return shown.set_axis(header, axis=1)
+
+
 def save(
     res: SweepResult,
     directory: str | Path,
@@ -210,9 +216,7 @@ def save(
             output.decimal_comma,
             run.run_id,
         )
-        shown = shown_table(res)
-        header = [f"{c} [{u}]" if u else c for c, u in shown.attrs["units"].items()]
-        md = frame_markdown(shown.set_axis(header, axis=1))
+        md = frame_markdown(with_units(shown_table(res)))
         run.write_text("sweep.md", md + "\n")
         if plot:
             from ..model.figures import plt

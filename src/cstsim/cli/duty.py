@@ -45,6 +45,9 @@ def check_duty_options(interval, starts, dt_out, sep, sump) -> None:
     from ..model.simulation import check_grid
 
     problems = []
+    bad = duty_value_problem("starts", starts)
+    if bad:
+        problems.append(f"--starts: {bad} (got {starts})")
     for key, value in (("interval", interval), ("separator_limit", sep), ("sump_limit", sump)):
         bad = duty_value_problem(key, value)
         if bad:

@@ -95,8 +95,9 @@ def cmd_sweep(args) -> int:
         f"cstsim sweep: {spec.scenario.name} on {spec.params.name}, {len(res.table)} runs "
         f"({res.n_failed} failed) over {', '.join(a.name for a in res.axes)}"
     )
-    shown = sweep.shown_table(res)
-    print(shown.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    # a result a run does not have (no lockup) is an empty cell, as in the files
+    shown = sweep.with_units(sweep.shown_table(res))
+    print(shown.to_string(index=False, na_rep="", float_format=lambda v: f"{v:.4g}"))
     print_failures(res)
     if res.limits:
         which = ", ".join(a.text for a in res.limits)

@@ -177,9 +177,12 @@ def read_drives(entries: object, label: str, problems: list[str]) -> list[DriveS
 DUTY_UNITS = {"interval": "s", "separator_limit": "degC", "sump_limit": "degC"}
 
 
-def duty_value_problem(key: str, number: float) -> str | None:
+def duty_value_problem(key: str, number: float | int) -> str | None:
     """What is wrong with a duty setting's value in its unit (DUTY_UNITS), or None: the
     [duty] table's and cstsim duty's options' one rule."""
+    if key == "starts":
+        whole = isinstance(number, int) and not isinstance(number, bool)
+        return None if whole and number >= 1 else "must be a whole number >= 1"
     if key == "interval" and not (math.isfinite(number) and number > 0.0):
         return "must be a time > 0"
     if key != "interval" and not (math.isfinite(number) and number > -273.15):
@@ -194,8 +197,9 @@ def read_duty(table: Mapping, label: str, problems: list[str]) -> DutySpec:
         where = f"{label}: duty.{key}"
         try:
             if key == "starts":
-                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                    raise ValueError(f"must be a whole number >= 1 (got {value!r})")
+                bad = duty_value_problem(key, value)
+                if bad:
+                    raise ValueError(f"{bad} (got {value!r})")
                 duty.starts = value
             elif key in DUTY_UNITS:
                 number = to_unit(value, DUTY_UNITS[key])
