@@ -40,6 +40,9 @@ def test_two_axes_make_a_grid_and_a_contour(tmp_path):
     code = main(args)
     table = read_table(out / "sweep.csv")
     assert len(table) == 6 and (out / "sweep.png").stat().st_size > 0
+    # the parameters load.scale sets are written in their own units, not as numbers
+    header = next(ln for ln in (out / "sweep.csv").read_text().splitlines() if ln[0] != "#")
+    assert "load.inertia [kg*m^2]" in header and "load.torque [N*m]" in header
     # more load: more heat at the same ramp
     heat = table.pivot(index="load.scale", columns="controller.ramp_time", values="clutch_heat")
     assert np.all(np.diff(heat.to_numpy(), axis=0) > 0)

@@ -201,7 +201,9 @@ def save(
     output = output or OutputOptions()
     with RunOutput(directory, overwrite=overwrite) as run:
         full = res.table.copy()
-        units = {a.name: a.unit for a in res.axes} | dict(RESULT_UNITS)
+        # the parameters a multiplier sets (load.scale: load.inertia, ...) in their own
+        units = {c: PARAMETERS[c].unit for c in full.columns if c in PARAMETERS}
+        units |= {a.name: a.unit for a in res.axes} | dict(RESULT_UNITS)
         units |= {"status": "", "error": "", "passed": ""}
         for col in full.columns:
             unit, f = display_unit(units.get(col, ""), output.units)
