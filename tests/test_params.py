@@ -305,3 +305,16 @@ def test_a_plain_wrap_angle_beyond_any_pulley_names_the_unit():
     simulation.prepare(
         "belt-3km-start", None, {"belt.wrap_angle": "180 deg"}, "--set"
     )  # as written
+
+
+def test_an_implausible_plain_number_suggests_a_unit_only_where_that_unit_helps():
+    """A plain 1490 motor speed is 1490 rpm, plausibly; a plain 2000 degC initial
+    temperature is not plausible as 2000 K either, and is not offered as such."""
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(overrides={"motor.speed": 1490})
+    assert "did you mean '1490 rpm'?" in str(err.value)
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(overrides={"thermal.initial_temperature": 2000})
+    text = str(err.value)
+    assert "did you mean" not in text and "'2000 K' would be beyond it too" in text
+    assert "allow_implausible=True in Python" in text

@@ -762,11 +762,17 @@ def implausible(pset: ParameterSet) -> list[str]:
             continue
         unit = PARAMETERS[key].unit or "-"
         shown = unit if meant == "K" else meant  # a temperature's range stays in degC
+        alt = to_unit(f"{text:g} {meant}", unit)
+        hint = (
+            f"did you mean '{text:g} {meant}'? Write the unit"
+            if lo <= alt <= hi
+            else f"'{text:g} {meant}' would be beyond it too: check the value, write its unit"
+        )
         out.append(
             f"{pset.origin.get(key, '?')}: {key}: the plain number {text:g} is read as "
             f"{v:g} {unit}, beyond any CST (plausible: {lo * factor:.3g} to {hi * factor:.3g} "
-            f"{shown}); did you mean '{text:g} {meant}'? Write the unit, or pass "
-            "--allow-implausible"
+            f"{shown}); {hint}, or pass --allow-implausible (allow_implausible=True in "
+            "Python)"
         )
     return out
 

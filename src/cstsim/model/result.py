@@ -252,15 +252,17 @@ def _unusual_inputs(scn: Scenario, values: dict, summary: dict) -> list[str]:
     t_amb = values["thermal.ambient_temperature"]
     if not -40.0 <= t_amb <= 150.0:
         warnings.append(
-            f"the oil temperature {t_amb:g} degC is unusual (plain numbers are degC; "
-            "write '313 K' for kelvin)"
+            f"the oil temperature {t_amb:g} degC is unusual (-40 to 150 degC is usual; a "
+            "plain number is read as degC, a kelvin value needs its unit, as in '313 K')"
         )
     if scn.kinematics == "gearbox":
         rpm = values["motor.speed"] * RPM_PER_RAD_S
         if not 100.0 <= rpm <= 4000.0:
+            rad = values["motor.speed"]
             warnings.append(
-                f"the motor speed {rpm:.0f} rpm is unusual (plain numbers are rad/s; "
-                "write '1490 rpm')"
+                f"the motor speed {rpm:.0f} rpm ({rad:g} rad/s) is unusual (100 to 4000 rpm "
+                f"is usual; a plain number is read as rad/s: for {rad:g} rpm write "
+                f"'{rad:g} rpm')"
             )
     touch = summary["derived"]["actuator.touch_point_pressure"]
     if scn.pressure_driven and touch is not None:
