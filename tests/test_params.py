@@ -318,3 +318,18 @@ def test_an_implausible_plain_number_suggests_a_unit_only_where_that_unit_helps(
     text = str(err.value)
     assert "did you mean" not in text and "'2000 K' would be beyond it too" in text
     assert "allow_implausible=True in Python" in text
+
+
+def test_a_scenario_files_unknown_override_is_said_with_its_other_problems(tmp_path):
+    """A misspelt override's name is a problem of the file, said with its scenario
+    settings' problems, not only once those are fixed."""
+    f = tmp_path / "bad.toml"
+    f.write_text(
+        '[scenario]\nparams = "belt-3km"\noutput_intervall = "0.1 s"\n'
+        '[overrides.belt]\nlenght = "2 km"\n'
+    )
+    with pytest.raises(cstsim.ScenarioError) as err:
+        cstsim.simulate(f)
+    text = str(err.value)
+    assert "output_intervall: unknown scenario setting" in text
+    assert "overrides.belt.lenght: unknown parameter (did you mean 'belt.length'?)" in text

@@ -532,6 +532,17 @@ def _table_units(cell: str, path: Path) -> tuple[str, str]:
     return found[0], found[1]
 
 
+def unknown_parameter(key: str) -> str | None:
+    """Why ``key`` names no parameter (its section, or its name in a known section, with
+    a suggestion), or None if it names one."""
+    if key in PARAMETERS:
+        return None
+    section = key.split(".", 1)[0]
+    if section not in {p.section for p in PARAMETERS.values()}:
+        return f"unknown section {section!r}{suggest(section, SECTIONS)}"
+    return f"unknown parameter{suggest(key, list(PARAMETERS))}"
+
+
 def _apply(
     pset: ParameterSet, key: str, value: object, origin: str, base_dir: Path, problems: list[str]
 ) -> None:
@@ -539,12 +550,7 @@ def _apply(
     where = f"{origin}: {key}"
     info = PARAMETERS.get(key)
     if info is None:
-        known = list(PARAMETERS)
-        section = key.split(".", 1)[0]
-        if section not in {p.section for p in PARAMETERS.values()}:
-            problems.append(f"{where}: unknown section {section!r}{suggest(section, SECTIONS)}")
-        else:
-            problems.append(f"{where}: unknown parameter{suggest(key, known)}")
+        problems.append(f"{where}: {unknown_parameter(key)}")
         return
     try:
         number = _parse(info.name, info.unit, value, base_dir, pset)

@@ -29,6 +29,7 @@ from ..files import FileCache, builtin_names, flatten, read_toml, resolve_builti
 from ..text import suggest
 from . import DEFAULT_SCENARIO
 from .output import OutputOptions
+from .params import unknown_parameter
 from .units import UnitError, to_unit
 
 SCENARIO_KEYS = {
@@ -385,6 +386,11 @@ def _read_scenario(path: Path, label: str) -> Scenario:
     overrides = data.pop("overrides", {})
     if isinstance(overrides, Mapping):
         scn.overrides = flatten(overrides)
+        # the names now, with the file's other problems (the values need the set)
+        for key in scn.overrides:
+            why = unknown_parameter(key)
+            if why:
+                problems.append(f"{label}: overrides.{key}: {why}")
     output = data.pop("output", None)
     if output is not None:
         if not isinstance(output, Mapping):
