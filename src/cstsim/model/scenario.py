@@ -363,6 +363,19 @@ def load_scenario(ref: str | Path | Scenario = DEFAULT_SCENARIO) -> Scenario:
     return replace(scn, inputs=dict(scn.inputs), overrides=dict(scn.overrides))
 
 
+def _read_overrides(table, label: str, problems: list[str]) -> dict[str, object]:
+    """The ``[overrides]`` table, flat; its unknown names are the file's problems now,
+    with its others (the values are checked on the parameter set)."""
+    if not isinstance(table, Mapping):
+        return {}
+    overrides = flatten(table)
+    for key in overrides:
+        why = unknown_parameter(key)
+        if why:
+            problems.append(f"{label}: overrides.{key}: {why}")
+    return overrides
+
+
 def _read_scenario(path: Path, label: str) -> Scenario:
     data = read_toml(path)
     if "scenario" not in data and (
@@ -383,14 +396,7 @@ def _read_scenario(path: Path, label: str) -> Scenario:
     inputs = data.pop("inputs", {})
     for name, sig in inputs.items() if isinstance(inputs, Mapping) else []:
         _set_input(scn, name, sig, label, problems)
-    overrides = data.pop("overrides", {})
-    if isinstance(overrides, Mapping):
-        scn.overrides = flatten(overrides)
-        # the names now, with the file's other problems (the values need the set)
-        for key in scn.overrides:
-            why = unknown_parameter(key)
-            if why:
-                problems.append(f"{label}: overrides.{key}: {why}")
+    scn.overrides = _read_overrides(data.pop("overrides", {}), label, problems)
     output = data.pop("output", None)
     if output is not None:
         if not isinstance(output, Mapping):
