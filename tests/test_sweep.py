@@ -97,3 +97,26 @@ def test_a_failed_point_is_named_with_its_reason_on_the_terminal(tmp_path, capsy
     )
     table = read_table(out / "sweep.csv")
     assert table["error"].iloc[0].startswith("clutch.separator_discs must be a whole number")
+
+
+def test_a_sweeps_point_reruns_with_its_multiplier_in_set(tmp_path):
+    """load.scale (and the other multipliers) given to a run sets what it sets in a
+    sweep: the run gives the sweep's row to the last bit; a parameter given beside it
+    wins; a non-positive one, or one on a belt set, is refused."""
+    out = tmp_path / "m"
+    assert main(["sweep", "cst-start", "--vary", "load.scale=1.2", "--out", str(out),
+                 "--no-plot", "--set", "scenario.duration=120"]) == 0  # fmt: skip
+    row = read_table(out / "sweep.csv").iloc[0]
+    single = cstsim.simulate("cst-start", overrides={"load.scale": 1.2}, duration=120.0)
+    assert single.summary["clutch_heat"] == row["clutch_heat"]
+    assert single.summary["peak_disc_temperature"] == row["peak_disc_temperature"]
+    both = cstsim.simulate(
+        "cst-start", overrides={"load.scale": 1.2, "load.inertia": 62500.0}, duration=120.0
+    )
+    given = both.params.resolved()
+    assert given["load.inertia"] == 62500.0
+    assert given["load.coulomb_torque"] == pytest.approx(1.2 * 40e3, rel=1e-12)
+    with pytest.raises(ParameterError, match=r"load.scale: must be a multiplier > 0"):
+        cstsim.simulate("cst-start", overrides={"load.scale": -1})
+    with pytest.raises(ParameterError, match=r"load.scale: parameter set belt-3km takes"):
+        cstsim.simulate("belt-3km-start", overrides={"load.scale": 1.2})

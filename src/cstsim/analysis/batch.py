@@ -35,9 +35,9 @@ import pandas as pd
 from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreModel
 from ..errors import CstError, ParameterError
 from ..model.params import ParameterSet
+from ..model.scales import SCALES, check_names, expand, to_parameters
 from ..model.scenario import Scenario
 from ..model.simulation import DEFAULT_RTOL, build_model, ignored_load_settings, prepare
-from .derived import SCALES, check_names, expand, to_parameters
 
 RESULT_NAMES = [c.name for c in BATCH_RESULTS]
 RESULT_UNITS = {c.name: c.unit for c in BATCH_RESULTS}
@@ -72,7 +72,7 @@ class RunSpec:
         """Resolve names and overrides (as :func:`cstsim.simulate` does, every problem at
         once) into a spec.
 
-        ``scales``: multipliers of :mod:`cstsim.derived` (``{"clutch.area_scale": 1.2}``),
+        ``scales``: multipliers of :mod:`cstsim.model.scales` (``{"clutch.area_scale": 1.2}``),
         applied on the set as overridden; ``scales_origin`` names them in messages."""
         scn, pset = prepare(scenario, params, overrides, allow_implausible=allow_implausible)
         if scales:
@@ -242,7 +242,7 @@ def run_batch(
     """Run every row of ``values`` (runs x len(names), SI units) of ``spec``.
 
     ``names`` are dotted parameter names, each in its own unit (``thermal.htc`` is
-    the constant HTC in W/m^2/K), or the multipliers of :mod:`cstsim.derived`
+    the constant HTC in W/m^2/K), or the multipliers of :mod:`cstsim.model.scales`
     (``clutch.area_scale``, ``thermal.separator_volume_scale``), as in a study.
     ``series``: output names to sample at ``n_samples`` (>= 2) times from 0 to the
     duration. Options as :func:`run_task`."""

@@ -52,11 +52,11 @@ from ..model.figures import (
     provenance,
     quantity,
 )
+from ..model.scales import SCALES
 from ..model.simulation import simulate
 from ..model.units import UnitError, to_unit
 from ..text import frame_markdown
 from .batch import RESULT_UNITS, BatchResult, RunSpec, run_batch
-from .derived import SCALES
 from .study import MORRIS_QUANTILES, Factor, Study, label
 
 DEFAULT_STEPS = (0.2, 0.1, -0.1, -0.2)

@@ -35,7 +35,7 @@ A study is a TOML file::
 A factor, an override or a batch column named after a parameter is that parameter in
 its own unit (``thermal.htc`` is the constant HTC in W/m^2/K, as in ``cstsim run --set``).
 Multipliers have names of their own (nominal 1), for the derived quantities of the
-thesis's Ch. 6 list (:mod:`cstsim.derived`):
+thesis's Ch. 6 list (:mod:`cstsim.model.scales`):
 
 - ``clutch.area_scale``: the friction area π(R_o² − R_i²), changed by scaling both
   radii together (which also scales R_e);
@@ -59,11 +59,11 @@ from scipy import stats
 from ..core import PARAMETERS, effusivity_split, viscous_drag_from_oil
 from ..errors import ParameterError
 from ..files import builtin_names, builtin_path, read_toml, resolve_builtin
+from ..model.scales import BARE, SCALES, htc_table_message, name_problem, targets
 from ..model.simulation import DEFAULT_RTOL
 from ..model.units import UnitError, to_unit
 from ..text import suggest
 from .batch import RESULT_NAMES, RunSpec
-from .derived import BARE, SCALES, htc_table_message, name_problem, targets
 
 LABELS = {
     "clutch.piston_area": "Piston area",

@@ -6,7 +6,7 @@ engine, with a table and a figure of chosen results against the swept values.
 
 An axis is ``NAME=LOW..HIGH:N`` (N evenly spaced values, ends included) or
 ``NAME=V1,V2,...``; values take units. ``NAME`` is a parameter or a multiplier of
-:mod:`cstsim.analysis.derived` (``load.scale``, ``clutch.area_scale``, ...)."""
+:mod:`cstsim.model.scales` (``load.scale``, ``clutch.area_scale``, ...)."""
 
 from __future__ import annotations
 
@@ -24,10 +24,10 @@ from ..core import PARAMETERS
 from ..errors import ParameterError
 from ..files import RunOutput, write_table
 from ..model.output import OutputOptions
+from ..model.scales import SCALES, name_problem
 from ..model.units import UnitError, display_unit, to_unit
 from ..text import frame_markdown, suggest
 from .batch import RESULT_NAMES, RESULT_UNITS, RunSpec, run_batch
-from .derived import SCALES, name_problem
 from .limits import Limit, channels, judge
 
 MAX_RUNS = 100_000  # a grid beyond this is a study, not a sweep

@@ -71,6 +71,11 @@ def cmd_params_list(args) -> int:
             text = "-" if v is None else (f"{v:.6g}" if isinstance(v, float) else str(v))
             value = f"{mark}{text:>14s} "
         print(f"  {key:36s} {value}{unit:10s} {info.description}{extra}")
+    from ..model.scales import SCALES
+
+    print("\nmultipliers (nominal 1; in --set, sweeps and studies, setting the parameters named):")
+    for key, (label, sets, _) in SCALES.items():
+        print(f"  {key:36s} {'-':10s} {label}: {', '.join(sets)}")
     return 0
 
 

@@ -30,6 +30,7 @@ from ..text import suggest
 from . import DEFAULT_SCENARIO
 from .output import OutputOptions
 from .params import unknown_parameter
+from .scales import SCALES
 from .units import UnitError, to_unit
 
 SCENARIO_KEYS = {
@@ -370,7 +371,7 @@ def _read_overrides(table, label: str, problems: list[str]) -> dict[str, object]
         return {}
     overrides = flatten(table)
     for key in overrides:
-        why = unknown_parameter(key)
+        why = None if key in SCALES else unknown_parameter(key)
         if why:
             problems.append(f"{label}: overrides.{key}: {why}")
     return overrides

@@ -33,7 +33,9 @@ from .result import (
     make_summary,
     nonfinite_error,
 )
+from .scales import SCALES, to_parameters
 from .scenario import ENTRY_PARAMETERS, DriveSpec, Scenario, load_scenario
+from .units import UnitError, to_unit
 
 
 def build_model(
@@ -373,6 +375,32 @@ def ignored_load_settings(pset, sources) -> list[str]:
     return out
 
 
+def apply_multipliers(pset, given: Mapping, origin: str) -> tuple[ParameterSet, list[str]]:
+    """The multipliers of :mod:`cstsim.model.scales` among ``given`` (``load.scale =
+    1.2``: every torque and the inertia of the rigid load 20 % up) as overrides of the
+    parameters they set, on the set's values, from ``origin``; a parameter ``given``
+    beside them wins, as in a batch. Returns the set and the problems."""
+    problems: list[str] = []
+    values: dict[str, float] = {}
+    base = pset.resolved()
+    for name in [k for k in given if k in SCALES]:
+        try:
+            x = to_unit(given[name], "")
+        except UnitError as exc:
+            problems.append(f"{origin}: {name}: {exc}")
+            continue
+        if not (math.isfinite(x) and x > 0.0):
+            problems.append(f"{origin}: {name}: must be a multiplier > 0 (got {given[name]!r})")
+            continue
+        for key, value in to_parameters(name, x, base).items():
+            if key not in given:
+                values[key] = float(value)
+    if not values:
+        return pset, problems
+    pset, found = pset.try_overrides(values, origin)
+    return pset, problems + found
+
+
 def prepare(
     scenario,
     params,
@@ -405,10 +433,12 @@ def prepare(
         pset = load_parameter_set(params if params is not None else scn.params)
     except ParameterError as exc:
         raise ParameterError(problems + exc.problems) from None
-    pset, from_scenario = pset.try_overrides(scn.overrides, scn.path or scn.name)
     plain = {k: v for k, v in overrides.items() if not k.startswith("scenario.")}
-    pset, from_caller = pset.try_overrides(plain, origin)
-    problems += from_scenario + from_caller
+    for where, given in ((scn.path or scn.name, scn.overrides), (origin, plain)):
+        pset, found = pset.try_overrides({k: v for k, v in given.items() if k not in SCALES}, where)
+        problems += found
+        pset, found = apply_multipliers(pset, given, where)
+        problems += found
     problems += ignored_load_settings(
         pset, [(scn.path or scn.name, scn.overrides), (origin, plain)]
     )
