@@ -240,16 +240,24 @@ static int eval_gearbox(cst_model *m, double t, alg *a, const int fixed[3])
     return 0;
 }
 
+/* The undelayed HTC's drivers, read at F_app and omega_R: the table's (or the
+ * constant's) value h_now, and with groove flow |omega_slip| and F_app (C8). */
+static void eval_htc_now(const cst_model *m, alg *a)
+{
+    a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR, &a->F_lk,
+                               &a->n_lk);
+    if (m->groove)
+        model_groove_drivers(a);
+}
+
 /* The HTC before the lag (Eq. 4.11; C8): the table or the constant read at the
  * delayed value, or groove flow (C21-C24) with its slip and force delayed: the
  * groove term at T_b = T_in with the wall at T_SD, the slip term at the film
  * temperature, both of the current temperatures. */
 static void eval_htc(const cst_model *m, double t, const double *y, alg *a)
 {
-    a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR, &a->F_lk,
-                               &a->n_lk);
+    eval_htc_now(m, a);
     if (m->groove) {
-        model_groove_drivers(a);
         struct groove_cache *gc = m->groove_cache;
         if (!(gc->T_in == a->T_in && gc->T_sd == a->T && gc->mdot == a->mdot)) {
             const oil_point *b = oil_at(m, 0, a->T_in), *w = oil_at(m, 1, a->T);
@@ -411,11 +419,7 @@ int model_htc_drivers(cst_model *m, double t, const double *y, alg *a)
         if (rc)
             return rc;
     }
-    if (m->groove)
-        model_groove_drivers(a);
-    else
-        a->h_now = thermal_htc_now(&m->htc_src, m->m_cell_f, m->m_cell_n, a->F_app, a->wR,
-                                   &a->F_lk, &a->n_lk);
+    eval_htc_now(m, a);
     return 0;
 }
 
@@ -470,17 +474,21 @@ static void drive_rates(const cst_model *m, const alg *a, double *f)
     }
 }
 
+/* One evaluation of the model into a and the drive's rates from it. */
+static int drive_eval(cst_model *m, double t, const double *y, alg *a, double *f)
+{
+    const int rc = model_eval(m, t, y, a);
+    if (!rc)
+        drive_rates(m, a, f);
+    return rc;
+}
+
 /* The rates of the states before the belt (the solver's border) alone: the
  * drive's, the belt's pull on it through one evaluation of the head node. */
 static int rhs_border(void *ctx, double t, const double *y, double *f)
 {
-    cst_model *m = ctx;
     alg a;
-    const int rc = model_eval(m, t, y, &a);
-    if (rc)
-        return rc;
-    drive_rates(m, &a, f);
-    return 0;
+    return drive_eval(ctx, t, y, &a, f);
 }
 
 /* The belt's block of the Jacobian (belt.c) and its coupling to the carrier's
@@ -526,10 +534,9 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
 {
     cst_model *m = ctx;
     alg a;
-    int rc = model_eval(m, t, y, &a);
+    const int rc = drive_eval(m, t, y, &a, f);
     if (rc)
         return rc;
-    drive_rates(m, &a, f);
     if (m->ix_belt >= 0) {
         const belt_line *b = &m->belt;
         belt_forces bf;
@@ -549,13 +556,9 @@ int model_rhs(void *ctx, double t, const double *y, double *f)
 /* The rates, bit for bit model_rhs's, and the Jacobian from the same evaluation. */
 static int model_jacobian_cb(void *ctx, double t, const double *y, double *f, double *jac)
 {
-    cst_model *m = ctx;
     alg a;
-    const int rc = model_eval(m, t, y, &a);
-    if (rc)
-        return rc;
-    drive_rates(m, &a, f);
-    return model_jacobian(m, t, &a, jac);
+    const int rc = drive_eval(ctx, t, y, &a, f);
+    return rc ? rc : model_jacobian(ctx, t, &a, jac);
 }
 
 /* ---- event functions ---------------------------------------------------------- */
