@@ -233,7 +233,7 @@ int model_rhs(void *ctx, double t, const double *y, double *f);
 /* jacobian.c: J = df/dy (n x n, row-major, every row) analytically at the
  * evaluation a of (t, y) in the current modes, for the configurations
  * model_jacobian_covered accepts */
-#define JAC_MAX_STATES 16
+#define JAC_MAX_DYN 8 /* the dynamic states: the speeds, two PIs, pressure, T_SD, h */
 int model_jacobian_covered(const cst_model *m);
 int model_jacobian(cst_model *m, double t, const alg *a, double *jac);
 void model_events_from(const cst_model *m, const alg *a, double *g);

@@ -24,7 +24,7 @@
 #include <string.h>
 
 typedef struct {
-    double v[JAC_MAX_STATES];
+    double v[JAC_MAX_DYN];
 } grad;
 
 /* g = c x (x may be NULL: g = 0) */
@@ -53,7 +53,7 @@ static void g_state(grad *g, int n, int j)
 
 int model_jacobian_covered(const cst_model *m)
 {
-    if (!m->w || m->w->ml >= 0 || m->w->n > JAC_MAX_STATES || m->n_drives > 0 || m->host)
+    if (!m->w || m->w->ml >= 0 || m->w->n_dyn > JAC_MAX_DYN || m->n_drives > 0 || m->host)
         return 0;
     if (m->ix_belt >= 0 || m->load == CST_LOAD_BELT || m->ix_Qmesh >= 0)
         return 0;
@@ -122,15 +122,10 @@ int model_jacobian(cst_model *m, double t, const alg *a, double *jac)
     const int n = m->w->n_dyn, n_all = m->w->n;
     const int gear = m->kin == CST_KIN_GEARBOX;
     const int locked = gear && m->m_ring == RING_LOCKED;
-    grad wS, wC, wR, wm, T, mu, e_ring, u_ring, p_cmd, p, F_app, cap, h;
-    grad tau[3], acc[3], u_mot, e_mot;
-    for (int i = 0; i < 3; i++) {
-        g_set(&tau[i], n, 0.0, NULL);
-        g_set(&acc[i], n, 0.0, NULL);
-    }
-    g_set(&u_ring, n, 0.0, NULL);
-    g_set(&u_mot, n, 0.0, NULL);
-    g_set(&e_mot, n, 0.0, NULL);
+    /* every gradient starts at 0: a quantity no state moves keeps it */
+    grad wS, wC, wR, wm, T, mu, e_ring, u_ring, h;
+    grad p_cmd = {{0}}, p = {{0}}, F_app = {{0}}, cap = {{0}};
+    grad tau[3] = {{{0}}}, acc[3] = {{{0}}}, u_mot = {{0}}, e_mot = {{0}};
 
     /* speeds and temperatures */
     g_state(&wS, n, gear ? m->ix_wS : -1);
@@ -141,22 +136,15 @@ int model_jacobian(cst_model *m, double t, const alg *a, double *jac)
     const double slope = P(m, FRICTION_SLOPE);
     g_set(&mu, n, m->has_friction && a->mu > 0.0 ? slope : 0.0, &T);
     g_set(&e_ring, n, 1.0, &wR); /* the reference is the time's alone */
+    g_set(&u_ring, n, m->ring_pi.kp, &e_ring); /* the ring PI's raw output, where it acts */
+    if (m->ix_Iring >= 0)
+        u_ring.v[m->ix_Iring] += 1.0;
 
-    /* the clutch's drive */
-    g_set(&F_app, n, 0.0, NULL);
-    if (m->ctrl == CST_CTRL_PRESSURE_PI) {
-        const int phase = valve_phase(&m->valve, m->anchor, locked);
-        g_set(&p_cmd, n, 0.0, NULL);
-        if (phase == VALVE_RAMP) {
-            g_set(&u_ring, n, m->ring_pi.kp, &e_ring);
-            if (m->ix_Iring >= 0)
-                u_ring.v[m->ix_Iring] += 1.0;
-            const double pi_out = pi_output(a->u_ring, m->ring_pi.lo, m->ring_pi.hi, m->m_rpi);
-            g_set(&p_cmd, n, pi_slope(m->m_rpi) * limit_slope(pi_out, m->valve.supply_pressure),
-                  &u_ring);
-        }
-    } else {
-        g_set(&p_cmd, n, 0.0, NULL); /* a command input or none: the time's alone */
+    /* the clutch's drive (a command input's is the time's alone) */
+    if (m->ctrl == CST_CTRL_PRESSURE_PI && valve_phase(&m->valve, m->anchor, locked) == VALVE_RAMP) {
+        const double pi_out = pi_output(a->u_ring, m->ring_pi.lo, m->ring_pi.hi, m->m_rpi);
+        g_set(&p_cmd, n, pi_slope(m->m_rpi) * limit_slope(pi_out, m->valve.supply_pressure),
+              &u_ring);
     }
     if (model_is_pressure(m)) {
         if (m->ix_p >= 0)
@@ -164,15 +152,12 @@ int model_jacobian(cst_model *m, double t, const alg *a, double *jac)
         else
             p = p_cmd;
         g_set(&F_app, n, m->m_eng ? P(m, PISTON_AREA) : 0.0, &p);
-    } else {
-        g_set(&p, n, 0.0, NULL);
     }
 
     /* motor and load */
     int fixed[3] = {0, 0, 0};
     if (gear) {
-        grad tau_m;
-        g_set(&tau_m, n, 0.0, NULL);
+        grad tau_m = {{0}};
         if (m->motor == CST_MOTOR_SPEED_SOURCE) {
             fixed[0] = 1;
         } else if (m->motor == CST_MOTOR_INDUCTION) {
@@ -201,15 +186,10 @@ int model_jacobian(cst_model *m, double t, const alg *a, double *jac)
         const double arm = m->clutch.arm;
         g_set(&cap, n, arm * a->F_app, &mu);
         g_add(&cap, n, arm * a->mu, &F_app);
-    } else {
-        g_set(&cap, n, 0.0, NULL);
     }
     if (locked) {
         fixed[2] = 1;
     } else if (m->ctrl == CST_CTRL_TORQUE_PI) {
-        g_set(&u_ring, n, m->ring_pi.kp, &e_ring);
-        if (m->ix_Iring >= 0)
-            u_ring.v[m->ix_Iring] += 1.0;
         g_set(&tau[2], n, pi_slope(m->m_rpi), &u_ring);
     } else if (m->ctrl != CST_CTRL_PRESCRIBED_TORQUE) {
         const clutch_law *c = &m->clutch;
@@ -226,9 +206,7 @@ int model_jacobian(cst_model *m, double t, const alg *a, double *jac)
     /* the planetary stage: linear in the free bodies' torques, the held ones'
      * accelerations imposed (and constant); its map by unit solves */
     if (gear) {
-        grad out[3]; /* a free body's acceleration, a held one's reaction */
-        for (int i = 0; i < 3; i++)
-            g_set(&out[i], n, 0.0, NULL);
+        grad out[3] = {{{0}}}; /* a free body's acceleration, a held one's reaction */
         for (int k = 0; k < 3; k++) {
             if (fixed[k])
                 continue;
@@ -247,20 +225,18 @@ int model_jacobian(cst_model *m, double t, const alg *a, double *jac)
         }
     }
 
-    /* the force behind a commanded torque */
-    if (model_is_pressure(m) || m->ctrl == CST_CTRL_PRESCRIBED_FORCE) {
-        /* F_app as above */
-    } else if (!model_has_signal(m, CST_SIG_APPLIED_FORCE) && a->mu * m->clutch.arm > 0.0) {
+    /* the force behind a commanded torque (a pressure's or a prescribed one is above) */
+    const int commanded = !model_is_pressure(m) && m->ctrl != CST_CTRL_PRESCRIBED_FORCE;
+    if (commanded && !model_has_signal(m, CST_SIG_APPLIED_FORCE) && a->mu * m->clutch.arm > 0.0) {
         const double ma = a->mu * m->clutch.arm, sgn = a->tau[2] >= 0.0 ? 1.0 : -1.0;
         g_set(&F_app, n, sgn / ma, &tau[2]);
         g_add(&F_app, n, -fabs(a->tau[2]) * m->clutch.arm / (ma * ma), &mu);
     }
 
     /* heat: the clutch power, the HTC now, delayed and lagged, the face */
-    grad power, h_in, dT, q_pack;
+    grad power, h_in = {{0}}, dT, q_pack;
     g_set(&power, n, a->tau[2], &wR);
     g_add(&power, n, a->wR, &tau[2]);
-    g_set(&h_in, n, 0.0, NULL);
     if (!m->has_delay && m->htc_src.table) { /* the table at the current state */
         const struct htc_at at = {m, a->F_app, a->wR};
         g_set(&h_in, n, central(htc_by_force, &at, a->F_app, 1.0), &F_app);
