@@ -146,10 +146,16 @@ def builtin_names(kind: str, suffix: str = ".toml") -> list[str]:
     return sorted(p.name[: -len(suffix)] for p in folder.iterdir() if p.name.endswith(suffix))
 
 
+def names_a_file(ref: str, suffix: str) -> bool:
+    """Whether ``ref`` is a file's name or path (it has the suffix or a directory), not
+    a built-in name."""
+    return ref.endswith(suffix) or "/" in ref or "\\" in ref
+
+
 def builtin_path(kind: str, name: str, suffix: str = ".toml") -> Path | None:
     """The shipped file ``cstsim/data/<kind>/<name><suffix>``, or None."""
     name = str(name)
-    if name.endswith(suffix) or "/" in name or "\\" in name or name in ("", ".", ".."):
+    if names_a_file(name, suffix) or name in ("", ".", ".."):
         return None  # a file name or path, not a built-in name
     path = data_dir() / kind / f"{name}{suffix}"
     return path if is_file(path) else None
@@ -177,7 +183,7 @@ def resolve_builtin(
     if is_file(path):
         return path, str(path)
     names = builtin_names(kind, suffix)
-    if ref_s.endswith(suffix) or "/" in ref_s or "\\" in ref_s:  # a path, not a name
+    if names_a_file(ref_s, suffix):
         where = path.resolve()
         why = "is a directory" if where.is_dir() else "does not exist"
         raise error(
