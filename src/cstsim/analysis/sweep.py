@@ -48,6 +48,11 @@ class Axis:
         unit, _ = display_unit(self.unit, "engineering")
         return f"{self.name} [{unit or '-'}]"
 
+    def text(self, value: float) -> str:
+        """One of its values in engineering units, with the unit."""
+        unit, f = display_unit(self.unit, "engineering")
+        return f"{value * f:.6g} {unit}".rstrip()
+
     def shown(self) -> np.ndarray:
         """The values in engineering units, for tables and figures."""
         return np.asarray(self.values) * display_unit(self.unit, "engineering")[1]

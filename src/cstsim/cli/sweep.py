@@ -8,7 +8,6 @@ from pathlib import Path
 
 from ..files import out_name
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
-from ..model.units import display_unit
 from .common import (
     LIMIT_FAILED,
     add_implausible_option,
@@ -111,13 +110,7 @@ def print_failures(res, most: int = 5) -> None:
     are in the table's ``error`` column)."""
     failed = res.table[res.table["status"] != 0]
     for _, row in failed.head(most).iterrows():
-        point = ", ".join(f"{a.name} = {_shown(a, row[a.name])}" for a in res.axes)
+        point = ", ".join(f"{a.name} = {a.text(row[a.name])}" for a in res.axes)
         print(f"  failed: {point}: {row['error'] or 'status ' + str(row['status'])}")
     if len(failed) > most:
         print(f"  ... and {len(failed) - most} more failed runs (see the error column)")
-
-
-def _shown(axis, value: float) -> str:
-    """An axis value in engineering units, with its unit."""
-    unit, f = display_unit(axis.unit, "engineering")
-    return f"{value * f:.6g} {unit}".rstrip()
