@@ -115,6 +115,7 @@ def test_a_sweeps_point_reruns_with_its_multiplier_in_set(tmp_path):
     )
     given = both.params.resolved()
     assert given["load.inertia"] == 62500.0
+    # 1.2 x the set's 40 kN m, to the rounding of that product
     assert given["load.coulomb_torque"] == pytest.approx(1.2 * 40e3, rel=1e-12)
     with pytest.raises(ParameterError, match=r"load.scale: must be a multiplier > 0"):
         cstsim.simulate("cst-start", overrides={"load.scale": -1})

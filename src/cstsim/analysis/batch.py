@@ -35,9 +35,15 @@ import pandas as pd
 from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreModel
 from ..errors import CstError, ParameterError
 from ..model.params import ParameterSet
-from ..model.scales import SCALES, check_names, expand, to_parameters
+from ..model.scales import SCALES, check_names, expand
 from ..model.scenario import Scenario
-from ..model.simulation import DEFAULT_RTOL, build_model, ignored_load_settings, prepare
+from ..model.simulation import (
+    DEFAULT_RTOL,
+    apply_multipliers,
+    build_model,
+    ignored_load_settings,
+    prepare,
+)
 
 RESULT_NAMES = [c.name for c in BATCH_RESULTS]
 RESULT_UNITS = {c.name: c.unit for c in BATCH_RESULTS}
@@ -79,11 +85,9 @@ class RunSpec:
             unknown = [k for k in scales if k not in SCALES]
             if unknown:
                 raise ParameterError([f"{scales_origin}: {k}: not a multiplier" for k in unknown])
-            base = pset.resolved()
-            values: dict[str, float] = {}
-            for k, x in scales.items():
-                values.update({p: float(v) for p, v in to_parameters(k, x, base).items()})
-            pset = pset.with_overrides(values, scales_origin)
+            pset, problems = apply_multipliers(pset, scales, scales_origin)
+            if problems:
+                raise ParameterError(problems)
         spec = cls(
             scn,
             pset,

@@ -347,31 +347,34 @@ def ignored_load_settings(pset, sources) -> list[str]:
     load.scale included) on a set whose load is its belt, which derives them from the
     belt's data. ``sources``: (where, names or overrides) pairs."""
     model = pset.display("load.model")
+    if model == "belt":
+
+        def ignored(k: str) -> bool:
+            return k.startswith("load.") and k != "load.model"
+
+        why = (
+            'takes its load from its belt (load.model = "belt"), which gives the rigid '
+            "load's inertia and torques, so these settings would be ignored; change the "
+            "belt's data instead (belt.load_factor for more or less material, "
+            "belt.load_per_metre, belt.mass_per_metre, belt.lift, belt.friction_factor)"
+        )
+    else:
+
+        def ignored(k: str) -> bool:
+            return k.startswith("belt.")
+
+        why = (
+            f"has no belt (load.model = {model!r}), so the belt's settings would be ignored; "
+            'run it with a set that has one (load.model = "belt" and the belt\'s data, e.g. '
+            '--params belt-3km, or a set of your own with base = "belt-3km" and the sections '
+            "you change)"
+        )
     out = []
     for where, given in sources:
-        if model == "belt":
-            keys = sorted(k for k in given if k.startswith("load.") and k != "load.model")
-        else:
-            keys = sorted(k for k in given if k.startswith("belt."))
-        if not keys:
-            continue
-        more = f" and {len(keys) - 1} more" if len(keys) > 1 else ""
-        if model == "belt":
-            out.append(
-                f"{where}: {keys[0]}{more}: parameter set {pset.name} takes its load from "
-                'its belt (load.model = "belt"), which gives the rigid load\'s inertia and '
-                "torques, so these settings would be ignored; change the belt's data "
-                "instead (belt.load_factor for more or less material, belt.load_per_metre, "
-                "belt.mass_per_metre, belt.lift, belt.friction_factor)"
-            )
-        else:
-            out.append(
-                f"{where}: {keys[0]}{more}: parameter set {pset.name} has no belt (load.model "
-                f"= {model!r}), so the belt's settings would be ignored; run it with a set "
-                'that has one (load.model = "belt" and the belt\'s data, e.g. --params '
-                'belt-3km, or a set of your own with base = "belt-3km" and the sections you '
-                "change)"
-            )
+        keys = sorted(k for k in given if ignored(k))
+        if keys:
+            more = f" and {len(keys) - 1} more" if len(keys) > 1 else ""
+            out.append(f"{where}: {keys[0]}{more}: parameter set {pset.name} {why}")
     return out
 
 
