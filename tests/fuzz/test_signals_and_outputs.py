@@ -92,7 +92,10 @@ def test_ctrl_c_while_writing_outputs_prints_interrupted_and_exits_130(tmp_path)
 
 
 def test_ctrl_c_during_a_study_stops_it(tmp_path):
-    (tmp_path / "study.toml").write_text(STUDY.format(name="sigint", n=6000))
+    # 100 000 runs: at about 1 ms per cst-start run on one worker the study lasts well
+    # over a minute, so it is still running when the signal goes at 12 s of CPU (6000
+    # runs once finished before it, on a fast machine)
+    (tmp_path / "study.toml").write_text(STUDY.format(name="sigint", n=100_000))
     proc = _start(["sensitivity", "mc", "study.toml", "--out", "out", "--workers", "1"], tmp_path)
     rc, out, err, took = _interrupt_after(proc, cpu=12.0)  # imports take a few s of CPU
     harness.note(f"Ctrl-C during a study: exit {rc} after {took:.1f} s")
