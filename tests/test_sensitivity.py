@@ -781,3 +781,27 @@ def test_morris_and_monte_carlo_leave_no_figure_open():
         for build in res.figures.values():
             plt.close(build())
     assert "exceedance" in res.tables
+
+
+def test_a_study_with_failed_runs_writes_its_outputs_and_exits_4(tmp_path, capsys):
+    """Runs the core refuses (an inner radius drawn beyond the outer one) are counted and
+    their first reason given; the study is written, and the exit status says runs failed
+    so that a script running studies notices."""
+    from cstsim.cli import main
+    from cstsim.cli.common import RUNS_FAILED
+
+    study = tmp_path / "fails.toml"
+    study.write_text(
+        '[study]\nname = "fails"\nscenario = "thermal-step"\nduration = "20 s"\n'
+        "[mc]\nn = 12\nseries_points = 11\n"
+        '[[factor]]\nname = "clutch.inner_radius"\nlow = "30 mm"\nhigh = "70 mm"\n'
+    )
+    out = tmp_path / "out"
+    assert main(["sensitivity", "mc", str(study), "--out", str(out), "--workers", "1"]) == (
+        RUNS_FAILED
+    )
+    text = capsys.readouterr().out
+    # the outer radius is 62.8 mm: about a fifth of the uniform draws lie beyond it
+    assert re.search(r"12 runs \(([1-9]|1[01]) failed\)", text), text
+    assert "must be smaller than clutch.outer_radius" in text
+    assert (out / "summary.json").is_file()

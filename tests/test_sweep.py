@@ -11,6 +11,7 @@ import cstsim
 from cstsim.analysis.batch import RunSpec
 from cstsim.analysis.sweep import parse_axis, run_sweep
 from cstsim.cli import main
+from cstsim.cli.common import RUNS_FAILED
 from cstsim.errors import ParameterError
 from cstsim.files import read_table
 
@@ -83,11 +84,12 @@ def test_a_huge_grid_is_refused_before_running():
 
 def test_a_failed_point_is_named_with_its_reason_on_the_terminal(tmp_path, capsys):
     """A point the core refuses fails alone; the terminal names its values and the
-    core's reason, as the table's error column has it."""
+    core's reason, as the table's error column has it, and the exit status says that
+    runs failed (4), over a limit the others pass."""
     out = tmp_path / "f"
     args = ["sweep", "gear-ramp", "--vary", "clutch.separator_discs=-1,12", "--out", str(out),
             "--no-plot"]  # fmt: skip
-    assert main(args) == 0
+    assert main(args) == RUNS_FAILED
     text = capsys.readouterr().out
     assert "2 runs (1 failed)" in text
     # the failed run's results are empty cells, and the columns carry their units
@@ -97,6 +99,10 @@ def test_a_failed_point_is_named_with_its_reason_on_the_terminal(tmp_path, capsy
     )
     table = read_table(out / "sweep.csv")
     assert table["error"].iloc[0].startswith("clutch.separator_discs must be a whole number")
+    # the good point alone exits 0; with a limit it passes, the failed run still says 4
+    assert main(["sweep", "gear-ramp", "--vary", "clutch.separator_discs=12", "--out",
+                 str(out), "--no-plot", "--overwrite"]) == 0  # fmt: skip
+    assert main([*args, "--overwrite", "--limit", "clutch_heat<=1TJ"]) == RUNS_FAILED
 
 
 def test_a_sweeps_point_reruns_with_its_multiplier_in_set(tmp_path):

@@ -163,6 +163,15 @@ def add_limit_option(p: argparse.ArgumentParser) -> None:
 
 
 LIMIT_FAILED = 3  # exit status when a run breaks a --limit
+# exit status of a sweep or study that wrote its outputs but has runs that failed (the
+# solver could not finish them: their rows say why), so that a script sees them
+RUNS_FAILED = 4
+
+
+def batch_status(n_failed: int, limits_failed: bool = False) -> int:
+    """A batch command's exit status: RUNS_FAILED when runs failed (their results are
+    missing, which outweighs a limit), LIMIT_FAILED when a run broke a --limit, else 0."""
+    return RUNS_FAILED if n_failed else LIMIT_FAILED if limits_failed else 0
 
 
 def user_config_path():

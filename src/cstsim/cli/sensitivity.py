@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..files import check_output_folder, out_name
-from .common import positive_int, seed_int, write
+from .common import batch_status, positive_int, seed_int, write
 
 METHODS = {
     "oat": (
@@ -105,4 +105,4 @@ def cmd_sensitivity(args) -> int:
     for note in result.notes:
         print(f"\n  note: {note}")
     print(f"\n  wrote {len(files)} files to {out}/ (open report.html)")
-    return 0
+    return batch_status(result.n_failed)

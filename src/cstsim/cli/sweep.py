@@ -9,12 +9,12 @@ from pathlib import Path
 from ..files import out_name
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
 from .common import (
-    LIMIT_FAILED,
     add_implausible_option,
     add_limit_option,
     add_output_options,
     add_params_option,
     add_set_option,
+    batch_status,
     finite_float,
     output_options,
     positive_int,
@@ -102,7 +102,7 @@ def cmd_sweep(args) -> int:
         which = ", ".join(a.text for a in res.limits)
         print(f"  limits: {sum(res.passed)} of {len(res.passed)} runs pass {which}")
     print(f"  wrote {', '.join(f.name for f in files)} to {out}/")
-    return LIMIT_FAILED if res.limits and not all(res.passed) else 0
+    return batch_status(res.n_failed, bool(res.limits) and not all(res.passed))
 
 
 def print_failures(res, most: int = 5) -> None:
