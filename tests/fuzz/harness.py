@@ -428,7 +428,7 @@ def findings_of(case: Case, res: dict, folder: Path, strays: list[str]) -> list[
             else:
                 key = f"{cmd}: exit-2 message line not starting with 'error:'"
             add("exit2-format", key, bad[0][:160])
-    if rc == 0:
+    if rc in (0, 3, 4):  # done, with a limit broken or some runs failed: outputs written
         # one finding per symptom and case, named by the most telling file
         hits = scan_outputs(folder / "out")
         for what in ("nan", "absurd", "unreadable"):
