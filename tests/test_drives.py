@@ -150,12 +150,64 @@ def test_bad_drives_tables_are_named(tmp_path):
 def test_one_drive_tools_refuse_several_drives(tmp_path):
     with pytest.raises(ParameterError, match="several drives on one belt run with"):
         prepare("belt-3km-head-tail", None, None)
+    from cstsim.analysis.batch import RunSpec
+
+    with pytest.raises(ParameterError, match="and `cstsim sweep` only; studies"):
+        RunSpec.create("belt-3km-head-tail")  # a study's spec
     from cstsim.cli import main
 
     rc = main(
         ["fmu", "export", "--scenario", "belt-3km-head-tail", "--out", str(tmp_path / "x.fmu")]
     )
     assert rc == 2 and not (tmp_path / "x.fmu").exists()
+
+
+def test_a_sweep_of_several_drives_is_their_runs_row_by_row(tmp_path, capsys):
+    """Each point of a sweep of a scenario with followers is the run `cstsim run --set`
+    gives: the head's results and every follower's (<drive>.<result>) to the last bit;
+    the tail's share follows the swept set share; a limit judges every drive, as a run's
+    does; a refused point fails alone and makes the exit status 4."""
+    from cstsim.cli import main
+    from cstsim.cli.common import LIMIT_FAILED, RUNS_FAILED
+    from cstsim.files import read_table
+
+    out = tmp_path / "sweep"
+    base = ["sweep", "belt-3km-head-tail", "--set", "scenario.duration=150", "--no-plot"]
+    wanted = "clutch_heat,tail.share_after_ramp,tail.clutch_heat,tail.peak_disc_temperature"
+    rc = main([*base, "--vary", "drive.share=0.3,0.6", "--output", wanted, "--out", str(out),
+               "--limit", "disc_temperature<=110degC"])  # fmt: skip
+    text = capsys.readouterr().out
+    table = read_table(out / "sweep.csv")
+    assert list(table["status"]) == [0, 0]
+    for i, share in enumerate([0.3, 0.6]):
+        run = cstsim.simulate(
+            "belt-3km-head-tail", overrides={"scenario.duration": 150, "drive.share": share}
+        )
+        got = table.iloc[i]
+        assert got["clutch_heat"] == run.results["clutch_heat"]
+        assert got["peak_disc_temperature"] == run.summary["peak_disc_temperature"]
+        tail = run.summary["drives"][1]
+        for key in ("share_after_ramp", "clutch_heat", "peak_disc_temperature", "min_slip_margin"):
+            assert got[f"tail.{key}"] == tail[key], key
+        assert got["tail.oxidation_index"] == run.drives[0].results["oxidation_index"]
+        # the load sharing itself: the set share to 2 % after the ramp (the issue's
+        # criterion, here over a shorter run's window)
+        assert tail["share_after_ramp"] == pytest.approx(share, rel=0.02)
+    # the head runs hotter the less the tail takes; the tail the reverse
+    assert table["peak_disc_temperature"][0] > table["peak_disc_temperature"][1]
+    assert table["tail.peak_disc_temperature"][0] < table["tail.peak_disc_temperature"][1]
+    # the head at 0.3 breaks 110 degC (110.6 measured), at 0.6 it keeps it (102.8)
+    assert rc == LIMIT_FAILED and list(table["passed"]) == [False, True], text
+    assert "tail.share_after_ramp" in text and "[degC]" in text
+    # a refused point fails alone, named with its reason
+    rc = main([*base, "--vary", "clutch.separator_discs=-1", "--out", str(out), "--overwrite"])
+    text = capsys.readouterr().out
+    assert rc == RUNS_FAILED, text
+    assert "failed: clutch.separator_discs = -1: " in text and "whole number" in text
+    # a limit on an output channel would need the runs' rows: refused, saying so
+    rc = main([*base, "--vary", "drive.share=0.5", "--out", str(out), "--overwrite",
+               "--limit", "sump_temperature<=80degC"])  # fmt: skip
+    assert rc == 2 and "not sampled output channels" in capsys.readouterr().err
 
 
 def test_staggered_motor_starts(tmp_path):

@@ -118,6 +118,19 @@ def test_limits_pass_fail_and_exit_status(tmp_path, capsys):
     v = json.loads((tmp_path / "c" / "summary.json").read_text())["limits"][0]["value"]
     # the smallest motor speed of the run: the PI motor droops a little under the load
     assert v == pytest.approx(1490 / RPM_PER_RAD_S, rel=0.01) and v < 1490 / RPM_PER_RAD_S
+    # every batch result can be a run's limit, judged by the run's own value: the belt's
+    # slip margin and the oxidation index were missing (NaN) and so always failed
+    for name, text in [
+        ("min_slip_margin", "min_slip_margin>=0N"),
+        ("oxidation_index", "oxidation_index>=0h"),
+    ]:
+        folder = tmp_path / name
+        rc = main(["run", "belt-3km-start", "--no-plot", "--set", "scenario.duration=40",
+                   "--out", str(folder), "--limit", text])  # fmt: skip
+        summary = json.loads((folder / "summary.json").read_text())
+        assert rc == 0, summary["limits"]
+        if name == "min_slip_margin":
+            assert summary["limits"][0]["value"] == summary["belt"]["min_slip_margin"]
 
 
 @pytest.mark.parametrize(

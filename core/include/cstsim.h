@@ -448,6 +448,10 @@ const char *cst_last_error(const cst_model *m);
 int cst_batch_count(void);
 const char *cst_batch_name(int id);
 const char *cst_batch_unit(int id);
+/* A finished run's results as a batch row has them (cstsim_batch.def), into
+ * out[CST_NUM_BATCH]: of a master, or of a follower drive (its own clutch and
+ * thermal model, its pulley's slip margin; NaN for the belt's own tensions). */
+int cst_batch_results(const cst_model *m, double *out);
 /* A batch: n_runs variants of the set-up model tmpl (left unchanged), run one
  * after the other in the calling thread.  Run r sets parameter param_ids[j]
  * to values[r * n_vary + j] for j < n_vary, initialises at t0 and runs to

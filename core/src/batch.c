@@ -64,6 +64,16 @@ static void fill_results(const cst_model *m, double *r)
     r[CST_BATCH_MESH_HEAT] = s.mesh_heat;
 }
 
+int cst_batch_results(const cst_model *m, double *out)
+{
+    if (!m || !out)
+        return CST_E_PARAM;
+    if (!m->initialized)
+        return CST_E_STATE;
+    fill_results(m, out);
+    return 0;
+}
+
 /* A spec the batch can run: sizes, ids and the buffers they need. */
 static int check_spec(const cst_batch_spec *b)
 {

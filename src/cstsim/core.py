@@ -594,6 +594,14 @@ class CoreModel:
             raise SolverError(self.error() or "derived quantities asked before initialize")
         return {c.name: float(out[c.id]) for c in DERIVED}
 
+    def batch_results(self) -> dict[str, float]:
+        """This finished run's results as a batch row has them (``BATCH_RESULTS``: NaN
+        where the run has none), of a master or of a follower drive."""
+        out = np.empty(len(BATCH_RESULTS))
+        if lib.cst_batch_results(self._m, ffi.from_buffer("double[]", out)) != 0:
+            raise SolverError(self.error() or "batch results asked before initialize")
+        return {c.name: float(out[c.id]) for c in BATCH_RESULTS}
+
     def batch_run(self, t_end: float, param_ids, values, series_ids=(), n_samples: int = 0):
         """Runs of this set-up model (left unchanged) from t = 0 to ``t_end``, run r with
         parameter ``param_ids[j]`` at ``values[r, j]``: (results runs x BATCH_RESULTS,

@@ -28,12 +28,14 @@ import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import CancelledError, Executor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreModel
+from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreModel, lib
 from ..errors import CstError, ParameterError
+from ..model.drives import drive_result_values, drive_results
 from ..model.params import ParameterSet
 from ..model.scales import SCALES, check_names, expand
 from ..model.scenario import Scenario
@@ -43,15 +45,34 @@ from ..model.simulation import (
     build_model,
     ignored_load_settings,
     prepare,
+    set_up,
+    simulate,
 )
 
 RESULT_NAMES = [c.name for c in BATCH_RESULTS]
 RESULT_UNITS = {c.name: c.unit for c in BATCH_RESULTS}
+# the status of a simulated run (several drives) whose values are refused, or that the
+# solver could not finish, as the C batch gives them
+E_PARAM, E_SOLVER = int(lib.CST_E_PARAM), int(lib.CST_E_SOLVER)
+
+
+@dataclass(frozen=True)
+class DrivesSource:
+    """What the runs of a scenario with several drives (``[[drives]]``) start from: each
+    is :func:`cstsim.simulate` of the scenario and set given, with these overrides and its
+    row's, as ``cstsim run --set`` runs it (a value given is every drive's, over the
+    followers' entries)."""
+
+    scenario: str | Path | Scenario  # as given
+    params: str | Path | ParameterSet | None
+    overrides: tuple[tuple[str, object], ...]
+    allow_implausible: bool = False
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """What every run of a batch shares: scenario, parameter set, solver settings."""
+    """What every run of a batch shares: scenario, parameter set, solver settings; with
+    several drives, what each run is simulated from (``drives``)."""
 
     scenario: Scenario
     params: ParameterSet
@@ -59,6 +80,7 @@ class RunSpec:
     rtol: float = DEFAULT_RTOL
     max_step: float = 0.0
     fixed_step: float = 0.0
+    drives: DrivesSource | None = None
 
     @classmethod
     def create(
@@ -74,13 +96,40 @@ class RunSpec:
         scales=None,
         scales_origin="override",
         allow_implausible=False,
+        several_drives=False,
     ) -> RunSpec:
         """Resolve names and overrides (as :func:`cstsim.simulate` does, every problem at
         once) into a spec.
 
         ``scales``: multipliers of :mod:`cstsim.model.scales` (``{"clutch.area_scale": 1.2}``),
-        applied on the set as overridden; ``scales_origin`` names them in messages."""
-        scn, pset = prepare(scenario, params, overrides, allow_implausible=allow_implausible)
+        applied on the set as overridden; ``scales_origin`` names them in messages.
+        ``several_drives``: a scenario with ``[[drives]]`` is taken (its runs are
+        simulated one by one, :class:`DrivesSource`), not refused."""
+        scn, pset = prepare(
+            scenario,
+            params,
+            overrides,
+            allow_implausible=allow_implausible,
+            several_drives=several_drives,
+        )
+        if scn.drives:
+            if scales:
+                raise ParameterError(
+                    f"{scales_origin}: multipliers of a scenario with several drives are given "
+                    "as overrides (each drive's own values scaled)"
+                )
+            given = tuple((overrides or {}).items())
+            spec = cls(
+                scn,
+                pset,
+                float(duration if duration is not None else scn.duration),
+                rtol,
+                max_step,
+                fixed_step,
+                DrivesSource(scenario, params, given, allow_implausible),
+            )
+            spec.template()
+            return spec
         if scales:
             unknown = [k for k in scales if k not in SCALES]
             if unknown:
@@ -104,7 +153,21 @@ class RunSpec:
         return hashlib.sha1(pickle.dumps(self)).hexdigest()
 
     def template(self) -> CoreModel:
-        """The set-up C model of this spec, built once per process."""
+        """The set-up C model of this spec, built once per process; with several drives,
+        the master with its followers attached (built to report every problem of the
+        configuration, since each run is simulated from the source)."""
+        if self.drives is not None:
+            caller = {k: v for k, v in self.drives.overrides if not k.startswith("scenario.")}
+            master, _ = set_up(  # the followers are kept by the master (add_drive)
+                self.scenario,
+                self.params,
+                caller,
+                self.rtol,
+                self.max_step,
+                self.fixed_step,
+                allow_implausible=self.drives.allow_implausible,
+            )
+            return master
         key = self.key
         with _LOCK:
             model = _TEMPLATES.get(key)
@@ -214,6 +277,56 @@ class SimulationTask:
 
 
 @dataclass(frozen=True)
+class DrivesTask:
+    """Chunk task of a scenario with several drives: each row one :func:`cstsim.simulate`
+    of ``spec.drives`` with the row's values as overrides beside the source's (a run's
+    results, then every follower's, :func:`cstsim.model.drives.drive_results`)."""
+
+    spec: RunSpec
+    names: tuple[str, ...]
+
+    @property
+    def result_names(self) -> tuple[str, ...]:
+        return (*RESULT_NAMES, *drive_results(self.spec.scenario))
+
+    def prepare(self) -> None:
+        pass
+
+    def __call__(self, values: np.ndarray, start: int) -> ChunkResult:
+        spec, src = self.spec, self.spec.drives
+        assert src is not None
+        k = len(self.result_names)
+        out = np.full((len(values), k), np.nan)
+        status = np.zeros(len(values), dtype=np.intc)
+        errors = []
+        for i, row in enumerate(values):
+            given = dict(src.overrides) | {
+                n: float(v) for n, v in zip(self.names, row, strict=True)
+            }
+            try:
+                res = simulate(
+                    src.scenario,
+                    src.params,
+                    overrides=given,
+                    rtol=spec.rtol,
+                    duration=spec.duration,
+                    max_step=spec.max_step,
+                    fixed_step=spec.fixed_step,
+                    overrides_origin="batch",
+                    allow_implausible=src.allow_implausible,
+                )
+            except CstError as exc:  # this row's values, or its run, failed
+                status[i] = E_PARAM if isinstance(exc, ParameterError) else E_SOLVER
+                errors.append(str(exc).replace("\n", "; "))
+                continue
+            out[i] = [res.results[n] for n in RESULT_NAMES] + drive_result_values(
+                res.drives, res.summary["drives"]
+            )
+            errors.append("")
+        return ChunkResult(start, out, status, errors, None)
+
+
+@dataclass(frozen=True)
 class FunctionTask:
     """Chunk task around a plain function of the rows (vectorised over runs).
 
@@ -263,6 +376,14 @@ def run_batch(
     values = np.atleast_2d(np.asarray(values, dtype=np.float64))
     if values.shape[1] != len(names):
         raise ValueError(f"values have {values.shape[1]} columns for {len(names)} names")
+    if spec.drives is not None:  # several drives: each row simulated, multipliers as given
+        if series:
+            raise ParameterError(
+                f"batch: {', '.join(series)}: a scenario with several drives gives its runs' "
+                "results, not sampled output channels (judge a result, such as "
+                "peak_disc_temperature, or run the point with cstsim run)"
+            )
+        return run_task(DrivesTask(spec, tuple(names)), names, values, **options)
     params, param_values = expand(names, values, spec.params.resolved())
     task = SimulationTask(spec, tuple(params), tuple(series), n_samples if series else 0)
     out = run_task(task, params, param_values, **options)
@@ -273,6 +394,12 @@ def run_batch(
         out.times = np.linspace(0.0, spec.duration, n_samples)
         out.channels = list(series)
     return out
+
+
+def result_units(spec: RunSpec) -> dict[str, str]:
+    """The SI unit of every result a batch of ``spec`` has: the run's, and with several
+    drives each follower's (``tail.clutch_heat``)."""
+    return RESULT_UNITS | (drive_results(spec.scenario) if spec.drives is not None else {})
 
 
 def run_task(

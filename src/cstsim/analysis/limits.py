@@ -185,24 +185,3 @@ def judge_drives(
 def channels(limits: Sequence[Limit]) -> list[str]:
     """The output channels the limits judge over the series."""
     return sorted({lim.name for lim in limits if lim.result is None})
-
-
-def run_results(summary: Mapping) -> dict[str, float]:
-    """A single run's results under the batch's result names (from its summary)."""
-    energy = summary.get("energy", {}) or {}
-    thermal = summary.get("thermal_balance", {}) or {}
-
-    def num(x) -> float:
-        return math.nan if x is None else float(x)
-
-    return {
-        "peak_disc_temperature": num(summary.get("peak_disc_temperature")),
-        "time_of_peak": num(summary.get("time_of_peak")),
-        "clutch_heat": num(summary.get("clutch_heat")),
-        "lockup_time": num(summary.get("lockup_time")),
-        "breakaway_time": num(summary.get("conveyor_breakaway_time")),
-        "cooling_heat": num(thermal.get("cooling_heat")),
-        "input_work": num(energy.get("input_work")),
-        "load_work": num(energy.get("load_work")),
-        "kinetic_energy_change": num(energy.get("kinetic_energy_change")),
-    }

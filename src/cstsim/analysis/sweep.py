@@ -23,12 +23,13 @@ import pandas as pd
 from ..core import PARAMETERS
 from ..errors import ParameterError
 from ..files import RunOutput, write_table
+from ..model.drives import DRIVE_RESULTS
 from ..model.output import OutputOptions
 from ..model.scales import SCALES, name_problem
 from ..model.units import UnitError, display_unit, to_unit
 from ..text import frame_markdown, suggest
-from .batch import RESULT_NAMES, RESULT_UNITS, RunSpec, run_batch
-from .limits import Limit, channels, judge
+from .batch import RESULT_NAMES, RunSpec, result_units, run_batch
+from .limits import Limit, channels, judge, judge_drives
 
 MAX_RUNS = 100_000  # a grid beyond this is a study, not a sweep
 DEFAULT_OUTPUTS = ("peak_disc_temperature", "clutch_heat", "lockup_time")
@@ -125,12 +126,14 @@ def run_sweep(
 ) -> SweepResult:
     """Every point of the grid of ``axes``, run in the C batch engine."""
     axes, outputs = list(axes), list(outputs)
-    bad = [o for o in outputs if o not in RESULT_NAMES]
+    units = result_units(spec)
+    bad = [o for o in outputs if o not in units]
     if bad:
+        drives = ", and each drive's as <drive>.<result>" if spec.drives is not None else ""
         raise ParameterError(
             [
-                f"--output {o}: not a run result{suggest(o, RESULT_NAMES)}; results are "
-                f"{', '.join(RESULT_NAMES)}"
+                f"--output {o}: not a run result{suggest(o, list(units))}; results are "
+                f"{', '.join(RESULT_NAMES)}{drives}"
                 for o in bad
             ]
         )
@@ -158,6 +161,13 @@ def run_sweep(
     verdicts = []
     for i in range(len(table)):
         row = {k: float(table[k].iloc[i]) for k in RESULT_NAMES}
+        if spec.drives is not None:  # every drive judged, as a run judges them
+            each = [("head", row, None)] + [
+                (d.name, {k: float(table[f"{d.name}.{k}"].iloc[i]) for k in DRIVE_RESULTS}, None)
+                for d in spec.scenario.drives
+            ]
+            verdicts.append(judge_drives(limits, each))
+            continue
         s = {c: res.sampled()[i, :, j] for j, c in enumerate(series)} if series else None
         verdicts.append(judge(limits, row, s))
     out = SweepResult(spec, axes, outputs, list(limits), table, verdicts)
@@ -175,7 +185,7 @@ def shown_table(res: SweepResult) -> pd.DataFrame:
         cols[a.name] = res.table[a.name].to_numpy() * f
         units[a.name] = unit
     for o in res.outputs:
-        unit, f = display_unit(RESULT_UNITS.get(o, ""), "engineering")
+        unit, f = display_unit(result_units(res.spec).get(o, ""), "engineering")
         cols[o] = res.table[o].to_numpy() * f
         units[o] = unit
     if res.limits:
@@ -208,7 +218,7 @@ def save(
         full = res.table.copy()
         # the parameters a multiplier sets (load.scale: load.inertia, ...) in their own
         units = {c: PARAMETERS[c].unit for c in full.columns if c in PARAMETERS}
-        units |= {a.name: a.unit for a in res.axes} | dict(RESULT_UNITS)
+        units |= {a.name: a.unit for a in res.axes} | result_units(res.spec)
         units |= {"status": "", "error": "", "passed": ""}
         for col in full.columns:
             unit, f = display_unit(units.get(col, ""), output.units)
@@ -252,6 +262,14 @@ def summary(res: SweepResult, output: OutputOptions) -> dict:
     }
 
 
+def judged_by(limit: Limit, result: str) -> bool:
+    """Whether ``limit`` judges ``result``: its own, or a follower's of the same name
+    (``tail.clutch_heat`` under ``clutch_heat<=20MJ``, every drive being judged)."""
+    return limit.result is not None and (
+        result == limit.result or result.endswith(f".{limit.result}")
+    )
+
+
 def figure(res: SweepResult):
     """One panel per chosen result: a line against one swept parameter, a filled contour
     over two (the other axes, if any, at their first value); a limit as a dashed line."""
@@ -265,7 +283,7 @@ def figure(res: SweepResult):
     for extra in res.axes[2:]:
         keep &= t[extra.name].to_numpy() == extra.values[0]
     for ax, o in zip(axs[:, 0], res.outputs, strict=True):
-        unit, f = display_unit(RESULT_UNITS.get(o, ""), "engineering")
+        unit, f = display_unit(result_units(res.spec).get(o, ""), "engineering")
         ylab = f"{o} [{unit or '-'}]"
         y = t[o].to_numpy() * f
         if len(res.axes) == 1:
@@ -273,7 +291,7 @@ def figure(res: SweepResult):
             ax.set_xlabel(a0.label)
             ax.set_ylabel(ylab)
             for lim in res.limits:
-                if lim.result == o:
+                if judged_by(lim, o):
                     ax.axhline(lim.value * f, ls="--", color="C3", lw=1, label=lim.text)
                     ax.legend(fontsize=7, loc="best")
         else:
@@ -282,7 +300,7 @@ def figure(res: SweepResult):
             cs = ax.contourf(a0.shown(), a1.shown(), z.T, levels=12, cmap="viridis")
             fig.colorbar(cs, ax=ax, label=ylab)
             for lim in res.limits:
-                if lim.result == o and np.nanmin(z) < lim.value * f < np.nanmax(z):
+                if judged_by(lim, o) and np.nanmin(z) < lim.value * f < np.nanmax(z):
                     ax.contour(
                         a0.shown(), a1.shown(), z.T, [lim.value * f], colors="C3", linestyles="--"
                     )

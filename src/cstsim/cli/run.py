@@ -140,7 +140,7 @@ def print_summary(result, files) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..analysis.limits import judge, judge_drives, parse_limits, run_results
+    from ..analysis.limits import judge, judge_drives, parse_limits
     from ..model.params import parse_assignments
     from ..model.simulation import simulate
 
@@ -168,11 +168,11 @@ def cmd_run(args) -> int:
     if result.drives:  # every drive judged, the followers by their own runs
         verdicts = judge_drives(
             limits,
-            [("head", run_results(result.summary), result.outputs)]
-            + [(d.spec.name, run_results(d.summary), d.outputs) for d in result.drives],
+            [("head", result.results, result.outputs)]
+            + [(d.spec.name, d.results, d.outputs) for d in result.drives],
         )
     else:
-        verdicts = judge(limits, run_results(result.summary), result.outputs)
+        verdicts = judge(limits, result.results, result.outputs)
     if limits:
         result.summary["limits"] = [v.describe() for v in verdicts]
         result.summary["limits_passed"] = all(v.passed for v in verdicts)

@@ -49,7 +49,8 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
     sw.add_argument(
         "--output",
         default="peak_disc_temperature,clutch_heat,lockup_time",
-        help="comma-separated results to tabulate and plot (default %(default)s)",
+        help="comma-separated results to tabulate and plot (default %(default)s); with several "
+        "drives also each follower's, as <drive>.<result> (tail.share_after_ramp)",
     )
     add_params_option(sw)
     add_set_option(sw, " or scenario setting for every run")
@@ -82,6 +83,7 @@ def cmd_sweep(args) -> int:
         parse_assignments(args.set),
         rtol=args.rtol,
         allow_implausible=args.allow_implausible,
+        several_drives=True,
     )
     res = sweep.run_sweep(spec, axes, outputs, limits, workers=args.workers)
     out = Path(args.out) if args.out else Path("out") / out_name(f"{spec.scenario.name}-sweep")

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..core import BELT_OUTPUTS, CoreModel
+from ..core import BATCH_RESULTS, BELT_OUTPUTS, CoreModel
 from ..errors import ParameterError
 from ..files import json_number
 from .params import ParameterSet, implausible
@@ -30,6 +30,39 @@ PULLEY_KEYS = (
     "min_slip_margin_time",
     "slip_duration",
 )
+
+# what a batch (a sweep's row) has of each follower, named "<drive>.<result>": its run's
+# results as the core gives them (its clutch, thermal model, motor and pulley), but for
+# the belt's own tensions and the solver's counts, which are the master's; then the share
+# and its pulley's tensions of its row of the drives summary
+SHARED_RESULTS = ("peak_belt_tension", "min_belt_tension", "steps", "rhs_evaluations")
+DRIVE_RESULTS = {c.name: c.unit for c in BATCH_RESULTS if c.name not in SHARED_RESULTS} | {
+    "share_after_ramp": "",
+    "mean_torque_after_ramp": "N*m",
+    "peak_torque": "N*m",
+    "peak_t1": "N",
+    "min_t2": "N",
+    "max_tension_ratio": "",
+    "slip_duration": "s",
+}
+
+
+def drive_results(scn: Scenario) -> dict[str, str]:
+    """The names and units of the followers' results in a batch of ``scn``."""
+    return {f"{d.name}.{k}": unit for d in scn.drives for k, unit in DRIVE_RESULTS.items()}
+
+
+def drive_result_values(runs: list[DriveRun], rows: list[dict]) -> list[float]:
+    """The followers' results (:func:`drive_results`' order) from a run's followers and
+    their rows of its drives summary (the head's first); NaN where a run has none (no
+    lockup, a run that ends before the ramp does)."""
+    out = []
+    for d, row in zip(runs, rows[1:], strict=True):
+        for k in DRIVE_RESULTS:
+            v = d.results[k] if k in d.results else row.get(k)
+            out.append(math.nan if v is None else float(v))
+    return out
+
 
 # the share after the ramp is the ratio of the mean carrier torques over the second half of
 # the time between the ramp's end and the run's end: the first half leaves the belt's
@@ -56,6 +89,9 @@ class DriveRun:
     # its run's summary as the master's (make_summary of its model): what its warnings
     # and a run's --limit judge it by
     summary: dict = field(default_factory=dict)
+    # its results as a batch row has them (cstsim.core.BATCH_RESULTS; NaN for the belt's
+    # own tensions and the shared solver's counts are the master's)
+    results: dict = field(default_factory=dict)
 
     def pulley_channel(self, name: str) -> np.ndarray:
         """One of the belt's channels at this drive's pulley, per output row."""
@@ -294,4 +330,13 @@ def _share_reason(d: DriveRun, below: bool) -> str:
     )
 
 
-__all__ = ["DriveRun", "build_followers", "drives_summary", "drives_warnings", "pulley_summary"]
+__all__ = [
+    "DRIVE_RESULTS",
+    "DriveRun",
+    "build_followers",
+    "drive_result_values",
+    "drive_results",
+    "drives_summary",
+    "drives_warnings",
+    "pulley_summary",
+]

@@ -89,6 +89,8 @@ class Result:
     events: list = field(default_factory=list)
     belt: BeltOutputs | None = None  # load.model = belt: the belt's rows
     drives: list = field(default_factory=list)  # follower drives (model.drives.DriveRun)
+    # the run's results as a batch (a sweep's row) has them: cstsim.core.BATCH_RESULTS
+    results: dict = field(default_factory=dict)
     _frame: pd.DataFrame | None = field(default=None, repr=False, compare=False)
 
     @property

@@ -110,25 +110,10 @@ def simulate(
     t_end = float(duration if duration is not None else scn.duration)
     dt = float(output_interval if output_interval is not None else scn.output_interval)
     check_grid(t_end, dt)
-    model = build_model(scn, pset, rtol, max_step, fixed_step)
     caller = {k: v for k, v in (overrides or {}).items() if not k.startswith("scenario.")}
-    followers = build_followers(
-        scn,
-        pset,
-        lambda s, p: build_model(s, p, rtol, max_step, fixed_step),
-        caller,
-        overrides_origin,
-        allow_implausible,
+    model, followers = set_up(
+        scn, pset, caller, rtol, max_step, fixed_step, overrides_origin, allow_implausible
     )
-    attach_followers(scn, pset, model, followers)
-    try:
-        model.initialize(0.0)
-    except SolverError as exc:  # the core numbers the followers from 2: name them
-        text = str(exc)
-        label = scn.path or scn.name
-        for k, (spec, _, _) in enumerate(followers):
-            text = text.replace(f"drive {k + 2}:", f"{label}: drives[{k}] ({spec.name}):")
-        raise SolverError(text) from None
     with_belt = has_belt(scn, pset)
     if with_belt:
         rows, belt_rows = model.run(t_end, dt, belt=True)
@@ -165,6 +150,7 @@ def simulate(
                 pulley,
                 follower.pulley_rows,
                 make_summary(scn, sub, follower, rtol, fixed_step),
+                follower.batch_results(),
             )
         )
     belt = None
@@ -201,7 +187,44 @@ def simulate(
         for d in runs:  # each follower's own start, separator and inputs
             own = assess_drive(scn, d.params, d.outputs, d.summary, head_warnings)
             summary["warnings"] += [f"drive {d.spec.name}: {w}" for w in own]
-    return Result(scn, pset, out, summary, events, belt=belt, drives=runs)
+    return Result(
+        scn, pset, out, summary, events, belt=belt, drives=runs, results=model.batch_results()
+    )
+
+
+def set_up(
+    scn: Scenario,
+    pset: ParameterSet,
+    caller: Mapping[str, object],
+    rtol: float = DEFAULT_RTOL,
+    max_step: float = 0.0,
+    fixed_step: float = 0.0,
+    caller_origin: str = "override",
+    allow_implausible: bool = False,
+) -> tuple[CoreModel, list[tuple[DriveSpec, ParameterSet, CoreModel]]]:
+    """The initialised model of a prepared scenario and set and the followers of its
+    ``[[drives]]`` attached to it (:func:`~cstsim.model.drives.build_followers`, with the
+    ``caller``'s parameter overrides over their entries'); every problem at once, a
+    follower's named by its entry."""
+    model = build_model(scn, pset, rtol, max_step, fixed_step)
+    followers = build_followers(
+        scn,
+        pset,
+        lambda s, p: build_model(s, p, rtol, max_step, fixed_step),
+        dict(caller),
+        caller_origin,
+        allow_implausible,
+    )
+    attach_followers(scn, pset, model, followers)
+    try:
+        model.initialize(0.0)
+    except SolverError as exc:  # the core numbers the followers from 2: name them
+        text = str(exc)
+        label = scn.path or scn.name
+        for k, (spec, _, _) in enumerate(followers):
+            text = text.replace(f"drive {k + 2}:", f"{label}: drives[{k}] ({spec.name}):")
+        raise SolverError(text) from None
+    return model, followers
 
 
 # followers on one belt besides the master's drive (CST_MAX_DRIVES in cstsim.h)
@@ -416,14 +439,15 @@ def prepare(
 
     A plain number no CST could have (a motor speed of 1490 rad/s) is an error naming
     the unit likely meant, unless ``allow_implausible``. A scenario with ``[[drives]]``
-    is refused unless ``several_drives`` (a run of :func:`simulate`): studies, duty
-    cycles, replay, the FMU and the observer model one drive."""
+    is refused unless ``several_drives`` (a run of :func:`simulate`, a sweep): studies,
+    duty cycles, replay, the FMU and the observer model one drive."""
     scn = load_scenario(scenario)
     if scn.drives and not several_drives:
         raise ParameterError(
             f"{scn.path or scn.name}: drives: several drives on one belt run with `cstsim "
-            "run` (cstsim.simulate) only; studies, sweeps, duty cycles, the optimiser, the "
-            "FMU, replay and the observer model one drive (remove the [[drives]] tables)"
+            "run` (cstsim.simulate) and `cstsim sweep` only; studies, duty cycles, the "
+            "optimiser, the FMU, replay and the observer model one drive (remove the "
+            "[[drives]] tables)"
         )
     overrides = dict(overrides or {})
     scn_keys = {k: v for k, v in overrides.items() if k.startswith("scenario.")}
