@@ -320,6 +320,24 @@ def test_an_implausible_plain_number_suggests_a_unit_only_where_that_unit_helps(
     assert "allow_implausible=True in Python" in text
 
 
+def test_a_sets_bad_values_and_its_implausible_plain_numbers_come_in_one_round(tmp_path):
+    """A file with a wrong unit and a plain 1490 motor speed: both are said at once (the
+    plain number came only once the unit was mended); allowed, the bad value alone."""
+    f = tmp_path / "p.toml"
+    f.write_text(
+        '[set]\nbase = "cst-example"\n[clutch]\npiston_area = "18 bar"\n[motor]\nspeed = 1490\n'
+    )
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(params=f)
+    problems = err.value.problems
+    assert len(problems) == 2, problems
+    assert "clutch.piston_area: expected an area" in problems[0]
+    assert "motor.speed: the plain number 1490" in problems[1]
+    with pytest.raises(ParameterError) as err:
+        cstsim.simulate(params=f, allow_implausible=True)
+    assert len(err.value.problems) == 1 and "piston_area" in err.value.problems[0]
+
+
 def test_a_scenario_files_unknown_override_is_said_with_its_other_problems(tmp_path):
     """A misspelt override's name is a problem of the file, said with its scenario
     settings' problems, not only once those are fixed."""

@@ -17,12 +17,17 @@ class ParameterError(CstError, ValueError):
 
     ``problems`` holds every problem found, one string each, in the form
     ``"<file>: <key>: <reason>"``.
+
+    ``implausible``: the plain numbers of the same input no CST could have, found beside
+    the problems; a caller that refuses those (unless told to allow them) reports them
+    with the rest, so that a file's faults come in one round.
     """
 
-    def __init__(self, problems: list[str] | str):
+    def __init__(self, problems: list[str] | str, implausible: list[str] | None = None):
         if isinstance(problems, str):
             problems = [problems]
         self.problems = list(problems)
+        self.implausible = list(implausible or [])
         super().__init__("\n".join(self.problems))
 
 

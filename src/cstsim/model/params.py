@@ -694,8 +694,8 @@ def _read_parameter_set(path: Path, label: str, depth: int) -> ParameterSet:
         for key, value in flatten(body, section + ".").items():
             _apply(pset, key, value, label, path.parent, problems)
     problems += value_problems(pset, label)
-    if problems:
-        raise ParameterError(problems)
+    if problems:  # with the plain numbers no CST could have among its good values
+        raise ParameterError(problems, implausible(pset))
     if pset.htc_table is not None and pset.htc_table.path is not None:
         pset.sources.append(pset.htc_table.path)
     if pset.motor_curve is not None:

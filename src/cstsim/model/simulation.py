@@ -459,7 +459,8 @@ def prepare(
     try:
         pset = load_parameter_set(params if params is not None else scn.params)
     except ParameterError as exc:
-        raise ParameterError(problems + exc.problems) from None
+        also = [] if allow_implausible else exc.implausible
+        raise ParameterError(problems + exc.problems + also) from None
     plain = {k: v for k, v in overrides.items() if not k.startswith("scenario.")}
     for where, given in ((scn.path or scn.name, scn.overrides), (origin, plain)):
         pset, found = pset.try_overrides({k: v for k, v in given.items() if k not in SCALES}, where)
