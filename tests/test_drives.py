@@ -167,6 +167,8 @@ def test_a_sweep_of_several_drives_is_their_runs_row_by_row(tmp_path, capsys):
     gives: the head's results and every follower's (<drive>.<result>) to the last bit;
     the tail's share follows the swept set share; a limit judges every drive, as a run's
     does; a refused point fails alone and makes the exit status 4."""
+    import json
+
     from cstsim.cli import main
     from cstsim.cli.common import LIMIT_FAILED, RUNS_FAILED
     from cstsim.files import read_table
@@ -199,6 +201,7 @@ def test_a_sweep_of_several_drives_is_their_runs_row_by_row(tmp_path, capsys):
     # the head at 0.3 breaks 110 degC (110.6 measured), at 0.6 it keeps it (102.8)
     assert rc == LIMIT_FAILED and list(table["passed"]) == [False, True], text
     assert "tail.share_after_ramp" in text and "[degC]" in text
+    assert json.loads((out / "summary.json").read_text())["drives"] == ["tail"]
     # a refused point fails alone, named with its reason
     rc = main([*base, "--vary", "clutch.separator_discs=-1", "--out", str(out), "--overwrite"])
     text = capsys.readouterr().out

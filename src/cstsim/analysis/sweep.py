@@ -254,6 +254,8 @@ def summary(res: SweepResult, output: OutputOptions) -> dict:
         "duration": spec.duration,
         "axes": {a.name: {"values": list(a.values), "unit": a.unit} for a in res.axes},
         "outputs": res.outputs,
+        # with several drives: the followers, whose results are <drive>.<result>
+        "drives": [d.name for d in spec.scenario.drives] if spec.drives is not None else [],
         "runs": len(res.table),
         "failed_runs": res.n_failed,
         "limits": [[v.describe() for v in row] for row in res.verdicts] if res.limits else [],
