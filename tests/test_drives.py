@@ -584,6 +584,43 @@ def test_a_limit_judges_every_drive_and_names_the_one_that_fails(tmp_path, capsy
     assert "PASS  disc_temperature" in capsys.readouterr().out
 
 
+def test_a_limit_on_the_belts_tension_is_the_belts_not_each_drives(tmp_path, capsys):
+    """peak_belt_tension is the whole belt's: judged once (a follower has none of its own,
+    which had failed every run with followers); a drive's own result is every drive's."""
+    import json
+
+    from cstsim.cli import main
+
+    args = ["run", "belt-3km-head-tail", "--duration", "40", "--no-plot", "--out"]
+    assert main([*args, str(tmp_path / "a"), "--limit", "peak_belt_tension<=1000kN"]) == 0
+    limit = json.loads((tmp_path / "a" / "summary.json").read_text())["limits"][0]
+    assert [d["drive"] for d in limit["drives"]] == ["head"] and limit["passed"]
+    assert main([*args, str(tmp_path / "b"), "--limit", "peak_belt_tension<=10kN"]) == 3
+    assert "FAIL  peak_belt_tension" in capsys.readouterr().out
+
+
+def test_a_multiplier_scales_each_drives_own_values_once(tmp_path):
+    """clutch.area_scale with followers (refused as an unknown parameter of the follower
+    before): a follower's values from the set are the master's, scaled once; those of its
+    own entry are scaled by the same rule."""
+    own = tmp_path / "own.toml"
+    from cstsim.files import builtin_path
+
+    text = builtin_path("scenarios", "belt-3km-head-tail").read_text()
+    own.write_text(text + '\n[drives.overrides.clutch]\nouter_radius = "400 mm"\n')
+    for scenario, radius in [("belt-3km-head-tail", None), (own, 0.4)]:
+        base = cstsim.simulate(scenario, duration=5.0)
+        big = cstsim.simulate(scenario, duration=5.0, overrides={"clutch.area_scale": 1.2})
+        r0 = base.params.resolved()["clutch.outer_radius"]
+        ratio = big.params.resolved()["clutch.outer_radius"] / r0
+        assert ratio > 1.05  # the master's radius grew
+        f0 = base.drives[0].params.resolved()["clutch.outer_radius"]
+        f1 = big.drives[0].params.resolved()["clutch.outer_radius"]
+        assert f0 == (r0 if radius is None else radius)
+        # the same factor on the follower, once (1e-12: the product's rounding)
+        assert f1 / f0 == pytest.approx(ratio, rel=1e-12)
+
+
 def test_a_followers_separator_warnings_are_its_own(tmp_path):
     """thermal.separator_limit at 130 degC: the head's separators (below 100 degC) stay
     under it, the hot tail's go above it, and the run says so, naming the drive."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,3 +128,23 @@ def test_a_sweeps_point_reruns_with_its_multiplier_in_set(tmp_path):
         cstsim.simulate("cst-start", overrides={"load.scale": -1})
     with pytest.raises(ParameterError, match=r"load.scale: parameter set belt-3km takes"):
         cstsim.simulate("belt-3km-start", overrides={"load.scale": 1.2})
+
+
+def test_a_sweep_refuses_what_its_runs_would_refuse_or_ignore(tmp_path, capsys):
+    """A follower's setting swept on a scenario without followers (two equal rows before),
+    a follower's distance its entry sets, and --set beside --vary of one name are input
+    errors before any run; the grid's values are the ones shown (0.4, not linspace's
+    0.39999999999999997), and summary.json keeps the --set values."""
+    out = str(tmp_path / "s")
+    assert main(["sweep", "cst-start", "--vary", "drive.share=0.4,0.6", "--out", out]) == 2
+    assert "has no follower drives" in capsys.readouterr().err
+    booster = str(Path(__file__).parents[1] / "examples" / "belt-3km-booster.toml")
+    assert main(["sweep", booster, "--vary", "drive.distance=600m,900m", "--out", out]) == 2
+    assert "the `distance` of its [[drives]] entry" in capsys.readouterr().err
+    args = ["sweep", "gear-ramp", "--vary", "controller.ramp_time=30s..50s:3", "--out", out]
+    assert main([*args, "--set", "controller.ramp_time=40s"]) == 2
+    assert "also swept by --vary controller.ramp_time" in capsys.readouterr().err
+    assert parse_axis("drive.share=0.3..0.7:5").values == (0.3, 0.4, 0.5, 0.6, 0.7)
+    assert main([*args, "--no-plot", "--set", "load.scale=1.1"]) == 0
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert summary["overrides"] == {"load.scale": "1.1"}

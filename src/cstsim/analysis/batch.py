@@ -37,12 +37,12 @@ from ..core import BATCH_RESULTS, E_NONFINITE, OUTPUT_NAMES, PARAMETERS, CoreMod
 from ..errors import CstError, ParameterError
 from ..model.drives import drive_result_values, drive_results
 from ..model.params import ParameterSet
-from ..model.scales import SCALES, check_names, expand
-from ..model.scenario import Scenario
+from ..model.scales import SCALES, apply_multipliers, check_names, expand
+from ..model.scenario import ENTRY_PARAMETERS, Scenario
 from ..model.simulation import (
     DEFAULT_RTOL,
-    apply_multipliers,
     build_model,
+    entry_settings,
     ignored_load_settings,
     prepare,
     set_up,
@@ -366,6 +366,13 @@ def run_batch(
     names = list(names)
     check_names(names, "batch")
     ignored = ignored_load_settings(spec.params, [("batch", names)])
+    # a follower's position, distance or share varied where it would do nothing (no
+    # followers; its [[drives]] entry's own position and distance win), as --set is
+    entry = {j: n for j, n in enumerate(names) if n in ENTRY_PARAMETERS}
+    if entry:  # given as a run's --set of the first row's values would be
+        first = np.atleast_2d(np.asarray(values, dtype=np.float64))[0]
+        probe = spec.params.with_overrides({n: float(first[j]) for j, n in entry.items()}, "batch")
+        ignored += entry_settings(spec.scenario, probe, "batch")
     if ignored:
         raise ParameterError(ignored)
     bad_series = [c for c in series if c not in OUTPUT_NAMES]

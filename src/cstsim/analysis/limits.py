@@ -21,6 +21,7 @@ import numpy as np
 
 from ..core import OUTPUTS
 from ..errors import ParameterError
+from ..model.drives import SHARED_RESULTS
 from ..model.units import UnitError, display_unit, to_unit
 from ..text import suggest
 from .batch import RESULT_NAMES, RESULT_UNITS
@@ -168,13 +169,16 @@ def judge_drives(
     limits: Sequence[Limit], drives: Sequence[tuple[str, Mapping[str, float], object]]
 ) -> list[Verdict]:
     """The verdict of each limit on a run of several drives: ``drives`` (name, results,
-    series) each judged as by :func:`judge`, the verdict the worst drive's (the largest
+    series) each judged as by :func:`judge` (a result of the whole belt, such as
+    ``peak_belt_tension``, by the first's, the head's), the verdict the worst drive's (the largest
     value for an upper limit, the smallest for a lower one, a missing one worst of all),
     which fails if any drive fails, naming that drive and keeping every drive's value."""
     each = [(name, judge(limits, results, series)) for name, results, series in drives]
     out = []
     for k, lim in enumerate(limits):
-        values = tuple((name, v[k].value) for name, v in each)
+        # the belt's own tensions (and the solver's counts) are the whole run's: the head's
+        mine = each[:1] if lim.result in SHARED_RESULTS else each
+        values = tuple((name, v[k].value) for name, v in mine)
         sign = 1.0 if lim.upper else -1.0
         # the first of equals: the head's
         name, value = max(values, key=lambda x: sign * x[1] if math.isfinite(x[1]) else math.inf)

@@ -79,7 +79,9 @@ def parse_axis(text: str) -> Axis:
             if n < 1:
                 raise ParameterError(f"--vary {text}: N must be at least 1")
             lo, hi = (to_unit(_spaced(m.group(k)), unit) for k in ("lo", "hi"))
-            values = tuple(float(v) for v in np.linspace(lo, hi, n))
+            # to 12 digits: 0.3..0.7:5 has 0.4, which a run's --set 0.4 reruns to the last
+            # bit, not linspace's 0.39999999999999997
+            values = tuple(float(f"{v:.12g}") for v in np.linspace(lo, hi, n))
         else:
             values = tuple(to_unit(_spaced(v), unit) for v in body.split(","))
     except UnitError as exc:
@@ -106,6 +108,7 @@ class SweepResult:
     limits: list[Limit]
     table: pd.DataFrame  # SI: one row per run, the axes' values, the results, status
     verdicts: list[list] = field(default_factory=list)  # per run, one per limit
+    overrides: dict = field(default_factory=dict)  # the --set values every run had
     wall_time: float = 0.0
 
     @property
@@ -254,6 +257,7 @@ def summary(res: SweepResult, output: OutputOptions) -> dict:
         "duration": spec.duration,
         "axes": {a.name: {"values": list(a.values), "unit": a.unit} for a in res.axes},
         "outputs": res.outputs,
+        "overrides": {k: str(v) for k, v in res.overrides.items()},
         # with several drives: the followers, whose results are <drive>.<result>
         "drives": [d.name for d in spec.scenario.drives] if spec.drives is not None else [],
         "runs": len(res.table),

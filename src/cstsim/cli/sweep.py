@@ -72,20 +72,31 @@ def cmd_sweep(args) -> int:
     from ..analysis import sweep
     from ..analysis.batch import RunSpec
     from ..analysis.limits import parse_limits
+    from ..errors import ParameterError
     from ..model.params import parse_assignments
 
     axes = [sweep.parse_axis(text) for text in args.vary]
     limits = parse_limits(args.limit)
     outputs = [o.strip() for o in args.output.split(",") if o.strip()]
+    given = parse_assignments(args.set)
+    both = [a.name for a in axes if a.name in given]
+    if both:
+        raise ParameterError(
+            [
+                f"--set {n}: also swept by --vary {n}; give it once (the sweep's values)"
+                for n in both
+            ]
+        )
     spec = RunSpec.create(
         args.scenario,
         args.params,
-        parse_assignments(args.set),
+        given,
         rtol=args.rtol,
         allow_implausible=args.allow_implausible,
         several_drives=True,
     )
     res = sweep.run_sweep(spec, axes, outputs, limits, workers=args.workers)
+    res.overrides = given
     out = Path(args.out) if args.out else Path("out") / out_name(f"{spec.scenario.name}-sweep")
     output = output_options(args, spec.scenario.output)
     files = write(

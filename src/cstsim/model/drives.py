@@ -16,6 +16,7 @@ from ..errors import ParameterError
 from ..files import json_number
 from .params import ParameterSet, implausible
 from .result import Outputs
+from .scales import SCALES, apply_multipliers
 from .scenario import DriveSpec, Scenario
 
 BELT_INDEX = {c.name: c.id for c in BELT_OUTPUTS}
@@ -130,8 +131,15 @@ def build_followers(
                 found = [p for p in implausible(sub) if p.startswith(f"{origin}: ")]
             if found:
                 raise ParameterError(found)
-            if again:
-                sub = sub.with_overrides(again, caller_origin)
+            plain = {k: v for k, v in again.items() if k not in SCALES}
+            if plain:
+                sub = sub.with_overrides(plain, caller_origin)
+            # a multiplier scales the values of the follower's own entry; those it takes
+            # from the set are the master's, scaled already
+            own = {k for k, where in sub.origin.items() if where == origin}
+            sub, found = apply_multipliers(sub, again, caller_origin, only=own)
+            if found:
+                raise ParameterError(found)
             out.append((spec, sub, build(scn, sub)))
         except ParameterError as exc:  # named by the drive unless they are already
             problems += [p if p.startswith(origin) else f"{origin}: {p}" for p in exc.problems]

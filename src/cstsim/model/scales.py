@@ -19,12 +19,18 @@ cannot mean the constant HTC (a parameter set that uses an HTC table).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..core import PARAMETERS
 from ..errors import ParameterError
+from .units import UnitError, to_unit
+
+if TYPE_CHECKING:
+    from .params import ParameterSet
 
 
 def _area_scale(x: np.ndarray, base: Mapping[str, float]) -> dict[str, np.ndarray]:
@@ -153,3 +159,32 @@ def check_names(names: Sequence[str], where: str) -> None:
         problems.append(f"{where}: {why}")
     if problems:
         raise ParameterError(problems)
+
+
+def apply_multipliers(
+    pset: ParameterSet, given: Mapping, origin: str, only: set[str] | None = None
+) -> tuple[ParameterSet, list[str]]:
+    """The multipliers of :mod:`cstsim.model.scales` among ``given`` (``load.scale =
+    1.2``: every torque and the inertia of the rigid load 20 % up) as overrides of the
+    parameters they set, on the set's values, from ``origin``; a parameter ``given``
+    beside them wins, as in a batch; with ``only``, only those parameters are set. Returns
+    the set and the problems."""
+    problems: list[str] = []
+    values: dict[str, float] = {}
+    base = pset.resolved()
+    for name in [k for k in given if k in SCALES]:
+        try:
+            x = to_unit(given[name], "")
+        except UnitError as exc:
+            problems.append(f"{origin}: {name}: {exc}")
+            continue
+        if not (math.isfinite(x) and x > 0.0):
+            problems.append(f"{origin}: {name}: must be a multiplier > 0 (got {given[name]!r})")
+            continue
+        for key, value in to_parameters(name, x, base).items():
+            if key not in given and (only is None or key in only):
+                values[key] = float(value)
+    if not values:
+        return pset, problems
+    pset, found = pset.try_overrides(values, origin)
+    return pset, problems + found

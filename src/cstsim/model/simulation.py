@@ -33,9 +33,8 @@ from .result import (
     make_summary,
     nonfinite_error,
 )
-from .scales import SCALES, to_parameters
+from .scales import SCALES, apply_multipliers
 from .scenario import ENTRY_PARAMETERS, DriveSpec, Scenario, load_scenario
-from .units import UnitError, to_unit
 
 
 def build_model(
@@ -399,32 +398,6 @@ def ignored_load_settings(pset, sources) -> list[str]:
             more = f" and {len(keys) - 1} more" if len(keys) > 1 else ""
             out.append(f"{where}: {keys[0]}{more}: parameter set {pset.name} {why}")
     return out
-
-
-def apply_multipliers(pset, given: Mapping, origin: str) -> tuple[ParameterSet, list[str]]:
-    """The multipliers of :mod:`cstsim.model.scales` among ``given`` (``load.scale =
-    1.2``: every torque and the inertia of the rigid load 20 % up) as overrides of the
-    parameters they set, on the set's values, from ``origin``; a parameter ``given``
-    beside them wins, as in a batch. Returns the set and the problems."""
-    problems: list[str] = []
-    values: dict[str, float] = {}
-    base = pset.resolved()
-    for name in [k for k in given if k in SCALES]:
-        try:
-            x = to_unit(given[name], "")
-        except UnitError as exc:
-            problems.append(f"{origin}: {name}: {exc}")
-            continue
-        if not (math.isfinite(x) and x > 0.0):
-            problems.append(f"{origin}: {name}: must be a multiplier > 0 (got {given[name]!r})")
-            continue
-        for key, value in to_parameters(name, x, base).items():
-            if key not in given:
-                values[key] = float(value)
-    if not values:
-        return pset, problems
-    pset, found = pset.try_overrides(values, origin)
-    return pset, problems + found
 
 
 def prepare(
