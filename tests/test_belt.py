@@ -442,3 +442,16 @@ def test_the_steady_running_tension_of_a_decline_is_its_largest_not_its_t1():
     # an uphill belt keeps T1, above the take-up
     up = cstsim.simulate("belt-3km-start", duration=5.0).summary["derived"]
     assert up["belt.steady_running_tension"] > up["belt.takeup_tension"]
+
+
+def test_a_pulley_whose_slack_side_never_pulls_is_said_so_not_a_crash(tmp_path, capsys):
+    """A million-fold load pushes the slack side into compression from the start: no
+    T1/T2 exists (its largest was None in the summary and its warning's format raised
+    TypeError); the run says so on the head pulley and on the tail drive's."""
+    from cstsim.cli import main
+
+    rc = main(["run", "belt-3km-head-tail", "--set", "belt.load_factor=1e6", "--no-plot",
+               "--duration", "10", "--out", str(tmp_path / "o")])  # fmt: skip
+    text = capsys.readouterr().out
+    assert rc == 0
+    assert text.count("no T1/T2 (the slack side was never in tension; limit") >= 3, text

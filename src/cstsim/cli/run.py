@@ -64,6 +64,8 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
 
 
 def print_summary(result, files) -> None:
+    from ..model.belt import ratio_text
+
     s = result.summary
     e = s["energy"]
     sv = s["solver"]
@@ -99,18 +101,17 @@ def print_summary(result, files) -> None:
             + f", sag margin {min(b['sag_margin_carry'], b['sag_margin_return']) / 1e3:.0f} kN"
         )
         print(
-            f"  head pulley            T1/T2 up to {b['max_tension_ratio']:.2f} of "
-            f"{b['slip_limit']:.2f} (slip margin {b['min_slip_margin'] / 1e3:.0f} kN at "
+            f"  head pulley            {ratio_text(b['max_tension_ratio'], b['slip_limit'])} "
+            f"(slip margin {b['min_slip_margin'] / 1e3:.0f} kN at "
             f"{b['min_slip_margin_time']:.1f} s)"
         )
     for d in s.get("drives", [])[1:]:  # the followers; the lines above are the head drive's
         share = d["share_after_ramp"]
         got = "no share after the ramp" if share is None else f"share {share:.4f}"
-        ratio = d.get("max_tension_ratio")
         pulley = (
             ""
-            if ratio is None
-            else f", T1/T2 up to {ratio:.2f} of {d['slip_limit']:.2f} (slip margin "
+            if d.get("min_slip_margin") is None
+            else f", {ratio_text(d.get('max_tension_ratio'), d['slip_limit'])} (slip margin "
             f"{d['min_slip_margin'] / 1e3:.0f} kN at {d['min_slip_margin_time']:.1f} s)"
         )
         print(

@@ -148,6 +148,15 @@ def belt_energy(
     return {**terms, "residual": resid, "relative_residual": resid / max(scale, 1e-300)}
 
 
+def ratio_text(ratio: float | None, limit: float | None, word: str = "of") -> str:
+    """``T1/T2 up to 3.74 of 9.02``: a pulley's largest tension ratio against its limit,
+    or that its slack side never had a positive tension to divide by (None)."""
+    if ratio is None:
+        lim = "" if limit is None else f"; limit {limit:.2f}"
+        return f"no T1/T2 (the slack side was never in tension{lim})"
+    return f"T1/T2 up to {ratio:.2f}" + ("" if limit is None else f" {word} {limit:.2f}")
+
+
 def belt_warnings(belt: dict) -> list[str]:
     """Slip on the drive pulley (Euler-Eytelwein), sag beyond the admissible, a slack
     belt."""
@@ -156,8 +165,8 @@ def belt_warnings(belt: dict) -> list[str]:
     if margin is not None and margin < 0:
         w.append(
             f"the belt slips on the drive pulley: T2 e^(mu theta) - T1 fell to {margin / 1e3:.1f} "
-            f"kN at {belt['min_slip_margin_time']:.1f} s (T1/T2 up to "
-            f"{belt['max_tension_ratio']:.2f} against the limit {belt['slip_limit']:.2f}; "
+            f"kN at {belt['min_slip_margin_time']:.1f} s "
+            f"({ratio_text(belt['max_tension_ratio'], belt['slip_limit'], 'against the limit')}; "
             "raise the take-up tension, the wrap or the lagging's friction, or soften the start)"
         )
     for strand in ("carry", "return"):

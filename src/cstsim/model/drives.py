@@ -15,6 +15,7 @@ from ..core import BATCH_RESULTS, BELT_OUTPUTS, CoreModel
 from ..errors import ParameterError
 from ..files import json_number
 from .params import ParameterSet, implausible
+from .belt import ratio_text
 from .result import Outputs
 from .scales import SCALES, apply_multipliers
 from .scenario import DriveSpec, Scenario
@@ -233,8 +234,9 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
             w.append(
                 f"drive {r['name']}: the belt slips on its pulley ({r['position']}): T2 "
                 f"e^(mu theta) - T1 fell to {margin / 1e3:.1f} kN at "
-                f"{r['min_slip_margin_time']:.1f} s (T1/T2 up to {r['max_tension_ratio']:.2f} "
-                f"against its limit {r['slip_limit']:.2f}, {r['slip_duration']:.1f} s in all; "
+                f"{r['min_slip_margin_time']:.1f} s "
+                f"({ratio_text(r['max_tension_ratio'], r['slip_limit'], 'against its limit')}, "
+                f"{r['slip_duration']:.1f} s in all; "
                 "raise the take-up tension, its pulley's wrap or lagging friction "
                 "(belt.wrap_angle, belt.pulley_friction in its overrides), or lower its "
                 "drive.share)"
