@@ -14,8 +14,8 @@ import numpy as np
 from ..core import BATCH_RESULTS, BELT_OUTPUTS, CoreModel
 from ..errors import ParameterError
 from ..files import json_number
-from .params import ParameterSet, implausible
 from .belt import ratio_text
+from .params import ParameterSet, implausible
 from .result import Outputs
 from .scales import SCALES, apply_multipliers
 from .scenario import DriveSpec, Scenario
