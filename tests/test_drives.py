@@ -720,6 +720,16 @@ def test_a_share_short_for_the_motors_torque_limit_says_so(tmp_path):
     assert "check drive.share against the motors" in said and "(D6)" not in said
 
 
+def test_a_share_beyond_what_a_held_clutch_passes_says_so():
+    """A set share of 2 with the head's own induction motor on the tail: its clutch holds
+    (ring at rest) and passes its motor's torque, the head's at the same speed, so the
+    share stays 1; the warning says why, not that the share controller needs tuning."""
+    res = cstsim.simulate("belt-3km-head-tail", overrides={"drive.share": 2})
+    assert res.summary["drives"][1]["share_after_ramp"] == pytest.approx(1.0, abs=0.01)
+    said = _share_warning(res)
+    assert "its clutch held through the window" in said and "share_gain" not in said
+
+
 def test_drive_rule_messages_name_the_file_and_the_entry(tmp_path):
     """The core's rules of several drives in the usual form, file: drives[i] (name): key:
     reason; the count of followers as the file has them; two entries on one pulley by the

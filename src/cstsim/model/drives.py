@@ -272,7 +272,7 @@ def drives_warnings(rows: list[dict], followers: list[DriveRun]) -> list[str]:
                 "ramp is measured (lengthen scenario.duration)"
             )
         elif abs(got - want) > 0.05 * want:
-            why = _share_reason(d, got < want)
+            why = _share_reason(d, got < want, r["window"])
             w.append(
                 f"drive {r['name']}: it carries {got:.3f} of the master's torque after the ramp "
                 f"against the set {want:.3f}; {why}"
@@ -297,15 +297,20 @@ def motor_limit(d: DriveRun) -> tuple[float, str]:
 AT_LIMIT = 1e-3
 
 
-def _share_reason(d: DriveRun, below: bool) -> str:
+def _share_reason(d: DriveRun, below: bool, window: list | None = None) -> str:
     """Why a follower's share after the ramp is off the set one: its motor at its
     torque limit (below the share), a motor that holds its speed (the share frozen at
-    lockup, (D6)), or else the share controller."""
+    lockup, (D6)), its clutch held through the window (below: it passes all its motor
+    gives), or else the share controller."""
     model = d.params.display("motor.model")
     limit, what = motor_limit(d)
     tau = np.abs(d.outputs["tau_motor"])
     top = (1.0 - AT_LIMIT) * limit if math.isfinite(limit) else math.inf
     reached = np.flatnonzero(tau >= top)
+    t = d.outputs["time"]
+    clutch_held = window is not None and bool(
+        np.all(d.outputs["omega_ring"][(t >= window[0]) & (t <= window[1])] == 0.0)
+    )
     if below and reached.size:
         t = float(d.outputs["time"][reached[0]])
         return (
@@ -326,6 +331,13 @@ def _share_reason(d: DriveRun, below: bool) -> str:
             "pulleys turn at fixed speeds, the belt's strains are frozen and the share "
             "stays what it was at lockup (docs/model.md section 14, (D6)): give the "
             "motors' curves (motor.model = induction) for a share the controller keeps"
+        )
+    if below and clutch_held and not reached.size:
+        return (
+            "its clutch held through the window (its ring at rest), so the drive passes all "
+            "its motor gives at the belt's speed, and a clutch can trim a drive's torque only "
+            "down by slip: a larger share needs a motor with more torque at that speed (its "
+            "motor.* overrides) or a lower drive.share"
         )
     motor = (
         "its motor's torque is its motor_torque input"
