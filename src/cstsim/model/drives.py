@@ -307,9 +307,9 @@ def _share_reason(d: DriveRun, below: bool, window: list | None = None) -> str:
     tau = np.abs(d.outputs["tau_motor"])
     top = (1.0 - AT_LIMIT) * limit if math.isfinite(limit) else math.inf
     reached = np.flatnonzero(tau >= top)
-    t = d.outputs["time"]
+    times = d.outputs["time"]
     clutch_held = window is not None and bool(
-        np.all(d.outputs["omega_ring"][(t >= window[0]) & (t <= window[1])] == 0.0)
+        np.all(d.outputs["omega_ring"][(times >= window[0]) & (times <= window[1])] == 0.0)
     )
     if below and reached.size:
         t = float(d.outputs["time"][reached[0]])
