@@ -58,3 +58,8 @@ def cell(v: object) -> str:
     if isinstance(v, float) or type(v).__name__ in {"float64", "float32", "float16"}:
         return f"{v:.4g}" if v == v else ""
     return str(v)
+
+
+def count(n: int, word: str) -> str:
+    """``1 run``, ``3 runs``: a number and its noun (plural by an s)."""
+    return f"{n} {word}{'' if n == 1 else 's'}"

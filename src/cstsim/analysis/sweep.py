@@ -132,11 +132,17 @@ def run_sweep(
     units = result_units(spec)
     bad = [o for o in outputs if o not in units]
     if bad:
-        drives = ", and each drive's as <drive>.<result>" if spec.drives is not None else ""
+        drives = (
+            f"; and each follower's ({', '.join(d.name for d in spec.scenario.drives)}) as "
+            f"<drive>.<result>: {', '.join(DRIVE_RESULTS)}"
+            if spec.drives is not None
+            else ""
+        )
+        head = "(the head drive's, unprefixed) " if drives else ""
         raise ParameterError(
             [
                 f"--output {o}: not a run result{suggest(o, list(units))}; results are "
-                f"{', '.join(RESULT_NAMES)}{drives}"
+                f"{head}{', '.join(RESULT_NAMES)}{drives}"
                 for o in bad
             ]
         )

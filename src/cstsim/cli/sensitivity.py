@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..files import check_output_folder, out_name
+from ..text import count
 from .common import batch_status, positive_int, seed_int, write
 
 METHODS = {
@@ -88,7 +89,7 @@ def cmd_sensitivity(args) -> int:
         result = sensitivity.ANALYSES[args.method](study, workers=args.workers)
     files = write(out, lambda: sensitivity.save(result, out, overwrite=args.overwrite))
     print(
-        f"cstsim sensitivity {args.method}: {study.name}, {result.n_runs} runs "
+        f"cstsim sensitivity {args.method}: {study.name}, {count(result.n_runs, 'run')} "
         f"({result.n_failed} failed) in {result.wall_time:.2f} s"
     )
     for w in result.warnings:

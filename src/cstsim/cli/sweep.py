@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..files import out_name
 from ..model import DEFAULT_RTOL, DEFAULT_SCENARIO
+from ..text import count
 from .common import (
     add_implausible_option,
     add_limit_option,
@@ -104,7 +105,7 @@ def cmd_sweep(args) -> int:
         lambda: sweep.save(res, out, output, overwrite=args.overwrite, plot=not args.no_plot),
     )
     print(
-        f"cstsim sweep: {spec.scenario.name} on {spec.params.name}, {len(res.table)} runs "
+        f"cstsim sweep: {spec.scenario.name} on {spec.params.name}, {count(len(res.table), 'run')} "
         f"({res.n_failed} failed) over {', '.join(a.name for a in res.axes)}"
     )
     # a result a run does not have (no lockup) is an empty cell, as in the files
