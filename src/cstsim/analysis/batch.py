@@ -112,13 +112,11 @@ class RunSpec:
             allow_implausible=allow_implausible,
             several_drives=several_drives,
         )
-        if scn.drives:
-            if scales:
-                raise ParameterError(
-                    f"{scales_origin}: multipliers of a scenario with several drives are given "
-                    "as overrides (each drive's own values scaled)"
-                )
-            given = tuple((overrides or {}).items())
+        if scn.drives:  # the multipliers as the runs' overrides: each drive's values scaled
+            unknown = [k for k in scales or {} if k not in SCALES]
+            if unknown:
+                raise ParameterError([f"{scales_origin}: {k}: not a multiplier" for k in unknown])
+            given = tuple(({**(overrides or {}), **(scales or {})}).items())
             spec = cls(
                 scn,
                 pset,
@@ -365,14 +363,18 @@ def run_batch(
     duration. Options as :func:`run_task`."""
     names = list(names)
     check_names(names, "batch")
+    values = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    if values.shape[1] != len(names):
+        raise ValueError(f"values have {values.shape[1]} columns for {len(names)} names")
     ignored = ignored_load_settings(spec.params, [("batch", names)])
     # a follower's position, distance or share varied where it would do nothing (no
     # followers; its [[drives]] entry's own position and distance win), as --set is
     entry = {j: n for j, n in enumerate(names) if n in ENTRY_PARAMETERS}
-    if entry:  # given as a run's --set of the first row's values would be
-        first = np.atleast_2d(np.asarray(values, dtype=np.float64))[0]
-        probe = spec.params.with_overrides({n: float(first[j]) for j, n in entry.items()}, "batch")
-        ignored += entry_settings(spec.scenario, probe, "batch")
+    if entry and len(values):  # judged as a run's --set of the first row's values
+        first = {n: float(values[0, j]) for j, n in entry.items()}
+        ignored += entry_settings(
+            spec.scenario, spec.params.with_overrides(first, "batch"), "batch"
+        )
     if ignored:
         raise ParameterError(ignored)
     bad_series = [c for c in series if c not in OUTPUT_NAMES]
@@ -380,9 +382,6 @@ def run_batch(
         raise ParameterError([f"batch: {c}: unknown output" for c in bad_series])
     if series:
         check_samples(n_samples)
-    values = np.atleast_2d(np.asarray(values, dtype=np.float64))
-    if values.shape[1] != len(names):
-        raise ValueError(f"values have {values.shape[1]} columns for {len(names)} names")
     if spec.drives is not None:  # several drives: each row simulated, multipliers as given
         if series:
             raise ParameterError(
