@@ -202,6 +202,10 @@ def test_a_sweep_of_several_drives_is_their_runs_row_by_row(tmp_path, capsys):
     assert rc == LIMIT_FAILED and list(table["passed"]) == [False, True], text
     assert "tail.share_after_ramp" in text and "[degC]" in text
     assert json.loads((out / "summary.json").read_text())["drives"] == ["tail"]
+    # each run's warnings are kept, and the terminal names the runs' own: at a share of
+    # 0.3 the tail holds back less; the column has every warning of every run
+    assert "warnings" in table and table["warnings"].str.len().gt(0).all()
+    assert "warning at drive.share = 0.3" in text or "warning (every run)" in text
     # a refused point fails alone, named with its reason
     rc = main([*base, "--vary", "clutch.separator_discs=-1", "--out", str(out), "--overwrite"])
     text = capsys.readouterr().out

@@ -54,6 +54,8 @@ RESULT_UNITS = {c.name: c.unit for c in BATCH_RESULTS}
 # the status of a simulated run (several drives) whose values are refused, or that the
 # solver could not finish, as the C batch gives them
 E_PARAM, E_SOLVER = int(lib.CST_E_PARAM), int(lib.CST_E_SOLVER)
+# between the warnings of one run in a batch's warnings column (a warning has "; " in it)
+WARNING_SEPARATOR = " | "
 
 
 @dataclass(frozen=True)
@@ -190,6 +192,9 @@ class ChunkResult:
     status: np.ndarray
     errors: list[str]
     series: np.ndarray | None
+    # per run, its warnings joined by " | " (a simulated run's, with several drives); None
+    # where the runs give none (the C batch)
+    warnings: list[str] | None = None
 
 
 def check_samples(n_samples) -> None:
@@ -296,7 +301,7 @@ class DrivesTask:
         k = len(self.result_names)
         out = np.full((len(values), k), np.nan)
         status = np.zeros(len(values), dtype=np.intc)
-        errors = []
+        errors, warnings = [], []
         for i, row in enumerate(values):
             given = dict(src.overrides) | {
                 n: float(v) for n, v in zip(self.names, row, strict=True)
@@ -316,12 +321,14 @@ class DrivesTask:
             except CstError as exc:  # this row's values, or its run, failed
                 status[i] = E_PARAM if isinstance(exc, ParameterError) else E_SOLVER
                 errors.append(str(exc).replace("\n", "; "))
+                warnings.append("")
                 continue
             out[i] = [res.results[n] for n in RESULT_NAMES] + drive_result_values(
                 res.drives, res.summary["drives"]
             )
             errors.append("")
-        return ChunkResult(start, out, status, errors, None)
+            warnings.append(WARNING_SEPARATOR.join(res.summary["warnings"]))
+        return ChunkResult(start, out, status, errors, None, warnings)
 
 
 @dataclass(frozen=True)
@@ -467,6 +474,8 @@ def run_task(
         table[name] = results[:, j]
     table["status"] = np.concatenate([c.status for c in chunks]) if chunks else np.empty(0, int)
     table["error"] = [e for c in chunks for e in c.errors]
+    if chunks and chunks[0].warnings is not None:
+        table["warnings"] = [w for c in chunks for w in c.warnings or [""] * len(c.status)]
     out = BatchResult(table)
     if chunks and chunks[0].series is not None:
         out.series = np.concatenate([c.series for c in chunks])

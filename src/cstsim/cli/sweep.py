@@ -112,6 +112,7 @@ def cmd_sweep(args) -> int:
     shown = sweep.with_units(sweep.shown_table(res))
     print(shown.to_string(index=False, na_rep="", float_format=lambda v: f"{v:.4g}"))
     print_failures(res)
+    print_warnings(res)
     if res.limits:
         which = ", ".join(a.text for a in res.limits)
         print(f"  limits: {sum(res.passed)} of {len(res.passed)} runs pass {which}")
@@ -128,3 +129,34 @@ def print_failures(res, most: int = 5) -> None:
         print(f"  failed: {point}: {row['error'] or 'status ' + str(row['status'])}")
     if len(failed) > most:
         print(f"  ... and {len(failed) - most} more failed runs (see the error column)")
+
+
+def print_warnings(res, most: int = 3) -> None:
+    """The runs' warnings (a simulated run's, with several drives: a belt slipping on a
+    pulley, a share not reached): those every run has once, then what each of the first
+    ``most`` runs has beyond them; all are in the table's warnings column."""
+    from ..analysis.batch import WARNING_SEPARATOR
+
+    if "warnings" not in res.table:
+        return
+    ok = res.table[res.table["status"] == 0]
+    lists = [w.split(WARNING_SEPARATOR) if w else [] for w in ok["warnings"]]
+    if not any(lists):
+        return
+    common = [w for w in lists[0] if all(w in other for other in lists[1:])]
+    for w in common:
+        print(f"  warning (every run): {w}")
+    shown = 0
+    for (_, row), own in zip(ok.iterrows(), lists, strict=True):
+        extra = [w for w in own if w not in common]
+        if not extra:
+            continue
+        if shown == most:
+            print("  ... more runs warned (see the warnings column)")
+            break
+        point = ", ".join(f"{a.name} = {a.text(row[a.name])}" for a in res.axes)
+        for w in extra[:most]:
+            print(f"  warning at {point}: {w}")
+        if len(extra) > most:
+            print(f"  ... and {len(extra) - most} more at {point}")
+        shown += 1
