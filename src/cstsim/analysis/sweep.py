@@ -66,6 +66,11 @@ def parse_axis(text: str) -> Axis:
     if not sep or not name or not body.strip():
         raise ParameterError(f"--vary {text}: expected NAME=LOW..HIGH:N or NAME=V1,V2,...")
     why = name_problem(name)
+    if why == "" and name.startswith("scenario."):
+        raise ParameterError(
+            f"--vary {text}: {name!r} is a scenario setting, which a sweep does not vary; "
+            f"give it for every run with --set {name}=..., or run one sweep per value"
+        )
     if why == "":
         known = [*PARAMETERS, *SCALES]
         raise ParameterError(f"--vary {text}: {name!r} is not a parameter{suggest(name, known)}")
