@@ -131,6 +131,18 @@ def test_limits_pass_fail_and_exit_status(tmp_path, capsys):
         assert rc == 0, summary["limits"]
         if name == "min_slip_margin":
             assert summary["limits"][0]["value"] == summary["belt"]["min_slip_margin"]
+    # a limit on a result this configuration cannot have (no lube stream, no belt) is an
+    # input error, not a FAIL of "none", and writes nothing
+    capsys.readouterr()
+    folder = tmp_path / "none"
+    assert (
+        main([*args, "--out", str(folder), "--limit", "peak_oil_outlet_temperature<=90degC"]) == 2
+    )
+    assert "it needs a lube stream through the pack" in capsys.readouterr().err
+    assert not folder.exists()
+    sweep = ["sweep", "cst-start", "--vary", "load.scale=1,1.1", "--limit", "min_slip_margin>=0N"]
+    assert main([*sweep, "--out", str(folder), "--set", "scenario.duration=80"]) == 2
+    assert "it needs a belt (load.model = belt)" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(

@@ -186,6 +186,33 @@ def judge_drives(
     return out
 
 
+# results a configuration has only with a part it may lack: what it needs
+NEEDS = {
+    "peak_oil_outlet_temperature": "a lube stream through the pack (the groove-flow cooling)",
+    "peak_sump_temperature": "a sump ([sump] in the parameter set)",
+    "peak_belt_tension": "a belt (load.model = belt)",
+    "min_belt_tension": "a belt (load.model = belt)",
+    "min_slip_margin": "a belt (load.model = belt)",
+    "peak_motor_current": "a motor current estimate (an induction motor with "
+    "motor.rated_current, or a curve with currents)",
+}
+
+
+def unjudged(verdicts: Sequence[Sequence[Verdict]], where: str = "--limit") -> list[str]:
+    """The limits on a result no run of ``verdicts`` (per run, one per limit) has because
+    the configuration lacks what makes it (:data:`NEEDS`), as input errors: such a limit
+    cannot pass."""
+    out = []
+    for k, lim in enumerate(verdicts[0] if verdicts else []):
+        need = NEEDS.get(lim.limit.result or "")
+        if need and all(math.isnan(row[k].value) for row in verdicts):
+            out.append(
+                f"{where} {lim.limit.text}: {lim.limit.name} has no value here: it needs "
+                f"{need}, which this configuration does not have"
+            )
+    return out
+
+
 def channels(limits: Sequence[Limit]) -> list[str]:
     """The output channels the limits judge over the series."""
     return sorted({lim.name for lim in limits if lim.result is None})

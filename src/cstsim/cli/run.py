@@ -141,7 +141,8 @@ def print_summary(result, files) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..analysis.limits import judge, judge_drives, parse_limits
+    from ..analysis.limits import judge, judge_drives, parse_limits, unjudged
+    from ..errors import ParameterError
     from ..model.params import parse_assignments
     from ..model.simulation import simulate
 
@@ -174,6 +175,9 @@ def cmd_run(args) -> int:
         )
     else:
         verdicts = judge(limits, result.results, result.outputs)
+    problems = unjudged([verdicts])
+    if problems:
+        raise ParameterError(problems)
     if limits:
         result.summary["limits"] = [v.describe() for v in verdicts]
         result.summary["limits_passed"] = all(v.passed for v in verdicts)

@@ -72,7 +72,7 @@ def add_commands(sub, common: argparse.ArgumentParser) -> None:
 def cmd_sweep(args) -> int:
     from ..analysis import sweep
     from ..analysis.batch import RunSpec
-    from ..analysis.limits import parse_limits
+    from ..analysis.limits import parse_limits, unjudged
     from ..errors import ParameterError
     from ..model.params import parse_assignments
 
@@ -98,6 +98,10 @@ def cmd_sweep(args) -> int:
     )
     res = sweep.run_sweep(spec, axes, outputs, limits, workers=args.workers)
     res.overrides = given
+    ran = [v for v, ok in zip(res.verdicts, res.table["status"] == 0, strict=True) if ok]
+    problems = unjudged(ran)
+    if problems:
+        raise ParameterError(problems)
     out = Path(args.out) if args.out else Path("out") / out_name(f"{spec.scenario.name}-sweep")
     output = output_options(args, spec.scenario.output)
     files = write(
