@@ -52,8 +52,10 @@ void cst_free(cst_model *m)
     free(m->bp);
     free(m->hist.t);
     free(m->hist.v);
+    free(m->hist.hunt);
     free(m->hist_f.t);
     free(m->hist_f.v);
+    free(m->hist_f.hunt);
     free(m->scratch);
     free(m->belt_T);
     free(m->dense_y);

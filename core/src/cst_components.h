@@ -113,6 +113,11 @@ typedef struct htc_history {
     int cap, start, count;
     double *t, *v;
     double min_spacing;
+    /* the sample history_eval found last, where its next search starts (the
+     * queries of a step lie close together); behind a pointer, so that a const
+     * history updates it, and a hint only: any value, or none (NULL), gives
+     * the same results */
+    int *hunt;
 } htc_history;
 
 void history_reset(htc_history *h, double min_spacing);

@@ -86,6 +86,8 @@ void history_reset(htc_history *h, double min_spacing)
     h->start = 0;
     h->count = 0;
     h->min_spacing = min_spacing;
+    if (h->hunt)
+        *h->hunt = 0;
 }
 
 int history_wants(const htc_history *h, double t, int force)
@@ -102,6 +104,8 @@ int history_append(htc_history *h, double t, double v, double oldest_needed, int
     while (h->count > 2 && HT(h, 1) <= oldest_needed) {
         h->start = (h->start + 1) % h->cap;
         h->count--;
+        if (h->hunt && *h->hunt > 0)
+            (*h->hunt)--; /* the same sample, one place nearer the oldest */
     }
     if (h->count == h->cap)
         return -1;
@@ -110,6 +114,60 @@ int history_append(htc_history *h, double t, double v, double oldest_needed, int
     h->v[k] = v;
     h->count++;
     return 0;
+}
+
+/* Whether sample i lies before t: at or before it (+tol) for the right-hand
+ * value, strictly before it (-tol) for the left-hand value.  The samples are
+ * in time order, so this holds up to some sample and not after it. */
+static inline int before(const htc_history *h, int i, double t, double tol, int right)
+{
+    const double ti = HT(h, i);
+    return right ? (ti <= t + tol) : (ti < t - tol);
+}
+
+/* The last sample before t (see before), or 0 if none.  Found from the last
+ * search's sample: steps of 1, 2, 4, ... away from it until they bracket the
+ * answer, then bisection inside the bracket.  The queries of a step lie a few
+ * samples apart, where a bisection of the whole history costs log2(count)
+ * probes every time; as "before" holds on a prefix of the samples, both find
+ * the same one. */
+static int last_before(const htc_history *h, double t, double tol, int right)
+{
+    const int n = h->count;
+    int g = h->hunt ? *h->hunt : 0;
+    g = g < 0 ? 0 : (g > n - 1 ? n - 1 : g);
+    int lo, hi; /* the answer is in [lo, hi], lo before t unless lo = 0 */
+    if (before(h, g, t, tol, right)) {
+        int step = 1;
+        lo = g;
+        while (lo + step <= n - 1 && before(h, lo + step, t, tol, right)) {
+            lo += step;
+            step *= 2;
+        }
+        hi = lo + step <= n - 1 ? lo + step - 1 : n - 1;
+    } else {
+        int step = 1, after = g; /* the first sample known not before t */
+        lo = 0;
+        while (after - step >= 0) {
+            if (before(h, after - step, t, tol, right)) {
+                lo = after - step;
+                break;
+            }
+            after -= step;
+            step *= 2;
+        }
+        hi = after - 1;
+    }
+    while (lo < hi) {
+        const int mid = (lo + hi + 1) / 2;
+        if (before(h, mid, t, tol, right))
+            lo = mid;
+        else
+            hi = mid - 1;
+    }
+    if (h->hunt)
+        *h->hunt = lo;
+    return lo;
 }
 
 double history_eval(const htc_history *h, double t, int right)
@@ -123,18 +181,9 @@ double history_eval(const htc_history *h, double t, int right)
         return HV(h, n - 1);
     /* tolerance against rounding of the delayed breakpoint times */
     const double tol = 1e-9 * (1.0 + fabs(t));
-    /* i = last sample with t_i <= t (+tol) for the right-hand value, or
+    /* the last sample with t_i <= t (+tol) for the right-hand value, or
      * t_i < t (-tol) for the left-hand value */
-    int lo = 0, hi = n - 1;
-    while (lo < hi) {
-        const int mid = (lo + hi + 1) / 2;
-        const double tm = HT(h, mid);
-        const int ok = right ? (tm <= t + tol) : (tm < t - tol);
-        if (ok)
-            lo = mid;
-        else
-            hi = mid - 1;
-    }
+    const int lo = last_before(h, t, tol, right);
     if (lo >= n - 1)
         return HV(h, n - 1);
     const double t0 = HT(h, lo), t1 = HT(h, lo + 1);

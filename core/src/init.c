@@ -438,14 +438,16 @@ int model_allocate(cst_model *m, int n, int n_events)
         m->hist.cap = CST_HISTORY_CAP;
         m->hist.t = malloc(CST_HISTORY_CAP * sizeof(double));
         m->hist.v = malloc(CST_HISTORY_CAP * sizeof(double));
-        if (!m->hist.t || !m->hist.v)
+        m->hist.hunt = calloc(1, sizeof(int));
+        if (!m->hist.t || !m->hist.v || !m->hist.hunt)
             return set_error(m, CST_E_MEMORY, "out of memory");
     }
     if (m->has_delay && m->groove && !m->hist_f.t) {
         m->hist_f.cap = CST_HISTORY_CAP;
         m->hist_f.t = malloc(CST_HISTORY_CAP * sizeof(double));
         m->hist_f.v = malloc(CST_HISTORY_CAP * sizeof(double));
-        if (!m->hist_f.t || !m->hist_f.v)
+        m->hist_f.hunt = calloc(1, sizeof(int));
+        if (!m->hist_f.t || !m->hist_f.v || !m->hist_f.hunt)
             return set_error(m, CST_E_MEMORY, "out of memory");
     }
     m->ndbp = 0;

@@ -340,6 +340,8 @@ static int get_history(reader *r, htc_history *h)
             return 1;
     }
     h->count = count;
+    if (h->hunt)
+        *h->hunt = 0;
     return 0;
 }
 

@@ -16,7 +16,7 @@
 #define _POSIX_C_SOURCE 200809L
 
 #include "test_support.h"
-#include "internal.h" /* the belt: its Jacobian against its rates */
+#include "internal.h" /* the belt: its Jacobian against its rates; the HTC history */
 
 #include <float.h>
 #include <pthread.h>
@@ -864,6 +864,106 @@ static void test_drives(void)
     cst_free(f);
 }
 
+/* ---- the HTC delay's history ---------------------------------------------------- */
+
+/* history_eval as it was before it hunted from its last sample: a bisection of
+ * the whole history, the reference of test_history_hunt. */
+static double history_bisected(const htc_history *h, double t, int right)
+{
+#define REF_T(i) h->t[(h->start + (i)) % h->cap]
+#define REF_V(i) h->v[(h->start + (i)) % h->cap]
+    const int n = h->count;
+    if (n == 0)
+        return NAN;
+    if (t <= REF_T(0))
+        return REF_V(0);
+    if (t >= REF_T(n - 1))
+        return REF_V(n - 1);
+    const double tol = 1e-9 * (1.0 + fabs(t));
+    int lo = 0, hi = n - 1;
+    while (lo < hi) {
+        const int mid = (lo + hi + 1) / 2;
+        const double tm = REF_T(mid);
+        if (right ? (tm <= t + tol) : (tm < t - tol))
+            lo = mid;
+        else
+            hi = mid - 1;
+    }
+    if (lo >= n - 1)
+        return REF_V(n - 1);
+    const double t0 = REF_T(lo), t1 = REF_T(lo + 1), v0 = REF_V(lo), v1 = REF_V(lo + 1);
+    if (!(t1 > t0))
+        return right ? v1 : v0;
+    double w = (t - t0) / (t1 - t0);
+    w = w < 0.0 ? 0.0 : (w > 1.0 ? 1.0 : w);
+    return v0 + w * (v1 - v0);
+#undef REF_T
+#undef REF_V
+}
+
+/* a reproducible uniform number in [0, 1) */
+static double uniform(unsigned long long *s)
+{
+    *s = *s * 6364136223846793005ull + 1442695040888963407ull;
+    return (double)(*s >> 11) * (1.0 / 9007199254740992.0);
+}
+
+/* history_eval hunts from the sample it found last: it must give what a bisection
+ * of the whole history gives, bit for bit, at and around the samples (within and
+ * beyond the tolerance), between them, outside them, at repeated times (the
+ * samples of a jump), after the oldest samples are dropped (the ring wrapping
+ * round), after a reset, from a hint that is stale or out of range, and without
+ * one. */
+static void test_history_hunt(void)
+{
+    enum { CAP = 48 };
+    double ts[CAP], vs[CAP];
+    int hunt = 0;
+    unsigned long long seed = 12345;
+    int queries = 0, wrong = 0, wrapped = 0;
+    for (int run = 0; run < 6; run++) {
+        htc_history h = {CAP, 0, 0, ts, vs, 0.0, run == 5 ? NULL : &hunt};
+        const double t0 = run < 3 ? 0.0 : 1e3 * run; /* the tolerance grows with t */
+        history_reset(&h, run % 2 ? 1e-3 : 0.0);
+        double t = t0;
+        for (int k = 0; k < 600; k++) {
+            const double u = uniform(&seed);
+            const int jump = u < 0.1; /* a forced sample at the time of the last */
+            if (!jump)
+                t += u < 0.2 ? 3e-10 * (1.0 + fabs(t)) : 0.05 * uniform(&seed);
+            if (history_append(&h, t, 100.0 * uniform(&seed), t - 0.5, jump) != 0)
+                die("history: buffer full in test_history_hunt");
+            wrapped |= h.start + h.count > CAP;
+            if (run == 2 && k == 300)
+                history_reset(&h, 0.0);
+            if (h.count == 0)
+                continue;
+            if (h.hunt && k % 50 == 7)
+                *h.hunt = k % 100 == 7 ? -3 : 10 * CAP; /* a hint out of range */
+            const double first = ts[h.start], last = ts[(h.start + h.count - 1) % CAP];
+            for (int q = 0; q < 12; q++) {
+                const double tol = 1e-9 * (1.0 + fabs(t));
+                const double near[5] = {0.0, 0.5 * tol, -0.5 * tol, 2.0 * tol, -2.0 * tol};
+                const int i = (int)(uniform(&seed) * h.count);
+                double tq = q < 5 ? ts[(h.start + i) % CAP] + near[q]
+                                  : first - 0.01 + (last - first + 0.02) * uniform(&seed);
+                if (q == 11) /* the queries of a step: a stretch near the newest */
+                    tq = last - 0.2 * uniform(&seed);
+                for (int right = 0; right < 2; right++) {
+                    const double a = history_eval(&h, tq, right);
+                    const double b = history_bisected(&h, tq, right);
+                    queries++;
+                    wrong += memcmp(&a, &b, sizeof a) != 0;
+                }
+            }
+        }
+    }
+    check(wrong == 0 && wrapped && queries > 40000,
+          "history: hunting from the last sample gives the bisection's value bit for bit "
+          "(%d of %d queries differ; ring wrapped: %d)",
+          wrong, queries, wrapped);
+}
+
 int main(void)
 {
     result solo[N_SCENARIOS];
@@ -903,6 +1003,7 @@ int main(void)
     test_belt();
     test_belt_jacobian();
     test_drives();
+    test_history_hunt();
 
     for (int w = 0; w < N_SCENARIOS; w++)
         free(solo[w].rows);
