@@ -112,6 +112,9 @@ void ros_first_step(ros_work *w, double t_target);
 int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target);
 /* Interpolated state at t within the last accepted piece. */
 void ros_dense(const ros_work *w, double t, double *y);
+/* The same for state i alone, bit for bit ros_dense's, for callers that need
+ * no more. */
+double ros_dense_one(const ros_work *w, double t, int i);
 
 /* small dense linear algebra */
 int lu_factor(int n, double *a, int *piv);

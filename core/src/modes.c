@@ -111,11 +111,22 @@ static void damage_rates(const cst_model *m, double t, const double *y, double *
     *exc = thermal_excess(y[m->ix_T], P(m, SEPARATOR_LIMIT));
 }
 
-/* T_SD - T_lim on the dense output */
-static double above(const cst_model *m, const ros_work *w, double t, double *y)
+/* T_SD - T_lim on the dense output (of T_SD alone: the integrals sample it
+ * often, and need no other state) */
+static double above(const cst_model *m, const ros_work *w, double t)
 {
-    ros_dense(w, t, y);
-    return y[m->ix_T] - P(m, SEPARATOR_LIMIT);
+    return ros_dense_one(w, t, m->ix_T) - P(m, SEPARATOR_LIMIT);
+}
+
+/* The states damage_rates reads, T_SD and the oil nodes', on the dense output
+ * into y (the others are left as they are). */
+static void dense_temperatures(const cst_model *m, const ros_work *w, double t, double *y)
+{
+    y[m->ix_T] = ros_dense_one(w, t, m->ix_T);
+    if (m->sump)
+        y[m->ix_Ts] = ros_dense_one(w, t, m->ix_Ts);
+    if (m->pack_oil)
+        y[m->ix_Tpo] = ros_dense_one(w, t, m->ix_Tpo);
 }
 
 /* Three-point Gauss-Legendre on [a, b] of both rates, added to out[0..1]. */
@@ -128,7 +139,7 @@ static void gauss3(const cst_model *m, const ros_work *w, double a, double b, do
     for (int i = 0; i < 3; i++) {
         const double t = c + r * x[i];
         double ox, exc;
-        ros_dense(w, t, y);
+        dense_temperatures(m, w, t, y);
         damage_rates(m, t, y, &ox, &exc);
         out[0] += r * wt[i] * ox;
         out[1] += r * wt[i] * exc;
@@ -143,10 +154,10 @@ static void gauss3(const cst_model *m, const ros_work *w, double a, double b, do
 static void damage_over(const cst_model *m, const ros_work *w, double a, double b, double *out)
 {
     double *y = m->dense_y; /* a buffer of its own: the caller's scratch may be in use */
-    double ta = a, ga = above(m, w, a, y);
+    double ta = a, ga = above(m, w, a);
     /* well below the limit at both ends and the middle (the usual case): no kink to
      * find, nothing above it */
-    if (ga < -1.0 && above(m, w, b, y) < -1.0 && above(m, w, 0.5 * (a + b), y) < -1.0) {
+    if (ga < -1.0 && above(m, w, b) < -1.0 && above(m, w, 0.5 * (a + b)) < -1.0) {
         double part[2] = {0.0, 0.0};
         gauss3(m, w, a, b, y, part);
         out[0] += part[0];
@@ -158,11 +169,11 @@ static void damage_over(const cst_model *m, const ros_work *w, double a, double 
     const int ns = 8;
     for (int i = 1; i <= ns && b > a; i++) {
         const double tb = i == ns ? b : a + (b - a) * i / ns;
-        const double gb = above(m, w, tb, y);
+        const double gb = above(m, w, tb);
         if ((ga > 0.0) != (gb > 0.0)) {
             double lo = ta, hi = tb, glo = ga;
             for (int k = 0; k < 60 && hi - lo > 1e-12 * (b - a); k++) {
-                const double mid = 0.5 * (lo + hi), gm = above(m, w, mid, y);
+                const double mid = 0.5 * (lo + hi), gm = above(m, w, mid);
                 if ((gm > 0.0) == (glo > 0.0)) {
                     lo = mid;
                     glo = gm;
@@ -183,7 +194,7 @@ static void damage_over(const cst_model *m, const ros_work *w, double a, double 
         gauss3(m, w, edges[k], edges[k + 1], y, part);
         out[0] += part[0];
         out[1] += part[1];
-        if (above(m, w, 0.5 * (edges[k] + edges[k + 1]), y) > 0.0)
+        if (above(m, w, 0.5 * (edges[k] + edges[k + 1])) > 0.0)
             out[2] += edges[k + 1] - edges[k];
     }
 }

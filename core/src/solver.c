@@ -358,6 +358,12 @@ void ros_start(ros_work *w, double t, const double *y)
     memset(w->dense[1], 0, (size_t)w->n * sizeof(double));
 }
 
+/* State i of the continuous extension at th = (t - t_step0) / h_step, th1 = 1 - th. */
+static inline double dense_at(const ros_work *w, double th, double th1, int i)
+{
+    return th1 * w->yold[i] + th * (w->ynew[i] + th1 * (w->dense[0][i] + th * w->dense[1][i]));
+}
+
 void ros_dense(const ros_work *w, double t, double *y)
 {
     const int n = w->n;
@@ -367,8 +373,15 @@ void ros_dense(const ros_work *w, double t, double *y)
     }
     const double th = (t - w->t_step0) / w->h_step, th1 = 1.0 - th;
     for (int i = 0; i < n; i++)
-        y[i] = th1 * w->yold[i] +
-               th * (w->ynew[i] + th1 * (w->dense[0][i] + th * w->dense[1][i]));
+        y[i] = dense_at(w, th, th1, i);
+}
+
+double ros_dense_one(const ros_work *w, double t, int i)
+{
+    if (!(w->h_step > 0.0))
+        return w->ynew[i];
+    const double th = (t - w->t_step0) / w->h_step, th1 = 1.0 - th;
+    return dense_at(w, th, th1, i);
 }
 
 /* ---- one step ----------------------------------------------------------- */
