@@ -112,8 +112,9 @@ void ros_first_step(ros_work *w, double t_target);
 int ros_advance(ros_work *w, const ros_callbacks *cb, double t_target);
 /* Interpolated state at t within the last accepted piece. */
 void ros_dense(const ros_work *w, double t, double *y);
-/* The same for state i alone, bit for bit ros_dense's, for callers that need
- * no more. */
+/* The same for the leading k states alone, and for state i alone: each value
+ * bit for bit ros_dense's, for callers that need no more. */
+void ros_dense_leading(const ros_work *w, double t, int k, double *y);
 double ros_dense_one(const ros_work *w, double t, int i);
 
 /* small dense linear algebra */

@@ -726,7 +726,9 @@ int model_on_step(void *ctx, const ros_work *w, double t0, double t1)
             const double s = i == n_in ? t1 : t0 + (t1 - t0) * i / n_in;
             if (!history_wants(&m->hist, s, 0))
                 continue;
-            ros_dense(w, s, y);
+            /* the states before the quadratures alone: the HTC's drivers, like
+             * every rate, read none of the quadratures (which trail them) */
+            ros_dense_leading(w, s, w->n_dyn, y);
             if ((rc = model_record_htc(m, s, y, 0)))
                 return rc;
         }

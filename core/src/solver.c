@@ -364,16 +364,20 @@ static inline double dense_at(const ros_work *w, double th, double th1, int i)
     return th1 * w->yold[i] + th * (w->ynew[i] + th1 * (w->dense[0][i] + th * w->dense[1][i]));
 }
 
-void ros_dense(const ros_work *w, double t, double *y)
+void ros_dense_leading(const ros_work *w, double t, int k, double *y)
 {
-    const int n = w->n;
     if (!(w->h_step > 0.0)) {
-        memcpy(y, w->ynew, (size_t)n * sizeof(double));
+        memcpy(y, w->ynew, (size_t)k * sizeof(double));
         return;
     }
     const double th = (t - w->t_step0) / w->h_step, th1 = 1.0 - th;
-    for (int i = 0; i < n; i++)
+    for (int i = 0; i < k; i++)
         y[i] = dense_at(w, th, th1, i);
+}
+
+void ros_dense(const ros_work *w, double t, double *y)
+{
+    ros_dense_leading(w, t, w->n, y);
 }
 
 double ros_dense_one(const ros_work *w, double t, int i)

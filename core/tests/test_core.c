@@ -864,6 +864,43 @@ static void test_drives(void)
     cst_free(f);
 }
 
+/* ---- the solver's dense output ------------------------------------------------- */
+
+/* ros_dense_one (the damage integrals) and ros_dense_leading (the HTC history's
+ * samples) give ros_dense's values bit for bit, on the last piece of a run of
+ * cst-start and at its ends. */
+static void test_dense_parts(void)
+{
+    cst_model *m = make_scenario(CST_START, 0.0);
+    result r;
+    run_model(m, &SCENARIOS[CST_START], &r);
+    const ros_work *w = m->w;
+    const int n = w->n;
+    double *full = xmalloc((size_t)n * sizeof(double)), *part = xmalloc((size_t)n * sizeof(double));
+    int wrong = 0, points = 0;
+    for (int q = 0; q <= 8; q++) {
+        const double t = w->t_step0 + w->h_step * q / 8.0;
+        ros_dense(w, t, full);
+        for (int i = 0; i < n; i++)
+            part[i] = -1.0;
+        ros_dense_leading(w, t, w->n_dyn, part);
+        for (int i = 0; i < n; i++) {
+            const double one = ros_dense_one(w, t, i);
+            wrong += memcmp(&one, &full[i], sizeof one) != 0;
+            wrong += i < w->n_dyn ? memcmp(&part[i], &full[i], sizeof one) != 0 : part[i] != -1.0;
+        }
+        points++;
+    }
+    check(r.rc == 0 && w->h_step > 0.0 && w->n_dyn < n && wrong == 0,
+          "dense output: one state, and the %d leading of %d, bit for bit ros_dense's at %d "
+          "points of the last piece (%d values differ)",
+          w->n_dyn, n, points, wrong);
+    free(full);
+    free(part);
+    free(r.rows);
+    cst_free(m);
+}
+
 /* ---- the HTC delay's history ---------------------------------------------------- */
 
 /* history_eval as it was before it hunted from its last sample: a bisection of
@@ -1003,6 +1040,7 @@ int main(void)
     test_belt();
     test_belt_jacobian();
     test_drives();
+    test_dense_parts();
     test_history_hunt();
 
     for (int w = 0; w < N_SCENARIOS; w++)
