@@ -70,6 +70,10 @@ struct ros_work {
     double *f0, *ft, *ys, *fs, *ynew, *k[6], *dense[2], *yold;
     double *jac, *lu, *g0, *g1, *gtmp;
     int *piv;
+    /* The dense path's nonzeros, found after each factorisation, for the
+     * stages' solves: its LU's by nz_l and nz_u (lu_nonzeros), then the columns
+     * of the quadratures' row nd + q of J at nz[nz_q[q] .. nz_q[q + 1] - 1]. */
+    int *nz, *nz_l, *nz_u, *nz_q;
     /* A bordered band (ros_create_banded), ml = -1 for dense: the leading nb
      * states are a dense border, the next n_dyn - nb a band of bandwidths ml,
      * mu; the border's rows reach the first kc band states and the first kc
@@ -120,6 +124,14 @@ double ros_dense_one(const ros_work *w, double t, int i);
 /* small dense linear algebra */
 int lu_factor(int n, double *a, int *piv);
 void lu_solve(int n, const double *lu, const int *piv, double *b);
+/* The nonzeros of such an LU off its diagonal: the rows of L's column k at
+ * nz[l[k] .. l[k + 1] - 1], the columns of U's row i at nz[u[i] .. u[i + 1] - 1]
+ * (increasing; nz holds n (n - 1) at most, l and u n + 1); returns their count.
+ * lu_solve_nonzeros is lu_solve over them: the same values, but for the sign of
+ * a zero. */
+int lu_nonzeros(int n, const double *lu, int *nz, int *l, int *u);
+void lu_solve_nonzeros(int n, const double *lu, const int *piv, const int *nz, const int *l,
+                       const int *u, double *b);
 /* banded LU: a holds row i's columns i - ml .. i + mu + ml at
  * a[i * (2 ml + mu + 1) + (j - i + ml)], the last ml of them zero on entry */
 int band_lu_factor(int n, int ml, int mu, double *a, int *piv);

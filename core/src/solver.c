@@ -240,6 +240,59 @@ void band_lu_solve(int n, int ml, int mu, const double *a, const double *lm, con
         band_solve_body(n, ml, mu, a, lm, piv, b);
 }
 
+/* The dense LU over its nonzeros (cst_solver.h). */
+int lu_nonzeros(int n, const double *lu, int *nz, int *l, int *u)
+{
+    int c = 0;
+    for (int k = 0; k < n; k++) {
+        l[k] = c;
+        for (int i = k + 1; i < n; i++)
+            if (lu[i * n + k] != 0.0)
+                nz[c++] = i;
+    }
+    l[n] = c;
+    for (int i = 0; i < n; i++) {
+        u[i] = c;
+        for (int j = i + 1; j < n; j++)
+            if (lu[i * n + j] != 0.0)
+                nz[c++] = j;
+    }
+    u[n] = c;
+    return c;
+}
+
+/* lu_solve's terms in its order, less those of an entry that is 0 (or -0).  Such a
+ * term is +-0, and leaving it out changes a sum only where the sum is zero, and
+ * then only its sign.  Inlined into the stages' solve (solve_scaled). */
+static ALWAYS_INLINE void solve_nonzeros_body(int n, const double *lu, const int *piv,
+                                              const int *nz, const int *l, const int *u,
+                                              double *b)
+{
+    for (int k = 0; k < n; k++) {
+        const int p = piv[k];
+        if (p != k) {
+            const double tmp = b[k];
+            b[k] = b[p];
+            b[p] = tmp;
+        }
+    }
+    for (int k = 0; k < n; k++)
+        for (int q = l[k]; q < l[k + 1]; q++)
+            b[nz[q]] -= lu[nz[q] * n + k] * b[k];
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int q = u[i]; q < u[i + 1]; q++)
+            s -= lu[i * n + nz[q]] * b[nz[q]];
+        b[i] = s / lu[i * n + i];
+    }
+}
+
+void lu_solve_nonzeros(int n, const double *lu, const int *piv, const int *nz, const int *l,
+                       const int *u, double *b)
+{
+    solve_nonzeros_body(n, lu, piv, nz, l, u, b);
+}
+
 /* ---- workspace -------------------------------------------------------- */
 
 static ros_work *create(int n, int n_events, int nb, int kc, int ml, int mu)
@@ -282,9 +335,16 @@ static ros_work *create(int n, int n_events, int nb, int kc, int ml, int mu)
     w->y = calloc((size_t)n * nv + 3 * ne + 2 * nj, sizeof(double));
     w->jac_skip = calloc((size_t)n + 1, sizeof(int));
     w->piv = calloc((size_t)n + 1, sizeof(int));
-    if (!w->y || !w->jac_skip || !w->piv) {
+    if (ml < 0) /* L's and U's strict parts and the quadratures' rows: n^2 at most */
+        w->nz = calloc(nj + 3 * ((size_t)n + 1), sizeof(int));
+    if (!w->y || !w->jac_skip || !w->piv || (ml < 0 && !w->nz)) {
         ros_destroy(w);
         return NULL;
+    }
+    if (ml < 0) {
+        w->nz_l = w->nz + nj;
+        w->nz_u = w->nz_l + n + 1;
+        w->nz_q = w->nz_u + n + 1;
     }
     double *p = w->y + n;
     w->scale = p, p += n;
@@ -331,6 +391,7 @@ void ros_destroy(ros_work *w)
     free(w->y);
     free(w->jac_skip);
     free(w->piv);
+    free(w->nz);
     free(w->bj);
     free(w->bl);
     free(w->piv_s);
@@ -593,21 +654,41 @@ static int linearize(ros_work *w, const ros_callbacks *cb)
     return 0;
 }
 
+/* The nonzeros of the dense path's LU and of J's quadrature rows (nz in
+ * cst_solver.h), after a factorisation. */
+static void find_nonzeros(ros_work *w)
+{
+    const int n = w->n, nd = w->n_dyn;
+    int c = lu_nonzeros(nd, w->lu, w->nz, w->nz_l, w->nz_u);
+    for (int i = nd; i < n; i++) {
+        w->nz_q[i - nd] = c;
+        for (int j = 0; j < nd; j++)
+            if (w->jac[i * n + j] != 0.0)
+                w->nz[c++] = j;
+    }
+    w->nz_q[n - nd] = c;
+}
+
 /* k = W^-1 r.  Leading block with the equilibrated LU, k_d = D (D^-1 W_dd D)^-1
- * D^-1 r_d; then the quadrature rows, (I/(h gamma)) k_q - J_qd k_d = r_q. */
+ * D^-1 r_d; then the quadrature rows, (I/(h gamma)) k_q - J_qd k_d = r_q.  Both
+ * over their nonzeros alone (the stages' solves outnumber the factorisations by
+ * six or more, and the model's W has few): a term left out is +-0, so a value
+ * can differ only in the sign of a zero, and the states, +0 where they are zero
+ * and formed from the stages by sums, come out bit for bit the same (finite
+ * values; a non-finite stage fails the step either way). */
 static void solve_scaled(const ros_work *w, double *r)
 {
     const int n = w->n, nd = w->n_dyn;
     for (int i = 0; i < nd; i++)
         r[i] /= w->scale[i];
-    lu_solve(nd, w->lu, w->piv, r);
+    solve_nonzeros_body(nd, w->lu, w->piv, w->nz, w->nz_l, w->nz_u, r);
     for (int i = 0; i < nd; i++)
         r[i] *= w->scale[i];
     for (int i = nd; i < n; i++) {
         double s = r[i];
         const double *ji = w->jac + (size_t)i * (size_t)n;
-        for (int j = 0; j < nd; j++)
-            s += ji[j] * r[j];
+        for (int q = w->nz_q[i - nd]; q < w->nz_q[i - nd + 1]; q++)
+            s += ji[w->nz[q]] * r[w->nz[q]];
         r[i] = w->hgamma * s;
     }
 }
@@ -778,7 +859,10 @@ static int factor_iteration_matrix(ros_work *w, double h)
     for (int i = 0; i < nd; i++)
         w->lu[i * nd + i] += fac;
     w->stats.lu_decomps++;
-    return lu_factor(nd, w->lu, w->piv) != 0;
+    if (lu_factor(nd, w->lu, w->piv) != 0)
+        return 1;
+    find_nonzeros(w);
+    return 0;
 }
 
 /* y_new = y_s + k_6 (the method is stiffly accurate), and the RMS norm of the

@@ -864,7 +864,14 @@ static void test_drives(void)
     cst_free(f);
 }
 
-/* ---- the solver's dense output ------------------------------------------------- */
+/* ---- the solver's dense output and solves --------------------------------------- */
+
+/* a reproducible uniform number in [0, 1) */
+static double uniform(unsigned long long *s)
+{
+    *s = *s * 6364136223846793005ull + 1442695040888963407ull;
+    return (double)(*s >> 11) * (1.0 / 9007199254740992.0);
+}
 
 /* ros_dense_one (the damage integrals) and ros_dense_leading (the HTC history's
  * samples) give ros_dense's values bit for bit, on the last piece of a run of
@@ -899,6 +906,49 @@ static void test_dense_parts(void)
     free(part);
     free(r.rows);
     cst_free(m);
+}
+
+/* lu_solve_nonzeros, over the nonzeros lu_nonzeros finds, gives lu_solve's
+ * values (a zero's sign aside): random matrices of 1 to 9 rows with exact zeros
+ * (whole rows and columns of them, as the model's iteration matrix has), pivoting,
+ * entries that cancel in the factorisation, and right-hand sides with zeros. */
+static void test_lu_nonzeros(void)
+{
+    enum { NMAX = 9 };
+    unsigned long long seed = 777;
+    int wrong = 0, systems = 0, skipped = 0;
+    for (int trial = 0; trial < 3000; trial++) {
+        const int n = 1 + trial % NMAX;
+        double a[NMAX * NMAX], lu[NMAX * NMAX], b[NMAX], x[NMAX], xs[NMAX];
+        int piv[NMAX], nz[NMAX * NMAX], l[NMAX + 1], u[NMAX + 1];
+        const double fill = 0.15 + 0.7 * uniform(&seed);
+        for (int i = 0; i < n * n; i++)
+            a[i] = uniform(&seed) < fill ? 4.0 * uniform(&seed) - 2.0 : 0.0;
+        if (n > 2 && trial % 3 == 0) /* a copy of row 0's first entries: cancellation */
+            for (int j = 0; j < n / 2; j++)
+                a[n + j] = a[j];
+        for (int i = 0; i < n; i++)
+            a[i * n + i] += 3.0; /* the shifted identity of W */
+        memcpy(lu, a, sizeof(double) * (size_t)(n * n));
+        if (lu_factor(n, lu, piv) != 0)
+            continue;
+        skipped += n * (n - 1) - lu_nonzeros(n, lu, nz, l, u);
+        for (int rep = 0; rep < 3; rep++) {
+            for (int i = 0; i < n; i++)
+                b[i] = uniform(&seed) < 0.3 ? 0.0 : 10.0 * uniform(&seed) - 5.0;
+            memcpy(x, b, sizeof(double) * (size_t)n);
+            memcpy(xs, b, sizeof(double) * (size_t)n);
+            lu_solve(n, lu, piv, x);
+            lu_solve_nonzeros(n, lu, piv, nz, l, u, xs);
+            for (int i = 0; i < n; i++)
+                wrong += !(x[i] == xs[i]);
+            systems++;
+        }
+    }
+    check(wrong == 0 && systems > 8000 && skipped > 10000,
+          "lu: the solve over the nonzeros gives lu_solve's values (%d of %d systems' entries "
+          "differ; %d zeros left out)",
+          wrong, systems, skipped);
 }
 
 /* ---- the HTC delay's history ---------------------------------------------------- */
@@ -936,13 +986,6 @@ static double history_bisected(const htc_history *h, double t, int right)
     return v0 + w * (v1 - v0);
 #undef REF_T
 #undef REF_V
-}
-
-/* a reproducible uniform number in [0, 1) */
-static double uniform(unsigned long long *s)
-{
-    *s = *s * 6364136223846793005ull + 1442695040888963407ull;
-    return (double)(*s >> 11) * (1.0 / 9007199254740992.0);
 }
 
 /* history_eval hunts from the sample it found last: it must give what a bisection
@@ -1042,6 +1085,7 @@ int main(void)
     test_drives();
     test_dense_parts();
     test_history_hunt();
+    test_lu_nonzeros();
 
     for (int w = 0; w < N_SCENARIOS; w++)
         free(solo[w].rows);
