@@ -145,6 +145,9 @@ def test_a_sweep_refuses_what_its_runs_would_refuse_or_ignore(tmp_path, capsys):
     assert main([*args, "--set", "controller.ramp_time=40s"]) == 2
     assert "also swept by --vary controller.ramp_time" in capsys.readouterr().err
     assert parse_axis("drive.share=0.3..0.7:5").values == (0.3, 0.4, 0.5, 0.6, 0.7)
+    wrap = parse_axis("belt.wrap_angle=200deg,240deg")  # shown as given, not 3.491 rad
+    assert wrap.label == "belt.wrap_angle [deg]"
+    assert wrap.shown() == pytest.approx([200.0, 240.0], rel=1e-12)
     with pytest.raises(ParameterError, match="a scenario setting, which a sweep does not vary"):
         parse_axis("scenario.duration=100s,200s")
     assert main([*args, "--no-plot", "--set", "load.scale=1.1"]) == 0

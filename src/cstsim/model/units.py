@@ -62,6 +62,7 @@ ENGINEERING: dict[str, tuple[str, float]] = {
     "N*m*s": ("kN*m*s", 1e-3),
     "W": ("kW", 1e-3),
     "J": ("MJ", 1e-6),
+    "rad": ("deg", 180.0 / math.pi),  # a wrap angle as a pulley's drawing gives it
 }
 UNIT_SYSTEMS = ("si", "engineering")
 
