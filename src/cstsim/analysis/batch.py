@@ -114,29 +114,16 @@ class RunSpec:
             allow_implausible=allow_implausible,
             several_drives=several_drives,
         )
-        if scn.drives:  # the multipliers as the runs' overrides: each drive's values scaled
-            unknown = [k for k in scales or {} if k not in SCALES]
-            if unknown:
-                raise ParameterError([f"{scales_origin}: {k}: not a multiplier" for k in unknown])
-            given = tuple(({**(overrides or {}), **(scales or {})}).items())
-            spec = cls(
-                scn,
-                pset,
-                float(duration if duration is not None else scn.duration),
-                rtol,
-                max_step,
-                fixed_step,
-                DrivesSource(scenario, params, given, allow_implausible),
-            )
-            spec.template()
-            return spec
-        if scales:
-            unknown = [k for k in scales if k not in SCALES]
-            if unknown:
-                raise ParameterError([f"{scales_origin}: {k}: not a multiplier" for k in unknown])
+        unknown = [k for k in scales or {} if k not in SCALES]
+        if unknown:
+            raise ParameterError([f"{scales_origin}: {k}: not a multiplier" for k in unknown])
+        if scales:  # the master's set as scaled; each follower scales its own (below)
             pset, problems = apply_multipliers(pset, scales, scales_origin)
             if problems:
                 raise ParameterError(problems)
+        # several drives: each run is simulated from what was given, the multipliers
+        # among its overrides, so that every drive's own values are scaled
+        given = tuple({**(overrides or {}), **(scales or {})}.items())
         spec = cls(
             scn,
             pset,
@@ -144,9 +131,33 @@ class RunSpec:
             rtol,
             max_step,
             fixed_step,
+            DrivesSource(scenario, params, given, allow_implausible) if scn.drives else None,
         )
         spec.template()  # every problem of the base configuration is reported here
         return spec
+
+    def simulate(self, overrides: dict | None = None, origin: str = "override"):
+        """One run of this spec outside the batch (:func:`cstsim.simulate`), with
+        ``overrides`` (named ``origin``) over its own; with several drives from what was
+        given (:class:`DrivesSource`), as ``cstsim run --set`` runs it."""
+        src = self.drives
+        scenario, params, given, allow = (
+            (self.scenario, self.params, dict(overrides or {}), False)
+            if src is None
+            else (src.scenario, src.params, dict(src.overrides) | dict(overrides or {}),
+                  src.allow_implausible)
+        )  # fmt: skip
+        return simulate(
+            scenario,
+            params,
+            overrides=given,
+            rtol=self.rtol,
+            duration=self.duration,
+            max_step=self.max_step,
+            fixed_step=self.fixed_step,
+            overrides_origin=origin,
+            allow_implausible=allow,
+        )
 
     @property
     def key(self) -> str:
@@ -296,27 +307,15 @@ class DrivesTask:
         pass
 
     def __call__(self, values: np.ndarray, start: int) -> ChunkResult:
-        spec, src = self.spec, self.spec.drives
-        assert src is not None
+        spec = self.spec
         k = len(self.result_names)
         out = np.full((len(values), k), np.nan)
         status = np.zeros(len(values), dtype=np.intc)
         errors, warnings = [], []
         for i, row in enumerate(values):
-            given = dict(src.overrides) | {
-                n: float(v) for n, v in zip(self.names, row, strict=True)
-            }
             try:
-                res = simulate(
-                    src.scenario,
-                    src.params,
-                    overrides=given,
-                    rtol=spec.rtol,
-                    duration=spec.duration,
-                    max_step=spec.max_step,
-                    fixed_step=spec.fixed_step,
-                    overrides_origin="batch",
-                    allow_implausible=src.allow_implausible,
+                res = spec.simulate(
+                    {n: float(v) for n, v in zip(self.names, row, strict=True)}, "batch"
                 )
             except CstError as exc:  # this row's values, or its run, failed
                 status[i] = E_PARAM if isinstance(exc, ParameterError) else E_SOLVER

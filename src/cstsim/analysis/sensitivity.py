@@ -53,10 +53,9 @@ from ..model.figures import (
     quantity,
 )
 from ..model.scales import SCALES
-from ..model.simulation import simulate
 from ..model.units import UnitError, to_unit
 from ..text import frame_markdown
-from .batch import RESULT_UNITS, BatchResult, RunSpec, run_batch
+from .batch import RESULT_UNITS, BatchResult, run_batch
 from .study import MORRIS_QUANTILES, Factor, Study, label
 
 DEFAULT_STEPS = (0.2, 0.1, -0.1, -0.2)
@@ -943,7 +942,7 @@ def _nominal_checks(out: Analysis) -> None:
     study = out.study
     spec = study.spec
     try:
-        nominal = _simulate(spec)
+        nominal = spec.simulate()
     except CstError as exc:
         out.warnings.append(f"the nominal run failed outside the batch: {exc}")
         return
@@ -954,19 +953,6 @@ def _nominal_checks(out: Analysis) -> None:
     _creep_corner(out, seen)
     if study.log_driven:
         _log_notes(out, nominal)
-
-
-def _simulate(spec: RunSpec, overrides: dict | None = None):
-    """One run of the study's spec outside the batch (with ``overrides``)."""
-    return simulate(
-        spec.scenario,
-        spec.params,
-        overrides=overrides,
-        duration=spec.duration,
-        rtol=spec.rtol,
-        max_step=spec.max_step,
-        fixed_step=spec.fixed_step,
-    )
 
 
 def _creep_corner(out: Analysis, seen: set) -> None:
@@ -990,7 +976,7 @@ def _creep_corner(out: Analysis, seen: set) -> None:
     if not corner:
         return
     try:
-        res = _simulate(spec, corner)
+        res = spec.simulate(corner)
     except CstError:
         return
     for w in res.summary.get("warnings", []):
