@@ -89,29 +89,6 @@ int lu_factor(int n, double *a, int *piv)
     return 0;
 }
 
-/* lu_factor swaps whole rows, so all swaps are applied before the forward
- * substitution (as LAPACK's getrs does). */
-void lu_solve(int n, const double *lu, const int *piv, double *b)
-{
-    for (int k = 0; k < n; k++) {
-        const int p = piv[k];
-        if (p != k) {
-            const double tmp = b[k];
-            b[k] = b[p];
-            b[p] = tmp;
-        }
-    }
-    for (int k = 0; k < n; k++)
-        for (int i = k + 1; i < n; i++)
-            b[i] -= lu[i * n + k] * b[k];
-    for (int i = n - 1; i >= 0; i--) {
-        double s = b[i];
-        for (int j = i + 1; j < n; j++)
-            s -= lu[i * n + j] * b[j];
-        b[i] = s / lu[i * n + i];
-    }
-}
-
 /* The banded LU's factorisation and solve are inlined with constant bandwidths for
  * the belt's band (cst_belt.h), whose loops the compiler then unrolls: the same
  * operations in the same order. */
@@ -125,6 +102,35 @@ void lu_solve(int n, const double *lu, const int *piv, double *b)
 #define ALWAYS_INLINE inline
 #define UNROLL
 #endif
+
+/* lu_factor swaps whole rows, so all swaps are applied to b before the forward
+ * substitution (as LAPACK's getrs does). */
+static ALWAYS_INLINE void apply_pivots(int n, const int *piv, double *b)
+{
+    for (int k = 0; k < n; k++) {
+        const int p = piv[k];
+        if (p != k) {
+            const double tmp = b[k];
+            b[k] = b[p];
+            b[p] = tmp;
+        }
+    }
+}
+
+void lu_solve(int n, const double *lu, const int *piv, double *b)
+{
+    apply_pivots(n, piv, b);
+    for (int k = 0; k < n; k++)
+        for (int i = k + 1; i < n; i++)
+            b[i] -= lu[i * n + k] * b[k];
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < n; j++)
+            s -= lu[i * n + j] * b[j];
+        b[i] = s / lu[i * n + i];
+    }
+}
+
 
 /* b[q] -= l[q] c for q = 1 .. count: a column's elimination in the solve, a row's
  * in the factorisation. */
@@ -268,14 +274,7 @@ static ALWAYS_INLINE void solve_nonzeros_body(int n, const double *lu, const int
                                               const int *nz, const int *l, const int *u,
                                               double *b)
 {
-    for (int k = 0; k < n; k++) {
-        const int p = piv[k];
-        if (p != k) {
-            const double tmp = b[k];
-            b[k] = b[p];
-            b[p] = tmp;
-        }
-    }
+    apply_pivots(n, piv, b);
     for (int k = 0; k < n; k++)
         for (int q = l[k]; q < l[k + 1]; q++)
             b[nz[q]] -= lu[nz[q] * n + k] * b[k];
