@@ -183,9 +183,13 @@ def test_a_sweep_of_several_drives_is_their_runs_row_by_row(tmp_path, capsys):
     assert list(table["status"]) == [0, 0]
     for i, share in enumerate([0.3, 0.6]):
         run = cstsim.simulate(
-            "belt-3km-head-tail", overrides={"scenario.duration": 150, "drive.share": share}
+            "belt-3km-head-tail",
+            overrides={"scenario.duration": 150, "drive.share": share},
+            overrides_origin="batch",  # as the sweep names its values in the warnings
         )
         got = table.iloc[i]
+        # the row's warnings are the run's, every one of them
+        assert got["warnings"] == " | ".join(run.summary["warnings"])
         assert got["clutch_heat"] == run.results["clutch_heat"]
         assert got["peak_disc_temperature"] == run.summary["peak_disc_temperature"]
         tail = run.summary["drives"][1]
@@ -202,10 +206,9 @@ def test_a_sweep_of_several_drives_is_their_runs_row_by_row(tmp_path, capsys):
     assert rc == LIMIT_FAILED and list(table["passed"]) == [False, True], text
     assert "tail.share_after_ramp" in text and "[degC]" in text
     assert json.loads((out / "summary.json").read_text())["drives"] == ["tail"]
-    # each run's warnings are kept, and the terminal names the runs' own: at a share of
-    # 0.3 the tail holds back less; the column has every warning of every run
-    assert "warnings" in table and table["warnings"].str.len().gt(0).all()
-    assert "warning at drive.share = 0.3" in text or "warning (every run)" in text
+    # the terminal names each run's own warnings by its point (both runs set the share
+    # over the entry's, which the runs' warnings say)
+    assert "warning at drive.share = 0.3: batch drive.share=0.3 sets the share" in text, text
     # a refused point fails alone, named with its reason
     rc = main([*base, "--vary", "clutch.separator_discs=-1", "--out", str(out), "--overwrite"])
     text = capsys.readouterr().out
